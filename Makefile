@@ -3,6 +3,8 @@ PYTHON ?= python3
 VENV ?= .venv
 # CPU build of PyTorch, pinned here only (pyproject keeps a range); override e.g. TORCH_SPEC="torch==2.5.1".
 TORCH_SPEC ?= torch==2.13.0
+# Optional extras installed with the package: the tests and Ray (so the Ray backend's tests run).
+EXTRAS ?= test,ray
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
@@ -11,9 +13,9 @@ STAMP := $(VENV)/.installed
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-$(STAMP): $(BIN)/python pyproject.toml
+$(STAMP): $(BIN)/python pyproject.toml Makefile
 	$(BIN)/python -m pip install --quiet "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install --quiet -e ".[test]"
+	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
 	touch $(STAMP)
 
 install: $(STAMP)

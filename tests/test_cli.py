@@ -16,7 +16,7 @@ def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
 
 
 def test_help_on_every_command(capsys):
-    for argv in ([], ["scenarios"], ["run"], ["log"], ["plant"], ["plant", "steady-state"], ["make-dataset"], ["train"], ["evaluate"], ["adapt"], ["compare"], ["make-faultset"], ["train-classifier"], ["eval-classifier"]):
+    for argv in ([], ["scenarios"], ["run"], ["log"], ["plant"], ["plant", "steady-state"], ["make-dataset"], ["train"], ["evaluate"], ["adapt"], ["compare"], ["make-faultset"], ["train-classifier"], ["eval-classifier"], ["campaign"], ["campaign-report"]):
         with pytest.raises(SystemExit) as exc:
             main([*argv, "--help"])
         assert exc.value.code == 0

@@ -120,19 +120,28 @@ def test_disconnecting_two_loops_at_constant_pump_flow_lowers_outlet():
 
 
 def test_batch_equals_one_by_one():
+    """A field's trajectory does not depend on the batch: identical to the same field alone.
+
+    The flows span the range where the CFL condition asks for more sub-steps than the
+    minimum, so the batch mixes fields with different sub-step counts.
+    """
     rng = np.random.default_rng(3)
     b = 4
     irr = rng.uniform(500, 950, (30, b))
-    flow = rng.uniform(3, 10, (30, b))
+    flow = rng.uniform(3, 14, (30, b))
     batch = AcurexField(batch_size=b, t_init_c=170.0)
     singles = [AcurexField(t_init_c=170.0) for _ in range(b)]
+    counts = set()
     for k in range(30):
         ob = batch.step(flow[k], irr[k], 180.0, 25.0)
-        # substep count depends on the fastest field, so singles run with the batch's substeps
         for i, s in enumerate(singles):
-            s.params = dataclasses.replace(s.params, max_substep_s=15.0 / batch.substeps_last)
             os_ = s.step(flow[k, i], irr[k, i], 180.0, 25.0)
-            assert os_.t_out_c[0] == pytest.approx(ob.t_out_c[i], abs=1e-9)
+            counts.add(s.substeps_last)
+            assert os_.t_out_c[0] == ob.t_out_c[i]
+    assert len(counts) > 1
+    for i, s in enumerate(singles):
+        np.testing.assert_array_equal(s.t_fluid_c[0], batch.t_fluid_c[i])
+        np.testing.assert_array_equal(s.t_metal_c[0], batch.t_metal_c[i])
 
 
 def test_bad_inputs_are_rejected_with_the_field_named():

@@ -17,7 +17,7 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 import pandas as pd
@@ -27,7 +27,8 @@ import workbench
 from workbench.control.baselines import PIFeedforward
 from workbench.control.base import ControlAction, Observation
 from workbench.diagnosis.residuals import RESIDUALS, ResidualGenerator
-from workbench.experiments.runner import run_scenario
+from workbench.experiments.pool import one_torch_thread
+from workbench.experiments.runner import run_batch
 from workbench.experiments.scenarios import Scenario
 from workbench.faults import library as F
 from workbench.io.atomic import atomic_directory
@@ -83,13 +84,22 @@ class _Recorder:
         return action
 
 
-def random_fault(rng: np.random.Generator, start_s: float, end_s: float) -> F.Fault | None:
-    """One random fault in the window, or None (a fault-free case, one in six)."""
-    kind = rng.choice(CLASSES)
+def random_fault(rng: np.random.Generator, start_s: float, end_s: float,
+                 kinds: Sequence[str] = CLASSES) -> F.Fault | None:
+    """One random fault in the window of a kind drawn from ``kinds``, or None if "none" is drawn.
+
+    By default every kind and "none" are equally likely (a fault-free case one in twelve).
+    """
+    kind = rng.choice(list(kinds))
     if kind == "none":
         return None
-    onset = float(rng.uniform(start_s + 1200, end_s - 1800))
-    duration = float(rng.uniform(600, 1500))
+    # onset 20 min after the start at the earliest and 30 min before the end at the latest,
+    # lasting 10-25 min; windows shorter than 50 min scale these down
+    f = min(1.0, (end_s - start_s) / 3000.0)
+    if f <= 0:
+        raise ValueError(f"random_fault needs end_s > start_s, got {start_s!r}, {end_s!r}")
+    onset = float(rng.uniform(start_s + 1200 * f, end_s - 1800 * f))
+    duration = float(rng.uniform(600 * f, 1500 * f))
     sig = str(rng.choice(READINGS))
     scale = {"t_out_c": 1.0, "t_in_c": 1.0, "irradiance_w_m2": 10.0, "flow_l_s": 0.1}[sig]
     sign = float(rng.choice([-1.0, 1.0]))
@@ -140,48 +150,62 @@ def make_case(case_id: int, rng: np.random.Generator) -> Case:
     return Case(case_id, int(rng.integers(0, 2**31 - 1)), sc.to_dict())
 
 
+def run_cases(cases: Sequence[Case]) -> list[pd.DataFrame]:
+    """Simulate cases of equal length together on one batched plant; rows of features with labels.
+
+    Each case's rows equal those of simulating it alone (see
+    :func:`~workbench.experiments.runner.run_batch`).
+    """
+    scenarios = [Scenario.from_dict(c.scenario) for c in cases]
+    results = run_batch(scenarios, [_Recorder() for _ in cases], [c.seed for c in cases])
+    frames = []
+    for case, result in zip(cases, results):
+        s = result.signals
+        frame = s.rename(columns={f"ctrl_res_{r}": f"res_{r}" for r in RESIDUALS})
+        feats = features(frame)
+        labels = s["faults"].astype(str).map(lambda v: v.split("|")[0].split(":")[0] if v else "none")
+        feats.insert(0, "label", labels.to_numpy())
+        feats.insert(0, "time_s", s["time_s"].to_numpy())
+        feats.insert(0, "case_id", case.case_id)
+        feats["fault_kind"] = case.scenario["faults"][0]["kind"] if case.scenario["faults"] else "none"
+        frames.append(feats)
+    return frames
+
+
 def run_case(case: Case) -> pd.DataFrame:
     """Simulate one case; rows of features with labels."""
-    scenario = Scenario.from_dict(case.scenario)
-    rec = _Recorder()
-    result = run_scenario(scenario, rec, seed=case.seed)
-    s = result.signals
-    frame = s.rename(columns={f"ctrl_res_{r}": f"res_{r}" for r in RESIDUALS})
-    feats = features(frame)
-    labels = s["faults"].astype(str).map(lambda v: v.split("|")[0].split(":")[0] if v else "none")
-    feats.insert(0, "label", labels.to_numpy())
-    feats.insert(0, "time_s", s["time_s"].to_numpy())
-    feats.insert(0, "case_id", case.case_id)
-    feats["fault_kind"] = case.scenario["faults"][0]["kind"] if case.scenario["faults"] else "none"
-    return feats
+    return run_cases([case])[0]
 
 
-def _one_thread() -> None:
-    """Workers each use one thread: the process pool already fills the cores."""
-    import torch
+def make_faultset(n: int, seed: int, out_dir: str | Path, workers: int = 1, progress: bool = False,
+                  batch_size: int = 16) -> dict[str, Any]:
+    """Generate ``n`` cases into ``out_dir`` (faultset.parquet + manifest.json).
 
-    torch.set_num_threads(1)
-
-
-def make_faultset(n: int, seed: int, out_dir: str | Path, workers: int = 1, progress: bool = False) -> dict[str, Any]:
-    """Generate ``n`` cases into ``out_dir`` (faultset.parquet + manifest.json)."""
+    Cases run ``batch_size`` at a time on one batched plant, the batches spread over
+    ``workers`` processes; the set does not depend on either.
+    """
     if n < 1:
         raise ValueError(f"n must be >= 1, got {n}")
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     rng = np.random.default_rng(seed)
     cases = [make_case(i, rng) for i in range(n)]
+    # enough batches to keep every worker busy, none larger than batch_size
+    size = max(1, min(batch_size, math.ceil(n / workers)))
+    batches = [cases[i:i + size] for i in range(0, n, size)]
     frames: list[pd.DataFrame] = []
     bar = tqdm(total=n, desc="fault cases", unit="case", disable=not progress)
     if workers == 1:
-        for c in cases:
-            frames.append(run_case(c))
-            bar.update(1)
+        for b in batches:
+            frames += run_cases(b)
+            bar.update(len(b))
     else:
-        with ProcessPoolExecutor(max_workers=min(workers, os.cpu_count() or 1), initializer=_one_thread) as pool:
-            for frame in pool.map(run_case, cases):
-                frames.append(frame)
-                bar.update(1)
+        with ProcessPoolExecutor(max_workers=min(workers, os.cpu_count() or 1), initializer=one_torch_thread) as pool:
+            for out in pool.map(run_cases, batches):
+                frames += out
+                bar.update(len(out))
     bar.close()
     table = pd.concat(frames, ignore_index=True)
     with atomic_directory(out_dir) as tmp:

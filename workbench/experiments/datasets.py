@@ -22,7 +22,7 @@ from tqdm import tqdm
 import workbench
 from workbench.control.base import ControlAction, Observation
 from workbench.control.baselines import FeedforwardConfig
-from workbench.experiments.runner import run_scenario
+from workbench.experiments.runner import run_batch
 from workbench.experiments.scenarios import Scenario
 from workbench.io.atomic import atomic_directory
 from workbench.io.mcap_log import write_mcap
@@ -97,23 +97,36 @@ def _sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def make_dataset(days: int, seed: int, out_dir: str | Path, progress: bool = False) -> dict[str, Any]:
-    """Simulate ``days`` identification days into ``out_dir``; return the manifest."""
+def make_dataset(days: int, seed: int, out_dir: str | Path, progress: bool = False, batch_size: int = 8) -> dict[str, Any]:
+    """Simulate ``days`` identification days into ``out_dir``; return the manifest.
+
+    Days are simulated ``batch_size`` at a time on one batched plant (the days do not
+    depend on it).
+    """
     if days < 1:
         raise ValueError(f"days must be >= 1, got {days}")
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     rng = np.random.default_rng(seed)
     out_dir = Path(out_dir)
+    plan = []
+    for i in range(days):
+        scenario = random_day(rng, i)
+        plan.append((scenario, int(rng.integers(0, 2**31 - 1))))
     entries = []
-    with atomic_directory(out_dir) as tmp:
-        for i in tqdm(range(days), desc="days", unit="day", disable=not progress):
-            scenario = random_day(rng, i)
-            day_seed = int(rng.integers(0, 2**31 - 1))
-            result = run_scenario(scenario, ExcitationController(day_seed, scenario.sample_time_s), seed=day_seed)
-            stem = f"day_{i:03d}"
-            write_mcap(tmp / f"{stem}.mcap", result.signals, topics_for(list(result.signals.columns)), scenario.date,
-                       metadata={"run": {"config": result.config}})
-            result.signals.to_parquet(tmp / f"{stem}.parquet", index=False)
-            entries.append({"stem": stem, "seed": day_seed, "scenario": scenario.to_dict(), "samples": len(result.signals)})
+    with atomic_directory(out_dir) as tmp, tqdm(total=days, desc="days", unit="day", disable=not progress) as bar:
+        for first in range(0, days, batch_size):
+            chunk = plan[first:first + batch_size]
+            results = run_batch([sc for sc, _ in chunk], [ExcitationController(s, sc.sample_time_s) for sc, s in chunk],
+                                [s for _, s in chunk])
+            for i, (scenario, day_seed), result in zip(range(first, days), chunk, results):
+                stem = f"day_{i:03d}"
+                write_mcap(tmp / f"{stem}.mcap", result.signals, topics_for(list(result.signals.columns)),
+                           scenario.date, metadata={"run": {"config": result.config}})
+                result.signals.to_parquet(tmp / f"{stem}.parquet", index=False)
+                entries.append({"stem": stem, "seed": day_seed, "scenario": scenario.to_dict(),
+                                "samples": len(result.signals)})
+                bar.update(1)
         files = {p.name: _sha256(p) for p in sorted(tmp.iterdir())}
         content = hashlib.sha256(json.dumps(files, sort_keys=True).encode()).hexdigest()
         manifest = {

@@ -40,7 +40,11 @@ def compute_metrics(
     ``flow_total_variation_l_s`` (Σ|Δq| of the delivered total flow [l/s]), ``settled_mae_c``
     [°C] (NaN when no sample qualifies), ``settled_samples``, ``sensor_fault_true_mae_c``
     (mean |r − true outlet| while a sensor fault is active; NaN without one),
-    ``pump_saturated_fraction`` and ``n_samples``.
+    ``pump_saturated_fraction`` and ``n_samples``. Runs with the diagnosing supervisor
+    (``ctrl_diag_alarm`` logged) add ``false_alarm_fraction`` (alarmed share of the samples
+    before the first fault, all samples of a fault-free run; after a fault, an alarm may
+    rightly outlast it) and ``fault_detected`` (1 if an alarm was raised while a fault was
+    active, 0 if not, NaN without a fault).
     """
     t = signals["time_s"].to_numpy(dtype=float)
     err = signals["reference_c"].to_numpy(dtype=float) - signals["t_out_true_c"].to_numpy(dtype=float)
@@ -64,6 +68,12 @@ def compute_metrics(
     if "faults" in signals:
         sensor = signals["faults"].astype(str).str.contains("sensor_").to_numpy()
         metrics["sensor_fault_true_mae_c"] = float(abs_err[sensor].mean()) if sensor.any() else float("nan")
+    if "ctrl_diag_alarm" in signals and "faults" in signals:
+        alarm = signals["ctrl_diag_alarm"].to_numpy(dtype=float) > 0.5
+        faulty = signals["faults"].astype(str).str.len().to_numpy() > 0
+        before = np.cumsum(faulty) == 0
+        metrics["false_alarm_fraction"] = float(alarm[before].mean()) if before.any() else float("nan")
+        metrics["fault_detected"] = float(alarm[faulty].any()) if faulty.any() else float("nan")
     if "pump_saturated" in signals:
         metrics["pump_saturated_fraction"] = float(signals["pump_saturated"].to_numpy(dtype=float).mean())
     return metrics

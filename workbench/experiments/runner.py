@@ -13,10 +13,9 @@ Row k of the result holds what was true and measured at t_k and what was decided
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 import pandas as pd
@@ -43,6 +42,12 @@ TRUE_COLUMNS = {
     "t_amb_c": "t_amb_true_c",
     "flow_l_s": "flow_true_l_s",
 }
+
+
+def wall_time_columns(signals: pd.DataFrame) -> list[str]:
+    """The columns that hold wall-clock timings (``*_ms``): the only ones that differ between
+    two runs of the same scenario, controller and seed."""
+    return [c for c in signals.columns if c.endswith("_ms")]
 
 
 @dataclass
@@ -92,38 +97,122 @@ def run_scenario(
     the first reference (as it would after the morning start-up). ``diagnosis`` wraps the
     controller in the fault-diagnosing :class:`~workbench.diagnosis.supervisor.Supervisor`.
     """
+    return run_batch([scenario], [controller], [seed], params, sensors, pump, progress, [diagnosis])[0]
+
+
+def run_batch(
+    scenarios: Sequence[Scenario],
+    controllers: Sequence[str | Controller | None],
+    seeds: Sequence[int],
+    params: AcurexParameters | None = None,
+    sensors: SensorSuiteConfig | None = None,
+    pump: PumpConfig | None = None,
+    progress: bool = False,
+    diagnosis: Sequence[bool] | None = None,
+) -> list[RunResult]:
+    """Run several scenarios at once, each on its own field of one batched plant.
+
+    Every run keeps its own weather, instruments, faults, controller and pump; only the
+    PDE integration is vectorised over the fields. A field's trajectory does not depend on
+    the batch (see :meth:`AcurexField.step`), so each result equals :func:`run_scenario` of
+    the same scenario, controller and seed. The scenarios must share the sample time and
+    the number of samples.
+    """
+    n = len(scenarios)
+    if n == 0:
+        raise ValueError("run_batch needs at least one scenario")
+    if len(controllers) != n or len(seeds) != n:
+        raise ValueError(f"run_batch: {n} scenarios but {len(controllers)} controllers and {len(seeds)} seeds")
+    diagnosis = list(diagnosis) if diagnosis is not None else [False] * n
+    if len(diagnosis) != n:
+        raise ValueError(f"run_batch: {n} scenarios but {len(diagnosis)} diagnosis flags")
+    ts = scenarios[0].sample_time_s
+    n_samples = len(scenarios[0].times_s())
+    for sc in scenarios:
+        if sc.sample_time_s != ts or len(sc.times_s()) != n_samples:
+            raise ValueError(
+                f"run_batch: scenario {sc.name!r} has Ts={sc.sample_time_s} s and {len(sc.times_s())} samples; "
+                f"the batch needs Ts={ts} s and {n_samples} samples"
+            )
     params = params or AcurexParameters()
     pump_config = pump or PumpConfig()
-    ts = scenario.sample_time_s
-    ctrl = make_controller(controller or scenario.controller, ts) if not hasattr(controller, "step") else controller
-    if diagnosis:
-        from workbench.diagnosis.supervisor import Supervisor
+    runs = [
+        _FieldRun(sc, ctrl, seed, params, sensors or SensorSuiteConfig(), pump_config, diag)
+        for sc, ctrl, seed, diag in zip(scenarios, controllers, seeds, diagnosis)
+    ]
+    plant = AcurexField(params, batch_size=n)
+    plant.set_steady_state(
+        [r.profile.irradiance_w_m2[0] for r in runs], [r.profile.t_in_c[0] for r in runs],
+        [r.profile.t_amb_c[0] for r in runs], [r.q0 for r in runs],
+    )
+    t_out = plant.t_fluid_c[:, 0, -1].copy()
+    loop_out = plant.t_fluid_c[:, :, -1].copy()
+    power = np.zeros(n)
+    desc = f"{scenarios[0].name} [{runs[0].ctrl.name}]" if n == 1 else f"{n} runs"
+    for k in tqdm(range(n_samples), desc=desc, unit="sample", disable=not progress, leave=False):
+        inputs = [r.decide(k, float(t_out[i]), loop_out[i], float(power[i])) for i, r in enumerate(runs)]
+        out = plant.step(
+            [u.flow_total_l_s for u in inputs], [u.irradiance_w_m2 for u in inputs], [u.t_in_c for u in inputs],
+            [u.t_amb_c for u in inputs], loop_open=np.stack([u.loop_open for u in inputs]),
+            optical_factor=np.stack([u.optical_factor for u in inputs]), dt_s=ts,
+        )
+        t_out, loop_out, power = out.t_out_c, out.loop_t_out_c, out.power_w
+        bad = ~np.isfinite(t_out)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise FloatingPointError(
+                f"plant outlet temperature of {scenarios[i].name!r} became {t_out[i]} at "
+                f"t={runs[i].times[k] + ts:.0f} s"
+            )
+    return [r.result() for r in runs]
 
-        ctrl = Supervisor(ctrl)
-    rng = np.random.default_rng(seed)
-    weather_rng, sensor_rng = (np.random.default_rng(s) for s in rng.integers(0, 2**63 - 1, size=2))
-    times = scenario.times_s()
-    if len(times) < 2:
-        raise ValueError(f"scenario {scenario.name!r} has fewer than two samples")
-    profile = make_profile(scenario.weather, scenario.date, times, weather_rng)
-    reference = scenario.reference_c(times)
 
-    plant = AcurexField(params)
-    q0 = initial_flow_l_s(params, pump_config, profile, float(reference[0]))
-    plant.set_steady_state(profile.irradiance_w_m2[0], profile.t_in_c[0], profile.t_amb_c[0], q0)
-    actuator = Pump(pump_config, initial_l_s=q0)
-    instruments = SensorSuite(sensors or SensorSuiteConfig(), sensor_rng)
-    schedule = FaultSchedule(scenario.faults)
-    n_loops = params.n_loops
+@dataclass
+class _PlantInputs:
+    flow_total_l_s: float
+    irradiance_w_m2: float
+    t_in_c: float
+    t_amb_c: float
+    loop_open: np.ndarray
+    optical_factor: np.ndarray
 
-    rows: list[dict[str, Any]] = []
-    t_out_true = float(plant.t_fluid_c[0, 0, -1])
-    loop_out = plant.t_fluid_c[0, :, -1].copy()
-    power = 0.0
-    flow_delivered = q0
-    for k in tqdm(range(len(times)), desc=f"{scenario.name} [{ctrl.name}]", unit="sample", disable=not progress, leave=False):
-        t = float(times[k])
+
+class _FieldRun:
+    """One scenario's loop around its field: disturbances, faults, instruments, controller, pump."""
+
+    def __init__(self, scenario: Scenario, controller: str | Controller | None, seed: int,
+                 params: AcurexParameters, sensors: SensorSuiteConfig, pump: PumpConfig, diagnosis: bool) -> None:
+        self.scenario = scenario
+        self.seed = seed
+        self.params = params
+        self.pump_config = pump
+        self.ts = scenario.sample_time_s
+        ctrl = controller if hasattr(controller, "step") else make_controller(controller or scenario.controller, self.ts)
+        if diagnosis:
+            from workbench.diagnosis.supervisor import Supervisor
+
+            ctrl = Supervisor(ctrl)
+        self.ctrl = ctrl
+        rng = np.random.default_rng(seed)
+        weather_rng, sensor_rng = (np.random.default_rng(s) for s in rng.integers(0, 2**63 - 1, size=2))
+        self.times = scenario.times_s()
+        if len(self.times) < 2:
+            raise ValueError(f"scenario {scenario.name!r} has fewer than two samples")
+        self.profile = make_profile(scenario.weather, scenario.date, self.times, weather_rng)
+        self.reference = scenario.reference_c(self.times)
+        self.q0 = initial_flow_l_s(params, pump, self.profile, float(self.reference[0]))
+        self.actuator = Pump(pump, initial_l_s=self.q0)
+        self.instruments = SensorSuite(sensors, sensor_rng)
+        self.schedule = FaultSchedule(scenario.faults)
+        self.flow_delivered = self.q0
+        self.rows: list[dict[str, Any]] = []
+
+    def decide(self, k: int, t_out_true: float, loop_out: np.ndarray, power_w: float) -> _PlantInputs:
+        """Sample k: read the plant (after the previous step), decide, return the plant's inputs."""
+        n_loops = self.params.n_loops
+        t = float(self.times[k])
         started = time.perf_counter()
+        profile, schedule = self.profile, self.schedule
         process = ProcessInputs(
             t_in_c=float(profile.t_in_c[k]), loop_open=np.ones(n_loops, dtype=bool), optical_factor=np.ones(n_loops)
         )
@@ -133,19 +222,15 @@ def run_scenario(
             "t_in_c": process.t_in_c,
             "irradiance_w_m2": float(profile.irradiance_w_m2[k]),
             "t_amb_c": float(profile.t_amb_c[k]),
-            "flow_l_s": flow_delivered,
+            "flow_l_s": self.flow_delivered,
         }
-        readings = schedule.apply_measurement(t, instruments.measure(true))
-        action = ctrl.step(Observation.from_readings(t, readings), float(reference[k]))
+        readings = schedule.apply_measurement(t, self.instruments.measure(true))
+        action = self.ctrl.step(Observation.from_readings(t, readings), float(self.reference[k]))
         command_total = n_loops * action.flow_per_loop_l_s
-        pump_out = actuator.step(schedule.apply_command(t, command_total), ts)
-        out = plant.step(
-            pump_out.flow_total_l_s, true["irradiance_w_m2"], process.t_in_c, true["t_amb_c"],
-            loop_open=process.loop_open, optical_factor=process.optical_factor, dt_s=ts,
-        )
-        row: dict[str, Any] = {
+        pump_out = self.actuator.step(schedule.apply_command(t, command_total), self.ts)
+        self.rows.append({
             "time_s": t,
-            "reference_c": float(reference[k]),
+            "reference_c": float(self.reference[k]),
             **{TRUE_COLUMNS[name]: v for name, v in true.items()},
             **{name: v for name, v in readings.items()},
             "flow_cmd_l_s": action.flow_per_loop_l_s,
@@ -154,31 +239,30 @@ def run_scenario(
             "pump_saturated": pump_out.saturated,
             "pump_rate_limited": pump_out.rate_limited,
             "loops_open": int(process.loop_open.sum()),
-            "power_w": power,
+            "power_w": power_w,
             "faults": "|".join(schedule.active_labels(t)),
             **{f"ctrl_{key}": float(v) for key, v in action.info.items()},
             **{f"loop{i + 1}_t_out_c": float(loop_out[i]) for i in range(n_loops)},
             "sample_wall_ms": (time.perf_counter() - started) * 1e3,
-        }
-        rows.append(row)
-        t_out_true = float(out.t_out_c[0])
-        loop_out = out.loop_t_out_c[0]
-        power = float(out.power_w[0])
-        flow_delivered = pump_out.flow_total_l_s
-        if not math.isfinite(t_out_true):
-            raise FloatingPointError(f"plant outlet temperature became {t_out_true} at t={t + ts:.0f} s")
+        })
+        self.flow_delivered = pump_out.flow_total_l_s
+        return _PlantInputs(pump_out.flow_total_l_s, true["irradiance_w_m2"], process.t_in_c, true["t_amb_c"],
+                            process.loop_open, process.optical_factor)
 
-    signals = pd.DataFrame(rows)
-    signals["loop_flow_l_s"] = signals["flow_total_l_s"] / signals["loops_open"].clip(lower=1)
-    change_times = scenario.reference_step_times_s() + schedule.change_times_s()
-    metrics = compute_metrics(signals, ts, change_times, scenario.t_out_max_c)
-    config = {
-        "scenario": scenario.to_dict(),
-        "controller": ctrl.name,
-        "seed": seed,
-        "initial_flow_total_l_s": q0,
-        "workbench_version": workbench.__version__,
-        "plant": {k: getattr(params, k) for k in params.__dataclass_fields__},
-        "pump": {k: getattr(pump_config, k) for k in pump_config.__dataclass_fields__},
-    }
-    return RunResult(scenario=scenario, controller=ctrl.name, seed=seed, signals=signals, metrics=metrics, config=config)
+    def result(self) -> RunResult:
+        scenario, params, pump_config = self.scenario, self.params, self.pump_config
+        signals = pd.DataFrame(self.rows)
+        signals["loop_flow_l_s"] = signals["flow_total_l_s"] / signals["loops_open"].clip(lower=1)
+        change_times = scenario.reference_step_times_s() + self.schedule.change_times_s()
+        metrics = compute_metrics(signals, self.ts, change_times, scenario.t_out_max_c)
+        config = {
+            "scenario": scenario.to_dict(),
+            "controller": self.ctrl.name,
+            "seed": self.seed,
+            "initial_flow_total_l_s": self.q0,
+            "workbench_version": workbench.__version__,
+            "plant": {k: getattr(params, k) for k in params.__dataclass_fields__},
+            "pump": {k: getattr(pump_config, k) for k in pump_config.__dataclass_fields__},
+        }
+        return RunResult(scenario=scenario, controller=self.ctrl.name, seed=self.seed, signals=signals,
+                         metrics=metrics, config=config)

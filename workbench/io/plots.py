@@ -137,3 +137,39 @@ def plot_confusion(matrix: Sequence[Sequence[int]], classes: Sequence[str], path
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
+
+
+def plot_campaign(report: dict, path: str | Path,
+                  metrics: Sequence[str] = ("iae_c_h", "max_t_out_c", "sensor_fault_true_mae_c", "false_alarm_fraction")) -> None:
+    """Metric distributions of a campaign report: per fault kind, per controller, the median
+    (marker) and the 5th–95th percentile range (bar), one panel per metric."""
+    import numpy as np
+
+    rows = report["table"]
+    metrics = [m for m in metrics if rows and m in rows[0]["metrics"]]
+    kinds = list(dict.fromkeys(r["fault_kind"] for r in rows))
+    labels = list(dict.fromkeys(r["controller"] for r in rows))
+    fig, axes = plt.subplots(len(metrics), 1, figsize=(max(8, 0.7 * len(kinds) + 3), 2.6 * len(metrics)),
+                             sharex=True, constrained_layout=True, squeeze=False)
+    width = 0.8 / max(len(labels), 1)
+    for ax, metric in zip(axes[:, 0], metrics):
+        for j, label in enumerate(labels):
+            xs, med, lo, hi = [], [], [], []
+            for r in rows:
+                s = r["metrics"][metric]
+                if r["controller"] == label and s["n"]:
+                    xs.append(kinds.index(r["fault_kind"]) - 0.4 + (j + 0.5) * width)
+                    med.append(s["median"])
+                    lo.append(s["median"] - s["p5"])
+                    hi.append(s["p95"] - s["median"])
+            if xs:
+                ax.errorbar(xs, med, yerr=np.array([lo, hi]), fmt="o", ms=4, capsize=2, lw=1, label=label)
+        unit = report.get("units", {}).get(metric, "")
+        ax.set_ylabel(f"{metric}\n[{unit}]" if unit else metric, fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7, ncol=len(labels))
+    axes[0, 0].set_title(f"campaign {report.get('campaign')}: median and 5–95 % range", fontsize=9)
+    axes[-1, 0].set_xticks(range(len(kinds)), kinds, rotation=45, ha="right", fontsize=7)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)

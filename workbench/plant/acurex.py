@@ -303,20 +303,38 @@ class AcurexField:
         q_loop = q_loop_l_s / L_S_PER_M3_S  # m³/s, (B, L)
         velocity = q_loop / p.fluid_area_m2  # m/s
         dx = p.dx_m
-        n_sub = max(math.ceil(dt_s / p.max_substep_s), math.ceil(velocity.max() * dt_s / (p.max_courant * dx)))
-        h = dt_s / n_sub
-        courant = (velocity * h / dx)[..., None]
+        # Each field takes the sub-steps its own fastest loop needs (CFL), so a field's
+        # trajectory does not depend on what else is in the batch; fields that need the same
+        # count (nearly always all of them) are integrated together.
+        n_sub = np.maximum(
+            math.ceil(dt_s / p.max_substep_s), np.ceil(velocity.max(axis=-1) * dt_s / (p.max_courant * dx))
+        ).astype(int)
         absorbed_w_m = (p.optical_efficiency * p.aperture_width_m * irr[:, None] * opt * is_open)[..., None]
         q_ht = np.maximum(q_loop, p.ht_min_flow_m3_s)[..., None]
         tin3 = tin[:, None, None]
         tam3 = tam[:, None, None]
-        # Strang splitting S(h/2) A(h) S(h/2) per sub-step, with the adjacent half exchange
-        # steps of consecutive sub-steps merged into one full step (same order, half the work).
-        self._exchange(0.5 * h, absorbed_w_m, q_ht, tam3)
-        for i in range(n_sub):
-            self._advect(courant, tin3)
-            self._exchange(h if i < n_sub - 1 else 0.5 * h, absorbed_w_m, q_ht, tam3)
-        self.substeps_last = n_sub
+        groups = np.unique(n_sub)
+        for n in groups:
+            if len(groups) == 1:
+                tf, tm = self.t_fluid_c, self.t_metal_c
+                sel = slice(None)
+            else:
+                sel = np.flatnonzero(n_sub == n)
+                tf, tm = self.t_fluid_c[sel], self.t_metal_c[sel]
+            h = dt_s / int(n)
+            courant = (velocity[sel] * h / dx)[..., None]
+            args = (absorbed_w_m[sel], q_ht[sel], tam3[sel])
+            # Strang splitting S(h/2) A(h) S(h/2) per sub-step, with the adjacent half exchange
+            # steps of consecutive sub-steps merged into one full step (same order, half the work).
+            tf, tm = self._exchange(tf, tm, 0.5 * h, *args)
+            for i in range(int(n)):
+                tf = self._advect(tf, courant, tin3[sel])
+                tf, tm = self._exchange(tf, tm, h if i < n - 1 else 0.5 * h, *args)
+            if len(groups) == 1:
+                self.t_metal_c = tm
+            else:
+                self.t_fluid_c[sel], self.t_metal_c[sel] = tf, tm
+        self.substeps_last = int(n_sub.max())
 
         loop_out = self.t_fluid_c[..., -1]
         weight = is_open * oil.volumetric_heat_capacity_j_m3_k(loop_out)
@@ -333,12 +351,17 @@ class AcurexField:
         )
 
     # Sub-step operators ----------------------------------------------------------------------
-    def _exchange(self, tau: float, absorbed_w_m: np.ndarray, q_ht: np.ndarray, tam: np.ndarray) -> None:
-        """Crank–Nicolson step of length ``tau`` for the local (non-advective) terms."""
+    def _exchange(
+        self, tf_all: np.ndarray, tm: np.ndarray, tau: float, absorbed_w_m: np.ndarray, q_ht: np.ndarray, tam: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Crank–Nicolson step of length ``tau`` for the local (non-advective) terms.
+
+        ``tf_all`` (fluid, active then passive cells) is updated in place; the new metal
+        temperatures are returned with it.
+        """
         p = self.params
         na = self._na
-        tf = self.t_fluid_c[..., :na]
-        tm = self.t_metal_c
+        tf = tf_all[..., :na]
         cm = self._c_metal_j_m_k
         cf = oil.volumetric_heat_capacity_j_m3_k(tf) * p.fluid_area_m2
         hx = p.inner_perimeter_m * oil.metal_fluid_coefficient_w_m2_k(tf, q_ht)
@@ -354,16 +377,17 @@ class AcurexField:
         a11 = cm + l + g
         a22 = cf + g
         inv_det = 1.0 / (a11 * a22 - g * g)
-        self.t_metal_c = (a22 * row1 + g * row2) * inv_det
-        self.t_fluid_c[..., :na] = (a11 * row2 + g * row1) * inv_det
+        tm_new = (a22 * row1 + g * row2) * inv_det
+        tf_all[..., :na] = (a11 * row2 + g * row1) * inv_det
         if p.passive_loss_w_m_k > 0:
-            tp = self.t_fluid_c[..., na:]
+            tp = tf_all[..., na:]
             cp = oil.volumetric_heat_capacity_j_m3_k(tp) * p.fluid_area_m2
-            self.t_fluid_c[..., na:] = tam + (tp - tam) * np.exp(-p.passive_loss_w_m_k * tau / cp)
+            tf_all[..., na:] = tam + (tp - tam) * np.exp(-p.passive_loss_w_m_k * tau / cp)
+        return tf_all, tm_new
 
-    def _advect(self, courant: np.ndarray, tin: np.ndarray) -> None:
-        """Flux-limited (van Leer) Lax–Wendroff step of ∂T/∂t + v ∂T/∂x = 0, inflow T = Tin."""
-        t = self.t_fluid_c
+    @staticmethod
+    def _advect(t: np.ndarray, courant: np.ndarray, tin: np.ndarray) -> np.ndarray:
+        """Flux-limited (van Leer) Lax–Wendroff step of ∂T/∂t + v ∂T/∂x = 0, inflow T = Tin (in place)."""
         inlet = np.broadcast_to(tin, t.shape[:-1] + (1,))
         up = np.diff(t, axis=-1, prepend=inlet)  # T_i − T_{i−1}
         down = np.empty_like(t)
@@ -373,6 +397,7 @@ class AcurexField:
         face = t + 0.5 * (1.0 - courant) * slope  # value at face i+1/2
         inflow = np.concatenate([inlet, face[..., :-1]], axis=-1)
         t -= courant * (face - inflow)
+        return t
 
 
 # Steady state of the same equations ----------------------------------------------------------

@@ -1,0 +1,233 @@
+"""Campaigns: expansion, resumption, failure isolation, backends, batched runs (issue 7 item 6)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from workbench.cli import main
+from workbench.experiments import campaign as C
+from workbench.experiments.report import campaign_report
+from workbench.experiments.runner import run_batch, run_scenario, wall_time_columns
+from workbench.experiments.scenarios import SCENARIOS
+from workbench.faults.library import SensorOffset
+
+
+def _tiny_template(tmp_path: Path, minutes: int = 20) -> Path:
+    end = f"12:{minutes:02d}"
+    sc = dataclasses.replace(SCENARIOS["cloudy-day"], name="tiny", start="12:00", end=end,
+                             reference=(("12:00", 250.0), ("12:10", 255.0)))
+    path = tmp_path / "tiny.json"
+    path.write_text(json.dumps(sc.to_dict()))
+    return path
+
+
+def _spec(tmp_path: Path, **over) -> dict:
+    data = {
+        "name": "tiny", "seed": 5, "batch_size": 3,
+        "scenarios": {"random_days": 2, "template": str(_tiny_template(tmp_path))},
+        "faults": {"cases": ["none", "random"], "random_kinds": ["sensor_offset", "actuator_bias"]},
+        "controllers": [{"name": "pi-ff"}, {"label": "pi-ff-soft", "name": "pi-ff", "options": {"kp": 0.3}}],
+    }
+    data.update(over)
+    return data
+
+
+def _stored(out: Path) -> dict[str, tuple[dict, pd.DataFrame]]:
+    res = {}
+    for d in sorted((out / "jobs").iterdir()):
+        r = json.loads((d / C.JOB_RESULT).read_text())
+        s = pd.read_parquet(d / C.JOB_SIGNALS)
+        res[d.name] = (r["metrics"], s.drop(columns=wall_time_columns(s)))
+    return res
+
+
+def _assert_same(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k][0] == b[k][0], k
+        pd.testing.assert_frame_equal(a[k][1], b[k][1], check_exact=True)
+
+
+def test_expansion_is_deterministic_and_paired(tmp_path):
+    spec = C.spec_from_dict(_spec(tmp_path))
+    jobs = C.expand(spec)
+    assert [j["job_id"] for j in jobs] == [j["job_id"] for j in C.expand(C.spec_from_dict(_spec(tmp_path)))]
+    # 2 days x 2 fault entries x 1 seed = 4 cases, each run by both controllers
+    assert len(jobs) == 8
+    by_case: dict[int, list[dict]] = {}
+    for j in jobs:
+        by_case.setdefault(j["case"], []).append(j)
+    for members in by_case.values():
+        assert {m["controller"]["label"] for m in members} == {"pi-ff", "pi-ff-soft"}
+        assert len({json.dumps(m["scenario"], sort_keys=True) for m in members}) == 1
+        assert len({m["seed"] for m in members}) == 1
+    kinds = {j["fault_kind"] for j in jobs}
+    assert "none" in kinds and kinds <= {"none", "sensor_offset", "actuator_bias"}
+
+
+def test_grid_and_random_sweeps(tmp_path):
+    grid = C.spec_from_dict(_spec(tmp_path, controllers=[{"name": "pi-ff", "sweep": {"kp": [0.3, 0.5, 0.7]}}]))
+    jobs = C.expand(grid)
+    assert len(jobs) == 4 * 3
+    assert sorted({j["controller"]["options"]["kp"] for j in jobs}) == [0.3, 0.5, 0.7]
+    rand = C.spec_from_dict(_spec(tmp_path, sampling="random", n_jobs=3,
+                                  controllers=[{"name": "pi-ff", "sweep": {"ti_s": {"log_uniform": [100.0, 400.0]}}}]))
+    jobs = C.expand(rand)
+    assert len(jobs) == 3
+    assert all(100.0 <= j["controller"]["options"]["ti_s"] <= 400.0 for j in jobs)
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"controllers": [{"name": "pid"}]}, "name must be one of"),
+    ({"sampling": "sobol"}, "sampling must be"),
+    ({"faults": {"cases": ["bogus"]}}, "faults.cases"),
+    ({"faults": {"cases": ["random"], "random_kinds": ["meteor"]}}, "random_kinds"),
+    ({"batch_size": 0}, "batch_size"),
+    ({"colour": "red"}, "unknown top-level key"),
+    ({"controllers": [{"name": "pi-ff", "sweep": {"kp": {"uniform": [0.1, 0.9]}}}]}, "need sampling = 'random'"),
+])
+def test_bad_specs_name_the_field(tmp_path, change, message):
+    with pytest.raises(ValueError, match=message):
+        C.spec_from_dict(_spec(tmp_path, **change))
+
+
+def test_batched_runs_equal_one_by_one(tmp_path):
+    """run_batch gives each scenario exactly what run_scenario gives it alone."""
+    base = dataclasses.replace(SCENARIOS["cloudy-day"], start="12:00", end="12:30")
+    scenarios = [
+        base,
+        dataclasses.replace(base, date="2002-08-02", faults=(SensorOffset(signal="t_out_c", offset=8.0,
+                                                                          start_s=12 * 3600 + 600, duration_s=600),)),
+        dataclasses.replace(base, date="2002-06-21", reference=(("12:00", 280.0),)),
+    ]
+    seeds = [1, 2, 3]
+    batch = run_batch(scenarios, ["pi-ff"] * 3, seeds)
+    for sc, seed, b in zip(scenarios, seeds, batch):
+        alone = run_scenario(sc, "pi-ff", seed=seed)
+        cols = wall_time_columns(alone.signals)
+        pd.testing.assert_frame_equal(b.signals.drop(columns=cols), alone.signals.drop(columns=cols), check_exact=True)
+        np.testing.assert_equal(b.metrics, alone.metrics)  # NaN equals NaN here
+
+
+def test_batched_runs_reject_mismatched_lengths():
+    a = dataclasses.replace(SCENARIOS["cloudy-day"], start="12:00", end="12:30")
+    b = dataclasses.replace(a, end="12:45")
+    with pytest.raises(ValueError, match="samples"):
+        run_batch([a, b], ["pi-ff", "pi-ff"], [0, 0])
+
+
+def test_resumption_runs_only_what_is_missing(tmp_path):
+    spec = C.spec_from_dict(_spec(tmp_path))
+    out = tmp_path / "out"
+    first = C.run_campaign(spec, out, workers=1)
+    assert first["ok"] == first["jobs"] == 8 and first["skipped"] == 0
+    before = _stored(out)
+    again = C.run_campaign(spec, out, workers=1)
+    assert again["ran"] == 0 and again["skipped"] == 8
+    victims = sorted(before)[:2]
+    for v in victims:
+        for f in (out / "jobs" / v).iterdir():
+            f.unlink()
+        (out / "jobs" / v).rmdir()
+    resumed = C.run_campaign(spec, out, workers=2)
+    assert resumed["ran"] == 2 and resumed["skipped"] == 6
+    _assert_same(before, _stored(out))
+
+
+def test_a_directory_of_another_campaign_is_refused(tmp_path):
+    out = tmp_path / "out"
+    C.run_campaign(C.spec_from_dict(_spec(tmp_path, faults={"cases": ["none"]})), out, workers=1)
+    with pytest.raises(ValueError, match="another campaign"):
+        C.run_campaign(C.spec_from_dict(_spec(tmp_path, seed=6)), out, workers=1)
+
+
+def test_a_failing_job_is_recorded_and_the_others_finish(tmp_path, monkeypatch):
+    real = C.build_controller
+
+    def build(variant, ts):
+        if variant["label"] == "pi-ff-soft" and variant["options"].get("kp") == 0.3:
+            raise RuntimeError("injected controller failure")
+        return real(variant, ts)
+
+    monkeypatch.setattr(C, "build_controller", build)
+    spec = C.spec_from_dict(_spec(tmp_path))
+    out = tmp_path / "out"
+    counts = C.run_campaign(spec, out, workers=1)  # inline: the monkeypatch reaches the jobs
+    assert counts["failed"] == 4 and counts["ok"] == 4
+    table = C.load_results(out)
+    failed = table[table["status"] == "failed"]
+    assert set(failed["controller"]) == {"pi-ff-soft"}
+    assert failed["error"].str.contains("injected controller failure").all()
+    r = json.loads((out / "jobs" / failed["job_id"].iloc[0] / C.JOB_RESULT).read_text())
+    assert "RuntimeError" in r["traceback"]
+    # the batch that held a failing job was rerun job by job: its healthy members are stored
+    assert (table[table["controller"] == "pi-ff"]["status"] == "ok").all()
+    # a resume retries only the failed ones
+    monkeypatch.setattr(C, "build_controller", real)
+    again = C.run_campaign(spec, out, workers=1)
+    assert again["ran"] == 4 and again["ok"] == 4
+
+
+def test_batching_does_not_change_results(tmp_path):
+    spec = C.spec_from_dict(_spec(tmp_path))
+    C.run_campaign(spec, tmp_path / "batched", workers=1)
+    C.run_campaign(dataclasses.replace(spec, batch_size=1), tmp_path / "single", workers=1)
+    _assert_same(_stored(tmp_path / "batched"), _stored(tmp_path / "single"))
+
+
+def test_local_and_ray_give_the_same_results(tmp_path):
+    pytest.importorskip("ray")
+    spec = C.spec_from_dict(_spec(tmp_path))
+    C.run_campaign(spec, tmp_path / "local", workers=2)
+    C.run_campaign(spec, tmp_path / "ray", backend="ray", workers=2)
+    _assert_same(_stored(tmp_path / "local"), _stored(tmp_path / "ray"))
+
+
+def test_report_percentiles_match_numpy(tmp_path):
+    spec = C.spec_from_dict(_spec(tmp_path, scenarios={"random_days": 5, "template": str(_tiny_template(tmp_path))},
+                                  faults={"cases": ["none"]}, controllers=[{"name": "pi-ff"}]))
+    out = tmp_path / "out"
+    C.run_campaign(spec, out, workers=1)
+    table = C.load_results(out)
+    report = campaign_report(out)
+    (row,) = [r for r in report["table"] if r["fault_kind"] == "all"]
+    iae = table["iae_c_h"].to_numpy()
+    assert row["jobs"] == 5
+    assert row["metrics"]["iae_c_h"]["median"] == pytest.approx(np.median(iae), rel=1e-12)
+    assert row["metrics"]["iae_c_h"]["p5"] == pytest.approx(np.percentile(iae, 5), rel=1e-12)
+    assert row["metrics"]["iae_c_h"]["p95"] == pytest.approx(np.percentile(iae, 95), rel=1e-12)
+    # no run had a sensor fault: the metric has no values rather than a made-up number
+    assert row["metrics"]["sensor_fault_true_mae_c"]["n"] == 0
+
+
+def test_cli_campaign_and_report(tmp_path, capsys):
+    data = _spec(tmp_path, faults={"cases": ["random"], "random_kinds": ["sensor_offset"]},
+                 scenarios={"random_days": 1, "template": str(_tiny_template(tmp_path))},
+                 controllers=[{"name": "pi-ff"}, {"label": "nmpc-oc+diag", "name": "nmpc-oc", "diagnosis": True}])
+    lines = [f'name = "{data["name"]}"', f"seed = {data['seed']}", "[scenarios]", "random_days = 1",
+             f'template = "{data["scenarios"]["template"]}"', "[faults]", 'cases = ["random"]',
+             'random_kinds = ["sensor_offset"]', "[[controllers]]", 'name = "pi-ff"', "[[controllers]]",
+             'label = "nmpc-oc+diag"', 'name = "nmpc-oc"', "diagnosis = true"]
+    spec_path = tmp_path / "tiny.toml"
+    spec_path.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    assert main(["campaign", str(spec_path), "--out", str(out), "--workers", "1", "--no-progress", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["ok"] == 2 and summary["failed_total"] == 0
+    assert main(["campaign-report", str(out), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    labels = {r["controller"] for r in report["table"]}
+    assert labels == {"pi-ff", "nmpc-oc+diag"}
+    diag = next(r for r in report["table"] if r["controller"] == "nmpc-oc+diag" and r["fault_kind"] == "all")
+    assert diag["metrics"]["fault_detected"]["n"] == 1
+    for name in ("report.md", "report.json", "report.png"):
+        assert (out / name).stat().st_size > 0
+    assert main(["campaign-report", str(tmp_path)]) == 2
+    assert "not a campaign directory" in capsys.readouterr().err
+    assert main(["campaign", "no-such-spec", "--out", str(out)]) == 2

@@ -1,0 +1,43 @@
+"""Run metrics on hand-made signal tables with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from workbench.experiments.metrics import compute_metrics
+
+
+def _frame(alarm, faults):
+    n = len(alarm)
+    return pd.DataFrame({
+        "time_s": 15.0 * np.arange(n), "reference_c": 250.0, "t_out_true_c": 248.0, "power_w": 1e5,
+        "flow_total_l_s": 6.0, "ctrl_diag_alarm": np.asarray(alarm, dtype=float), "faults": faults,
+    })
+
+
+def test_tracking_metrics_closed_form():
+    m = compute_metrics(_frame([0] * 8, [""] * 8), 15.0, [])
+    assert m["iae_c_h"] == pytest.approx(2.0 * 8 * 15 / 3600)
+    assert m["rmse_c"] == pytest.approx(2.0)
+    assert m["energy_mwh"] == pytest.approx(1e5 * 8 * 15 / 3.6e9)
+
+
+def test_false_alarms_count_only_before_the_first_fault():
+    # 4 fault-free samples (1 alarmed), then a fault (alarmed), then alarms that outlast it
+    alarm = [0, 1, 0, 0, 1, 1, 1, 1]
+    faults = ["", "", "", "", "sensor_offset:t_out_c", "sensor_offset:t_out_c", "", ""]
+    m = compute_metrics(_frame(alarm, faults), 15.0, [])
+    assert m["false_alarm_fraction"] == pytest.approx(1 / 4)
+    assert m["fault_detected"] == 1.0
+
+
+def test_a_fault_free_run_has_no_detection_figure():
+    m = compute_metrics(_frame([0, 0, 1, 0], [""] * 4), 15.0, [])
+    assert m["false_alarm_fraction"] == pytest.approx(0.25)
+    assert math.isnan(m["fault_detected"])
+    m = compute_metrics(_frame([0, 0, 0, 0], ["", "actuator_bias", "actuator_bias", ""]), 15.0, [])
+    assert m["fault_detected"] == 0.0

@@ -1,0 +1,44 @@
+"""The shipped simulated sets are reproducible from their manifests, and batching does not
+change them (issue 7 item 3): the reference values are the shipped files themselves
+(datasets/acurex-sim, seed 2002; datasets/faultset-sim, seed 2002)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from workbench.diagnosis.faultset import Case, run_case, run_cases
+from workbench.experiments.datasets import make_dataset
+from workbench.experiments.runner import wall_time_columns
+
+DATASETS = Path(__file__).resolve().parents[2] / "datasets"
+
+
+def _without_timing(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame.drop(columns=wall_time_columns(frame)).reset_index(drop=True)
+
+
+def test_batched_identification_days_equal_the_shipped_ones(tmp_path):
+    shipped = DATASETS / "acurex-sim"
+    manifest = json.loads((shipped / "manifest.json").read_text())
+    assert manifest["seed"] == 2002
+    make_dataset(2, manifest["seed"], tmp_path / "ds", batch_size=2)  # the first two days of the same draw
+    for stem in ("day_000", "day_001"):
+        want = _without_timing(pd.read_parquet(shipped / f"{stem}.parquet"))
+        got = _without_timing(pd.read_parquet(tmp_path / "ds" / f"{stem}.parquet"))
+        pd.testing.assert_frame_equal(got, want, check_exact=True)
+
+
+@pytest.mark.parametrize("batched", [True, False])
+def test_fault_cases_equal_the_shipped_rows(batched):
+    shipped = DATASETS / "faultset-sim"
+    manifest = json.loads((shipped / "manifest.json").read_text())
+    cases = [Case(c["case_id"], c["seed"], c["scenario"]) for c in manifest["cases"][:3]]
+    frames = run_cases(cases) if batched else [run_case(c) for c in cases]
+    table = pd.read_parquet(shipped / "faultset.parquet")
+    for case, got in zip(cases, frames):
+        want = table[table["case_id"] == case.case_id].reset_index(drop=True)
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), want, check_exact=True)

@@ -1,0 +1,106 @@
+"""Campaign reports: distributions of run metrics per controller and fault kind.
+
+For every controller label and fault kind (and all kinds together) the report gives, of
+each metric, the median and the 5th and 95th percentiles over the campaign's successful
+jobs (NaNs — e.g. ``sensor_fault_true_mae_c`` of a run without a sensor fault — are left
+out, and ``n`` says how many values remain). It is written beside the jobs as
+``report.json``, ``report.md`` and ``report.png``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from workbench.experiments.campaign import MANIFEST, load_results
+from workbench.io.atomic import atomic_path
+
+#: Metrics reported, with their units, in the order of the tables.
+REPORT_METRICS = {
+    "iae_c_h": "°C·h",
+    "rmse_c": "°C",
+    "max_t_out_c": "°C",
+    "time_above_305_s": "s",
+    "sensor_fault_true_mae_c": "°C",
+    "energy_mwh": "MWh",
+    "false_alarm_fraction": "",
+    "fault_detected": "",
+}
+ALL_KINDS = "all"
+
+
+def _stats(values: pd.Series) -> dict[str, Any]:
+    v = values.to_numpy(dtype=float)
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        return {"n": 0, "median": None, "p5": None, "p95": None}
+    p5, med, p95 = np.percentile(v, [5, 50, 95])
+    return {"n": int(len(v)), "median": float(med), "p5": float(p5), "p95": float(p95)}
+
+
+def campaign_report(out_dir: str | Path) -> dict[str, Any]:
+    """The report of a campaign directory as a dict (see the module docstring)."""
+    out_dir = Path(out_dir)
+    manifest = json.loads((out_dir / MANIFEST).read_text()) if (out_dir / MANIFEST).exists() else {}
+    df = load_results(out_dir)
+    status = df["status"].value_counts().to_dict()
+    ok = df[df["status"] == "ok"]
+    rows = []
+    if len(ok):
+        metrics = [m for m in REPORT_METRICS if m in ok]
+        for label in dict.fromkeys(ok["controller"]):
+            mine = ok[ok["controller"] == label]
+            kinds = [ALL_KINDS] + sorted(set(mine["fault_kind"]))
+            for kind in kinds:
+                part = mine if kind == ALL_KINDS else mine[mine["fault_kind"] == kind]
+                rows.append({"controller": label, "fault_kind": kind, "jobs": int(len(part)),
+                             "metrics": {m: _stats(part[m]) for m in metrics}})
+    failed = df[df["status"] == "failed"]
+    return {
+        "campaign": manifest.get("name"),
+        "jobs": int(len(df)),
+        "status": {k: int(v) for k, v in status.items()},
+        "failed": [{"job_id": r.job_id, "controller": r.controller, "error": r.error} for r in failed.itertuples()],
+        "units": REPORT_METRICS,
+        "table": rows,
+    }
+
+
+def _cell(stat: dict[str, Any]) -> str:
+    if not stat["n"]:
+        return "–"
+    fmt = (lambda x: f"{x:.3g}") if abs(stat["p95"]) < 10 else (lambda x: f"{x:.1f}")
+    return f"{fmt(stat['median'])} [{fmt(stat['p5'])}, {fmt(stat['p95'])}]"
+
+
+def report_markdown(report: dict[str, Any], metrics: tuple[str, ...] | None = None) -> str:
+    """A markdown table: median [p5, p95] of each metric per controller and fault kind."""
+    metrics = metrics or tuple(m for m in REPORT_METRICS if report["table"] and m in report["table"][0]["metrics"])
+    head = ["controller", "faults", "jobs"] + [f"{m} [{REPORT_METRICS[m]}]" if REPORT_METRICS[m] else m for m in metrics]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in report["table"]:
+        cells = [row["controller"], row["fault_kind"], str(row["jobs"])]
+        cells += [_cell(row["metrics"][m]) if m in row["metrics"] else "–" for m in metrics]
+        lines.append("| " + " | ".join(cells) + " |")
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(report["status"].items()))
+    return (f"Campaign `{report['campaign']}`: {report['jobs']} jobs ({counts}). "
+            "Each cell: median [5th, 95th percentile].\n\n" + "\n".join(lines) + "\n")
+
+
+def write_report(out_dir: str | Path) -> dict[str, Any]:
+    """Compute the report and write report.json, report.md and report.png into ``out_dir``."""
+    from workbench.io.plots import plot_campaign
+
+    out_dir = Path(out_dir)
+    report = campaign_report(out_dir)
+    with atomic_path(out_dir / "report.json") as tmp:
+        tmp.write_text(json.dumps(report, indent=1) + "\n")
+    with atomic_path(out_dir / "report.md") as tmp:
+        tmp.write_text(report_markdown(report))
+    if report["table"]:
+        plot_campaign(report, out_dir / "report.png")
+    return report

@@ -1,7 +1,9 @@
 """Benchmark: MPC solve times, closed-loop sample time, and the controller comparison (issue 5).
 
-1. CVXPY re-solve wall time against Clarabel's own solve time, per MPC solve, over a
-   closed-loop nmpc-oc run of paper-5.2 (target: total ≤ 2 × Clarabel's);
+1. re-solve wall time against Clarabel's own solve time, per MPC solve, over the problems
+   of a closed-loop nmpc-oc run of paper-5.2 (target: total ≤ 2 × Clarabel's), both ways:
+   the controller's compiled re-solve (CVXPY's parameter map + Clarabel) and CVXPY's
+   ``problem.solve``, on the same recorded problems;
 2. wall time of one full closed-loop sample (plant PDE, sensors, dual UKF, linearisation,
    MPC), median over the same run (target ≤ 5 ms);
 3. pi-ff, nmpc-fixed, nmpc, nmpc-oc on paper-5.2 and cloudy-day, same day and seed: the
@@ -19,6 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
+from workbench.control.mpc import MPC, MPCConfig  # noqa: E402
 from workbench.control.registry import make_controller  # noqa: E402
 from workbench.experiments.runner import run_scenario  # noqa: E402
 from workbench.experiments.scenarios import SCENARIOS  # noqa: E402
@@ -27,13 +30,44 @@ CONTROLLERS = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc")
 KEYS = ("iae_c_h", "rmse_c", "settled_mae_c", "max_t_out_c", "time_above_305_s", "energy_mwh", "flow_total_variation_l_s")
 
 
+def resolve_timing(problems: list[tuple]) -> dict:
+    """Median re-solve and Clarabel times [ms] of the same problems, compiled and problem.solve."""
+    out = {}
+    for mode in ("compiled", "cvxpy"):
+        mpc = MPC(MPCConfig(resolve=mode))
+        total, solver, moves = [], [], []
+        for args in problems:
+            r = mpc.solve(*args)
+            total.append(r.solve_time_s * 1e3)
+            solver.append(r.solver_time_s * 1e3)
+            moves.append(r.u)
+        total, solver = np.array(total), np.array(solver)
+        out[mode] = {"resolve_ms_median": float(np.median(total)), "clarabel_ms_median": float(np.median(solver)),
+                     "resolve_over_clarabel_median": float(np.median(total / solver)), "failures": mpc.failures}
+        out[mode]["_moves"] = moves
+    out["max_abs_input_difference_l_s"] = float(np.max(np.abs(np.subtract(out["compiled"].pop("_moves"),
+                                                                           out["cvxpy"].pop("_moves")))))
+    out["problems"] = len(problems)
+    return out
+
+
 def main() -> None:
     out: dict = {"benchmark": "mpc"}
+    recorded: list[tuple] = []
     comparison = {}
     for name in ("paper-5.2", "cloudy-day"):
         rows = {}
         for ctrl in CONTROLLERS:
-            r = run_scenario(SCENARIOS[name], make_controller(ctrl), seed=0)
+            controller = make_controller(ctrl)
+            if name == "paper-5.2" and ctrl == "nmpc-oc":
+                solve = controller.mpc.solve
+
+                def recording(lin, x0, target, u_prev, solve=solve):
+                    recorded.append((lin, np.array(x0, dtype=float), target, u_prev))
+                    return solve(lin, x0, target, u_prev)
+
+                controller.mpc.solve = recording
+            r = run_scenario(SCENARIOS[name], controller, seed=0)
             row = {k: r.metrics[k] for k in KEYS}
             s = r.signals
             row["sample_wall_ms_median"] = float(np.median(s["sample_wall_ms"]))
@@ -52,10 +86,11 @@ def main() -> None:
     out["comparison"] = comparison
     oc = comparison["paper-5.2"]["nmpc-oc"]
     out["paper_5_2_nmpc_oc_timing"] = {
-        "cvxpy_resolve_ms_median": oc["solve_ms_median"],
+        "resolve_ms_median": oc["solve_ms_median"],
         "clarabel_solve_ms_median": oc["clarabel_ms_median"],
         "resolve_over_clarabel_median": oc["solve_over_clarabel_median"],
         "closed_loop_sample_ms_median": oc["sample_wall_ms_median"],
+        "same_problems": resolve_timing(recorded),
     }
     print(json.dumps(out, indent=2))
 

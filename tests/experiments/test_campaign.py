@@ -206,17 +206,17 @@ def test_report_percentiles_match_numpy(tmp_path):
     assert row["metrics"]["sensor_fault_true_mae_c"]["n"] == 0
 
 
-def test_cli_campaign_and_report(tmp_path, capsys):
-    data = _spec(tmp_path, faults={"cases": ["random"], "random_kinds": ["sensor_offset"]},
-                 scenarios={"random_days": 1, "template": str(_tiny_template(tmp_path))},
-                 controllers=[{"name": "pi-ff"}, {"label": "nmpc-oc+diag", "name": "nmpc-oc", "diagnosis": True}])
+def test_cli_campaign_and_report(tmp_path, capsys, monkeypatch):
+    data = _spec(tmp_path)
+    # the template is named relative to the spec's folder, not the working directory
     lines = [f'name = "{data["name"]}"', f"seed = {data['seed']}", "[scenarios]", "random_days = 1",
-             f'template = "{data["scenarios"]["template"]}"', "[faults]", 'cases = ["random"]',
+             'template = "tiny.json"', "[faults]", 'cases = ["random"]',
              'random_kinds = ["sensor_offset"]', "[[controllers]]", 'name = "pi-ff"', "[[controllers]]",
              'label = "nmpc-oc+diag"', 'name = "nmpc-oc"', "diagnosis = true"]
     spec_path = tmp_path / "tiny.toml"
     spec_path.write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"
+    monkeypatch.chdir(tmp_path.parent)
     assert main(["campaign", str(spec_path), "--out", str(out), "--workers", "1", "--no-progress", "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["ok"] == 2 and summary["failed_total"] == 0

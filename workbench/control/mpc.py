@@ -14,7 +14,11 @@ and the MPC solves, each sample,
 The output bounds are softened by the slack s with heavy penalties, so every problem is
 feasible. F, G, r and u(k−1) are CVXPY Parameters: the problem is DPP (``is_dpp()``), so
 CVXPY canonicalises it once and each re-solve only maps parameter values to Clarabel's data.
-On a solver failure the previous input is held and the result flagged.
+By default (``resolve="compiled"``) that map is CVXPY's own, extracted once
+(:class:`~workbench.control.resolve.CompiledClarabel`), and Clarabel is called directly:
+the same solution as ``problem.solve(solver=cp.CLARABEL)`` (``resolve="cvxpy"``) at a
+fraction of its overhead. On a solver failure the previous input is held and the result
+flagged.
 """
 
 from __future__ import annotations
@@ -26,9 +30,12 @@ import cvxpy as cp
 import numpy as np
 
 from workbench.control.linearize import LinearModel
+from workbench.control.resolve import CompiledClarabel
 from workbench.validation import require_positive
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+#: How each sample's problem is re-solved: CVXPY's compiled map + Clarabel, or problem.solve.
+RESOLVE_MODES = ("compiled", "cvxpy")
 
 
 @dataclass(frozen=True)
@@ -55,6 +62,9 @@ class MPCConfig:
         Soft outlet temperature bounds [°C]; y_max below the oil's 305 °C limit.
     slack_linear, slack_quadratic : float
         Penalties ρ₁ [1/°C] and ρ₂ [1/°C²] of the output-bound slack.
+    resolve : str
+        ``"compiled"`` (CVXPY's compiled parameter map, then Clarabel directly; default) or
+        ``"cvxpy"`` (``problem.solve`` every sample); the same solution either way.
     """
 
     horizon_p: int = 10
@@ -69,6 +79,7 @@ class MPCConfig:
     y_max_c: float = 298.0
     slack_linear: float = 1e4
     slack_quadratic: float = 1e3
+    resolve: str = "compiled"
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon_p, int) and self.horizon_p >= 1):
@@ -78,6 +89,8 @@ class MPCConfig:
         require_positive(self, "q", "r", "s", "slack_linear", "slack_quadratic", "du_max_l_s", allow_zero=True)
         if not self.u_min_l_s < self.u_max_l_s:
             raise ValueError(f"MPCConfig.u_min_l_s ({self.u_min_l_s}) must be below u_max_l_s ({self.u_max_l_s})")
+        if self.resolve not in RESOLVE_MODES:
+            raise ValueError(f"MPCConfig.resolve must be one of {list(RESOLVE_MODES)}, got {self.resolve!r}")
         if not self.y_min_c < self.y_max_c:
             raise ValueError(f"MPCConfig.y_min_c ({self.y_min_c}) must be below y_max_c ({self.y_max_c})")
 
@@ -93,9 +106,9 @@ class MPCResult:
     y_pred : (P,) predicted outputs [°C].
     status : str, CVXPY status.
     ok : bool, the solver succeeded (else ``u`` is the held previous input).
-    solve_time_s : float, wall time of ``problem.solve`` (CVXPY + Clarabel).
+    solve_time_s : float, wall time of the whole re-solve (parameter map + Clarabel + unpacking).
     solver_time_s : float, Clarabel's own solve time.
-    slack_max : float, largest output-bound violation predicted [°C].
+    slack_max : float, largest output-bound violation predicted [°C] (the optimal slack).
     """
 
     u: float
@@ -167,6 +180,10 @@ class MPC:
         if not self.problem.is_dpp():  # pragma: no cover - structural guarantee
             raise RuntimeError("the MPC problem is not DPP")
         self.failures = 0
+        self.compiled: CompiledClarabel | None = None
+        if c.resolve == "compiled":
+            self.F.value, self.G.value, self.r.value, self.u_prev.value = np.zeros(p), np.zeros((p, m)), np.zeros(p), 0.0
+            self.compiled = CompiledClarabel(self.problem, [self.F, self.G, self.r, self.u_prev], [self.U])
 
     def solve(self, lin: LinearModel, x0: np.ndarray, reference_c: np.ndarray | float, u_prev_l_s: float) -> MPCResult:
         """Optimal input for state ``x0``, reference (scalar or (P,)) and the previous input."""
@@ -177,24 +194,32 @@ class MPC:
         u_prev = min(max(float(u_prev_l_s), c.u_min_l_s), c.u_max_l_s)
         if not (np.all(np.isfinite(F)) and np.all(np.isfinite(G)) and np.all(np.isfinite(ref))):
             return self._hold(u_prev, F, G, "non-finite problem data")
-        self.F.value, self.G.value, self.r.value, self.u_prev.value = F, G, np.array(ref), u_prev
         t0 = time.perf_counter()
-        try:
-            self.problem.solve(solver=cp.CLARABEL)
-            status = self.problem.status
-        except cp.error.SolverError as exc:
-            status = f"solver error: {exc}"
+        if self.compiled is not None:
+            sol = self.compiled.solve(F, G, ref, u_prev)
+            status, u_value, solver_time = sol.status, sol.values["U"], sol.solver_time_s
+        else:
+            self.F.value, self.G.value, self.r.value, self.u_prev.value = F, G, np.array(ref), u_prev
+            try:
+                self.problem.solve(solver=cp.CLARABEL)
+                status = self.problem.status
+            except cp.error.SolverError as exc:
+                status = f"solver error: {exc}"
+            u_value = self.U.value
+            stats = self.problem.solver_stats if status in OK_STATUSES else None
+            solver_time = float(stats.solve_time or 0.0) if stats is not None else 0.0
         wall = time.perf_counter() - t0
-        if status not in OK_STATUSES or self.U.value is None:
+        if status not in OK_STATUSES or u_value is None:
             result = self._hold(u_prev, F, G, str(status))
             result.solve_time_s = wall
             return result
-        moves = np.clip(np.asarray(self.U.value, dtype=float), c.u_min_l_s, c.u_max_l_s)
-        stats = self.problem.solver_stats
+        moves = np.clip(np.asarray(u_value, dtype=float).reshape(m), c.u_min_l_s, c.u_max_l_s)
+        y_pred = F + G @ moves
+        # the optimal slack is the predicted bound violation (it is penalised, so no larger)
+        slack = np.maximum(0.0, np.maximum(y_pred - c.y_max_c, c.y_min_c - y_pred))
         return MPCResult(
-            u=float(moves[0]), moves=moves, y_pred=F + G @ moves, status=str(status), ok=True,
-            solve_time_s=wall, solver_time_s=float(stats.solve_time or 0.0),
-            slack_max=float(np.max(self.slack.value)) if self.slack.value is not None else 0.0,
+            u=float(moves[0]), moves=moves, y_pred=y_pred, status=str(status), ok=True,
+            solve_time_s=wall, solver_time_s=solver_time, slack_max=float(slack.max()),
         )
 
     def _hold(self, u_prev: float, F: np.ndarray, G: np.ndarray, status: str) -> MPCResult:

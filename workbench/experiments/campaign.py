@@ -237,10 +237,26 @@ class CampaignSpec:
             raise ValueError(f"batch_size must be an integer >= 1, got {self.batch_size!r}")
 
 
-def spec_from_dict(data: dict[str, Any]) -> CampaignSpec:
-    """Build a spec from the TOML structure; unknown keys are errors naming the section."""
+def _resolve(name: str, base_dir: Path | None) -> str:
+    """A scenario file named relative to the spec's folder, as users write them."""
+    if base_dir is not None and name.endswith(".json") and not Path(name).is_absolute() and (base_dir / name).exists():
+        return str(base_dir / name)
+    return name
+
+
+def spec_from_dict(data: dict[str, Any], base_dir: str | Path | None = None) -> CampaignSpec:
+    """Build a spec from the TOML structure; unknown keys are errors naming the section.
+
+    Scenario files (``.json``) are looked up relative to ``base_dir`` (the spec's folder)
+    first, then to the working directory.
+    """
+    base = Path(base_dir) if base_dir is not None else None
     d = json.loads(json.dumps(data))  # a deep copy we may consume
     scen = d.pop("scenarios", {})
+    if "template" in scen:
+        scen["template"] = _resolve(str(scen["template"]), base)
+    if "names" in scen:
+        scen["names"] = [_resolve(str(n), base) for n in scen["names"]]
     faults = d.pop("faults", {})
     ctrls = d.pop("controllers", [])
     if not isinstance(ctrls, list):
@@ -292,7 +308,7 @@ def load_spec(name_or_path: str | Path) -> tuple[CampaignSpec, dict[str, Any]]:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML ({exc})") from exc
-    return spec_from_dict(data), data
+    return spec_from_dict(data, base_dir=path.parent), data
 
 
 # Expansion ----------------------------------------------------------------------------------

@@ -100,3 +100,57 @@ def test_every_paper_fault_raises_an_alarm_in_its_window():
     # and a quiet start: no alarm in the fault-free half hour before the first fault
     quiet = s["time_s"] < scenario.faults[0].start_s
     assert not s["ctrl_diag_alarm"][quiet].any()
+
+
+class _Hold:
+    """A controller that holds the flow: the supervisor's decisions alone are under test."""
+
+    name = "hold"
+
+    def step(self, observation, reference_c):
+        from workbench.control.base import ControlAction
+
+        return ControlAction(0.6, {})
+
+
+def _feed(supervisor, outlet_c):
+    """Outlet readings at constant sun, inlet, ambient and flow; the isolated classes."""
+    from workbench.control.base import Observation
+
+    out = []
+    for k, t_out in enumerate(outlet_c):
+        obs = Observation(time_s=43200.0 + 15.0 * k, t_out_c=float(t_out), t_in_c=170.0, irradiance_w_m2=850.0,
+                          t_amb_c=25.0, flow_l_s=6.0)
+        supervisor.step(obs, 250.0)
+        out.append(supervisor.diagnosis.fault_class)
+    return out
+
+
+@pytest.mark.parametrize("trend_c, isolated", [(5.0, False), (0.0, True)])
+def test_a_fast_real_rise_is_not_taken_for_a_sensor_step(trend_c, isolated):
+    """A rise that accelerates (1, 2, ... 7 °C per sample, as under an oscillating closed
+    loop) is physics; without the trend test it passes for an outlet sensor step."""
+    from workbench.diagnosis.supervisor import SupervisorConfig
+
+    rise = 250.0 + np.concatenate([np.zeros(20), np.cumsum(np.arange(1.0, 8.0)), np.full(5, 28.0)])
+    classes = _feed(Supervisor(_Hold(), config=SupervisorConfig(outlet_trend_c=trend_c)), rise)
+    assert ("sensor_offset:t_out_c" in classes) is isolated
+
+
+def test_a_sensor_step_out_of_a_steady_trend_is_isolated():
+    step = 250.0 + np.concatenate([np.zeros(20), np.full(6, 10.0)])
+    classes = _feed(Supervisor(_Hold()), step)
+    assert classes[20] == "sensor_offset:t_out_c"
+    assert set(classes[:20]) == {"none"}
+
+
+@pytest.mark.parametrize("gate_c, grows", [(3.0, False), (float("inf"), True)])
+def test_fast_outlet_transients_pause_the_energy_cusum(gate_c, grows):
+    from workbench.diagnosis.supervisor import SupervisorConfig
+
+    ramp = 250.0 + np.concatenate([np.zeros(20), 4.0 * np.arange(1, 11), np.full(3, 40.0)])
+    sup = Supervisor(_Hold(), config=SupervisorConfig(transient_step_c=gate_c, outlet_trend_c=5.0))
+    _feed(sup, ramp[:21])
+    before = sup.cusum["energy"].statistic
+    _feed(sup, ramp[21:30])
+    assert (sup.cusum["energy"].statistic > before + 1.0) is grows

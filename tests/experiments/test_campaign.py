@@ -231,3 +231,29 @@ def test_cli_campaign_and_report(tmp_path, capsys, monkeypatch):
     assert main(["campaign-report", str(tmp_path)]) == 2
     assert "not a campaign directory" in capsys.readouterr().err
     assert main(["campaign", "no-such-spec", "--out", str(out)]) == 2
+
+
+def test_supervisor_settings_reach_the_supervisor():
+    from workbench.diagnosis.supervisor import Supervisor
+
+    ctrl = C.build_controller({"label": "d", "name": "pi-ff", "diagnosis": True,
+                               "options": {"supervisor.energy.threshold": 50.0, "supervisor.transient_step_c": 3.0}}, 15.0)
+    assert isinstance(ctrl, Supervisor)
+    assert ctrl.config.energy.threshold == 50.0 and ctrl.config.transient_step_c == 3.0
+    with pytest.raises(ValueError, match="need diagnosis = true"):
+        C.build_controller({"label": "d", "name": "pi-ff", "options": {"supervisor.transient_step_c": 3.0}}, 15.0)
+    with pytest.raises(ValueError, match="unknown supervisor setting"):
+        C.build_controller({"label": "d", "name": "pi-ff", "diagnosis": True, "options": {"supervisor.gain": 1.0}}, 15.0)
+    with pytest.raises(ValueError, match="CUSUM field"):
+        C.build_controller({"label": "d", "name": "pi-ff", "diagnosis": True, "options": {"supervisor.energy": 1.0}}, 15.0)
+    with pytest.raises(ValueError, match="unknown pi-ff setting"):
+        C.build_controller({"label": "d", "name": "pi-ff", "options": {"kq": 1.0}}, 15.0)
+
+
+def test_report_names_swept_variants(tmp_path):
+    spec = C.spec_from_dict(_spec(tmp_path, scenarios={"random_days": 1, "template": str(_tiny_template(tmp_path))},
+                                  faults={"cases": ["none"]},
+                                  controllers=[{"name": "pi-ff", "options": {"ti_s": 250.0}, "sweep": {"kp": [0.3, 0.6]}}]))
+    C.run_campaign(spec, tmp_path / "out", workers=1)
+    names = {r["controller"] for r in campaign_report(tmp_path / "out")["table"]}
+    assert names == {"pi-ff [kp=0.3]", "pi-ff [kp=0.6]"}

@@ -8,7 +8,8 @@ Each sample, before the controller sees the readings:
 2. **residuals** — :class:`~workbench.diagnosis.residuals.ResidualGenerator` on the corrected
    readings;
 3. **outlet sensor** — a one-sample change of the reading of over ``outlet_jump_min_c`` °C
-   that also exceeds the model's predicted change by as much, with an innovation beyond ``outlet_jump_sigma``
+   that also exceeds the model's predicted change and the reading's own previous change
+   by as much (a step out of the trend, not a fast real rise), with an innovation beyond ``outlet_jump_sigma``
    standard deviations and an independent energy-balance residual of the same sign, is a
    sensor step; the excess (the model's estimate of the step) is added to the bias, and the
    controller controls on reading − bias;
@@ -49,6 +50,11 @@ class SupervisorConfig:
         Inlet step per sample taken as a sensor fault [°C].
     outlet_jump_sigma, outlet_jump_min_c : float
         Outlet step: innovation in predicted standard deviations, and in °C.
+    outlet_trend_c : float
+        An outlet step must also differ from the reading's previous one-sample change by
+        this much [°C] (0 disables): a sensor steps out of the trend, while a fast real rise
+        under the closed loop (measured on random cloudy days with nmpc-oc) changes by
+        similar amounts sample after sample.
     bias_clear_c : float
         |bias| below which a sensor counts as healthy again [°C].
     confirm_samples, confirm_sigma : int, float
@@ -60,6 +66,15 @@ class SupervisorConfig:
         the slow-fault CUSUMs of the energy-balance and innovation residuals for
         ``cloud_hold_samples`` samples: the models' transient errors after a cloud edge are
         expected, not a fault (the price: slow faults that start under clouds are found later).
+    transient_step_c : float
+        Likewise, a change of the (corrected) outlet reading beyond this in one sample [°C]
+        pauses them: the lumped energy balance has no transport delay, so it is wrong
+        during fast closed-loop transients (set to inf to disable).
+
+    The defaults of ``transient_step_c``, ``outlet_trend_c`` and the energy threshold were
+    chosen with the campaign ``diagnosis-tuning`` (16 random cloudy days, fault-free and
+    with slow faults, nmpc-oc): they cut the false alarms before any fault without losing
+    a detection there; ``workbench campaign diagnosis-tuning`` reruns the comparison.
     energy, innovation, flow : CusumConfig
         CUSUMs of the energy-balance [°C], normalised innovation [-] and flow [l/s] residuals.
         The neural model's innovation is biased under passing clouds (measured on cloudy-day
@@ -70,12 +85,14 @@ class SupervisorConfig:
     inlet_jump_c: float = 4.0
     outlet_jump_sigma: float = 3.0
     outlet_jump_min_c: float = 5.0
+    outlet_trend_c: float = 5.0
     bias_clear_c: float = 1.5
     confirm_samples: int = 4
     confirm_sigma: float = 3.0
     cloud_step_w_m2: float = 40.0
     cloud_hold_samples: int = 12
-    energy: CusumConfig = CusumConfig(sigma=3.0, drift=1.5, threshold=30.0)
+    transient_step_c: float = 3.0
+    energy: CusumConfig = CusumConfig(sigma=3.0, drift=1.5, threshold=50.0)
     innovation: CusumConfig = CusumConfig(sigma=2.0, drift=1.5, threshold=200.0)
     flow: CusumConfig = CusumConfig(sigma=0.05, drift=2.0, threshold=15.0)
 
@@ -106,6 +123,7 @@ class Supervisor:
         self.diagnosis = Diagnosis()
         self._t_in_prev = float("nan")
         self._t_out_prev = float("nan")
+        self._change_prev = 0.0
         self._pending = 0
         self._bias_before = 0.0
         self._irr_prev = float("nan")
@@ -149,7 +167,8 @@ class Supervisor:
                 self._pending -= 1
         change = corrected.t_out_c - self._t_out_prev
         jump = change - (self.generator.y_pred_c - self.generator.y_prev_c)
-        if ("inlet step" not in d.events and abs(res["innovation"]) > c.outlet_jump_sigma
+        out_of_trend = not math.isfinite(change) or abs(change - self._change_prev) > c.outlet_trend_c
+        if ("inlet step" not in d.events and abs(res["innovation"]) > c.outlet_jump_sigma and out_of_trend
                 and abs(change) > c.outlet_jump_min_c and abs(jump) > c.outlet_jump_min_c and res["energy_balance_c"] * jump > 0
                 and res["innovation"] * jump > 0):
             self._bias_before = d.bias_t_out_c
@@ -161,6 +180,8 @@ class Supervisor:
                 d.events.append("outlet cleared")
             corrected = replace(corrected, t_out_c=observation.t_out_c - d.bias_t_out_c)
         if math.isfinite(corrected.t_out_c):
+            # the trend the next sample is judged against: the corrected reading's own change
+            self._change_prev = corrected.t_out_c - self._t_out_prev if math.isfinite(self._t_out_prev) else 0.0
             self._t_out_prev = corrected.t_out_c
         # 5. slow faults (not fed with the samples of a sensor step, nor just after a cloud edge)
         irr = observation.irradiance_w_m2
@@ -168,6 +189,8 @@ class Supervisor:
             self._cloud_hold = c.cloud_hold_samples
         if math.isfinite(irr):
             self._irr_prev = irr
+        if not d.events and math.isfinite(change) and abs(change) > c.transient_step_c:
+            self._cloud_hold = c.cloud_hold_samples
         model_residuals_valid = not d.events and self._cloud_hold == 0
         self._cloud_hold = max(0, self._cloud_hold - 1)
         if model_residuals_valid:

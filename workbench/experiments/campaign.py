@@ -131,7 +131,9 @@ class ControllerVariant:
         Wrap it in the fault-diagnosing supervisor.
     options : dict
         Settings: for ``pi-ff`` fields of PIFeedforwardConfig; for the neural MPCs
-        ``checkpoint``, ``mpc.<field>`` (MPCConfig) and dual-UKF fields (``p_ww0``, ``mu``, ...).
+        ``checkpoint``, ``mpc.<field>`` (MPCConfig) and dual-UKF fields (``p_ww0``, ``mu``, ...);
+        with diagnosis, ``supervisor.<field>`` or ``supervisor.<cusum>.<field>``
+        (SupervisorConfig, e.g. ``supervisor.energy.threshold``).
     sweep : dict
         Option name → list of values (grid, or choices when sampling at random), or
         ``{uniform = [a, b]}`` / ``{log_uniform = [a, b]}`` (random sampling only).
@@ -390,10 +392,48 @@ def expand(spec: CampaignSpec) -> list[dict[str, Any]]:
 
 
 # Running one job ----------------------------------------------------------------------------
+def supervisor_config(options: dict[str, Any], label: str) -> Any:
+    """SupervisorConfig from ``supervisor.<field>`` / ``supervisor.<cusum>.<field>`` options."""
+    from workbench.diagnosis.detectors import CusumConfig
+    from workbench.diagnosis.supervisor import SupervisorConfig
+
+    config = SupervisorConfig()
+    for key, value in options.items():
+        path = key.split(".")[1:]
+        known = {f.name for f in fields(SupervisorConfig)}
+        if not path or path[0] not in known:
+            raise ValueError(f"controllers[{label!r}].options: unknown supervisor setting {key!r}; known: "
+                             f"supervisor.{sorted(known)}")
+        current = getattr(config, path[0])
+        if isinstance(current, CusumConfig):
+            cknown = {f.name for f in fields(CusumConfig)}
+            if len(path) != 2 or path[1] not in cknown:
+                raise ValueError(f"controllers[{label!r}].options: {key!r} needs a CUSUM field: "
+                                 f"supervisor.{path[0]}.{sorted(cknown)}")
+            value = replace(current, **{path[1]: value})
+        elif len(path) != 1:
+            raise ValueError(f"controllers[{label!r}].options: unknown supervisor setting {key!r}")
+        config = replace(config, **{path[0]: value})
+    return config
+
+
 def build_controller(variant: dict[str, Any], sample_time_s: float) -> Controller:
-    """The controller of a job's ``controller`` entry (options validated, errors name them)."""
+    """The controller of a job's ``controller`` entry, wrapped in the diagnosing supervisor
+    when ``diagnosis`` is set (options validated; errors name them)."""
     name, options = variant["name"], dict(variant.get("options", {}))
     label = variant.get("label", name)
+    sup_options = {k: options.pop(k) for k in list(options) if k.startswith("supervisor.")}
+    if sup_options and not variant.get("diagnosis"):
+        raise ValueError(f"controllers[{label!r}].options: supervisor settings need diagnosis = true")
+    ctrl = _plain_controller(name, options, label, sample_time_s)
+    if variant.get("diagnosis"):
+        from workbench.diagnosis.supervisor import Supervisor
+
+        ctrl = Supervisor(ctrl, config=supervisor_config(sup_options, label))
+    return ctrl
+
+
+def _plain_controller(name: str, options: dict[str, Any], label: str, sample_time_s: float) -> Controller:
     if name == "pi-ff":
         from workbench.control.baselines import PIFeedforward, PIFeedforwardConfig
 
@@ -415,7 +455,7 @@ def build_controller(variant: dict[str, Any], sample_time_s: float) -> Controlle
     fknown = {f.name for f in fields(DualUKFConfig)}
     if set(options) - fknown:
         raise ValueError(f"controllers[{label!r}].options: unknown setting(s) {sorted(set(options) - fknown)}; "
-                         f"known: checkpoint, mpc.<field>, {sorted(fknown)}")
+                         f"known: checkpoint, mpc.<field>, supervisor.<field>, {sorted(fknown)}")
     mpc = MPCConfig(**mpc_fields) if mpc_fields else None
     return make_controller(name, sample_time_s, checkpoint=checkpoint, mpc=mpc, **options)
 
@@ -468,8 +508,7 @@ def run_jobs(jobs: Sequence[dict[str, Any]], keep_signals: bool = True) -> list[
         try:
             scenarios = [Scenario.from_dict(j["scenario"]) for j in jobs]
             ctrls = [build_controller(j["controller"], sc.sample_time_s) for j, sc in zip(jobs, scenarios)]
-            runs = run_batch(scenarios, ctrls, [j["seed"] for j in jobs],
-                             diagnosis=[j["controller"]["diagnosis"] for j in jobs])
+            runs = run_batch(scenarios, ctrls, [j["seed"] for j in jobs])
         except Exception:  # noqa: BLE001 - isolate the failure below
             return [o for j in jobs for o in run_jobs([j], keep_signals)]
         wall = (time.perf_counter() - started) / len(jobs)
@@ -479,7 +518,7 @@ def run_jobs(jobs: Sequence[dict[str, Any]], keep_signals: bool = True) -> list[
     try:
         scenario = Scenario.from_dict(job["scenario"])
         ctrl = build_controller(job["controller"], scenario.sample_time_s)
-        run = run_batch([scenario], [ctrl], [job["seed"]], diagnosis=[job["controller"]["diagnosis"]])[0]
+        run = run_batch([scenario], [ctrl], [job["seed"]])[0]
     except Exception as exc:  # noqa: BLE001 - a failed job is recorded, not raised
         return [_failure(job, exc, time.perf_counter() - started)]
     return [_outcome(job, run, time.perf_counter() - started, keep_signals)]

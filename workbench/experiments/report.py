@@ -42,13 +42,36 @@ def _stats(values: pd.Series) -> dict[str, Any]:
     return {"n": int(len(v)), "median": float(med), "p5": float(p5), "p95": float(p95)}
 
 
+def _with_variant_names(ok: pd.DataFrame) -> pd.DataFrame:
+    """Name each controller variant: its label, plus the swept settings when a label has several."""
+    ok = ok.copy()
+    names = []
+    for label, opts in zip(ok["controller"], ok["options"]):
+        names.append((label, opts))
+    varying: dict[str, set[str]] = {}
+    for label in set(ok["controller"]):
+        sets = [json.loads(o) for o in set(ok.loc[ok["controller"] == label, "options"])]
+        keys = {k for d in sets for k in d}
+        varying[label] = {k for k in keys if len({json.dumps(d.get(k)) for d in sets}) > 1}
+
+    def name(label: str, opts: str) -> str:
+        keys = sorted(varying[label])
+        if not keys:
+            return label
+        d = json.loads(opts)
+        return f"{label} [" + ", ".join(f"{k}={d.get(k)}" for k in keys) + "]"
+
+    ok["controller"] = [name(label, o) for label, o in names]
+    return ok
+
+
 def campaign_report(out_dir: str | Path) -> dict[str, Any]:
     """The report of a campaign directory as a dict (see the module docstring)."""
     out_dir = Path(out_dir)
     manifest = json.loads((out_dir / MANIFEST).read_text()) if (out_dir / MANIFEST).exists() else {}
     df = load_results(out_dir)
     status = df["status"].value_counts().to_dict()
-    ok = df[df["status"] == "ok"]
+    ok = _with_variant_names(df[df["status"] == "ok"])
     rows = []
     if len(ok):
         metrics = [m for m in REPORT_METRICS if m in ok]
@@ -91,6 +114,24 @@ def report_markdown(report: dict[str, Any], metrics: tuple[str, ...] | None = No
             "Each cell: median [5th, 95th percentile].\n\n" + "\n".join(lines) + "\n")
 
 
+def pivot_markdown(report: dict[str, Any], metric: str) -> str:
+    """Medians of one metric: a row per fault kind, a column per controller (paired cases)."""
+    labels = list(dict.fromkeys(r["controller"] for r in report["table"]))
+    kinds = list(dict.fromkeys(r["fault_kind"] for r in report["table"]))
+    cell = {(r["fault_kind"], r["controller"]): r for r in report["table"]}
+    unit = REPORT_METRICS.get(metric, "")
+    lines = [f"| faults (jobs) | {' | '.join(labels)} |", "|" + "---|" * (len(labels) + 1)]
+    for kind in kinds:
+        rows = [cell.get((kind, label)) for label in labels]
+        jobs = max((r["jobs"] for r in rows if r), default=0)
+        vals = []
+        for r in rows:
+            stat = r["metrics"].get(metric) if r else None
+            vals.append(f"{stat['median']:.3g}" if stat and stat["n"] else "–")
+        lines.append(f"| {kind} ({jobs}) | " + " | ".join(vals) + " |")
+    return f"Median {metric}{f' [{unit}]' if unit else ''}:\n\n" + "\n".join(lines) + "\n"
+
+
 def write_report(out_dir: str | Path) -> dict[str, Any]:
     """Compute the report and write report.json, report.md and report.png into ``out_dir``."""
     from workbench.io.plots import plot_campaign
@@ -100,7 +141,9 @@ def write_report(out_dir: str | Path) -> dict[str, Any]:
     with atomic_path(out_dir / "report.json") as tmp:
         tmp.write_text(json.dumps(report, indent=1) + "\n")
     with atomic_path(out_dir / "report.md") as tmp:
-        tmp.write_text(report_markdown(report))
+        pivots = [pivot_markdown(report, m) for m in ("iae_c_h", "max_t_out_c", "sensor_fault_true_mae_c")
+                  if report["table"] and m in report["table"][0]["metrics"]]
+        tmp.write_text("\n".join([report_markdown(report), *pivots]))
     if report["table"]:
         plot_campaign(report, out_dir / "report.png")
     return report

@@ -149,7 +149,7 @@ def plot_campaign(report: dict, path: str | Path,
     metrics = [m for m in metrics if rows and m in rows[0]["metrics"]]
     kinds = list(dict.fromkeys(r["fault_kind"] for r in rows))
     labels = list(dict.fromkeys(r["controller"] for r in rows))
-    fig, axes = plt.subplots(len(metrics), 1, figsize=(max(8, 0.7 * len(kinds) + 3), 2.6 * len(metrics)),
+    fig, axes = plt.subplots(len(metrics), 1, figsize=(max(8, 0.7 * len(kinds) + 3), 2.6 * len(metrics) + 0.3 * len(labels)),
                              sharex=True, constrained_layout=True, squeeze=False)
     width = 0.8 / max(len(labels), 1)
     for ax, metric in zip(axes[:, 0], metrics):
@@ -163,11 +163,17 @@ def plot_campaign(report: dict, path: str | Path,
                     lo.append(s["median"] - s["p5"])
                     hi.append(s["p95"] - s["median"])
             if xs:
-                ax.errorbar(xs, med, yerr=np.array([lo, hi]), fmt="o", ms=4, capsize=2, lw=1, label=label)
+                ax.errorbar(xs, med, yerr=np.array([lo, hi]), fmt="o", ms=4, capsize=2, lw=1, label=label, color=f"C{j}")
         unit = report.get("units", {}).get(metric, "")
         ax.set_ylabel(f"{metric}\n[{unit}]" if unit else metric, fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7, ncol=len(labels))
+    legend: dict = {}
+    for ax in axes[:, 0]:
+        for h, n in zip(*ax.get_legend_handles_labels()):
+            legend.setdefault(n, h)
+    names = [n for n in labels if n in legend]
+    handles = [legend[n] for n in names]
+    fig.legend(handles, names, loc="outside lower center", fontsize=7, ncol=1 if max(map(len, labels)) > 30 else len(labels))
     axes[0, 0].set_title(f"campaign {report.get('campaign')}: median and 5–95 % range", fontsize=9)
     axes[-1, 0].set_xticks(range(len(kinds)), kinds, rotation=45, ha="right", fontsize=7)
     with atomic_path(path) as tmp:

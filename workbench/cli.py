@@ -219,7 +219,7 @@ def cmd_make_dataset(args: argparse.Namespace) -> int:
 
     if args.days < 1:
         raise CliError(f"--days must be >= 1, got {args.days}")
-    manifest = make_dataset(args.days, args.seed, args.out, progress=not args.no_progress)
+    manifest = make_dataset(args.days, args.seed, args.out, progress=not args.no_progress, batch_size=args.batch_size)
     report = {"out": str(args.out), "days": args.days, "seed": args.seed, "content_hash": manifest["content_hash"],
               "files": sorted(manifest["files"])}
     if args.json:
@@ -352,7 +352,8 @@ def cmd_adapt(args: argparse.Namespace) -> int:
 def cmd_make_faultset(args: argparse.Namespace) -> int:
     from workbench.diagnosis.faultset import make_faultset
 
-    manifest = make_faultset(args.n, args.seed, args.out, workers=args.workers, progress=not args.no_progress)
+    manifest = make_faultset(args.n, args.seed, args.out, workers=args.workers, progress=not args.no_progress,
+                             batch_size=args.batch_size)
     report = {"out": str(args.out), "n": args.n, "seed": args.seed, "content_hash": manifest["content_hash"],
               "classes": manifest["classes"]}
     if args.json:
@@ -571,6 +572,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--days", type=int, required=True, help="number of days")
     p.add_argument("--seed", type=int, default=0, help="seed (days, clouds, excitation, noise)")
+    p.add_argument("--batch-size", type=int, default=8,
+                   help="days simulated at once on the batched plant (default 8; the days do not depend on it)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     _output_options(p)
     p.set_defaults(func=cmd_make_dataset)
@@ -640,6 +643,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, required=True, help="number of cases")
     p.add_argument("--seed", type=int, default=0, help="seed")
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes")
+    p.add_argument("--batch-size", type=int, default=16,
+                   help="cases simulated at once on the batched plant (default 16; the set does not depend on it)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     _output_options(p)
     p.set_defaults(func=cmd_make_faultset)

@@ -257,3 +257,18 @@ def test_report_names_swept_variants(tmp_path):
     C.run_campaign(spec, tmp_path / "out", workers=1)
     names = {r["controller"] for r in campaign_report(tmp_path / "out")["table"]}
     assert names == {"pi-ff [kp=0.3]", "pi-ff [kp=0.6]"}
+
+
+def test_the_readme_example_and_the_shipped_specs_expand():
+    import re
+
+    tomllib = C.tomllib  # tomllib, or tomli on Python 3.10
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    block = re.search(r"## Campaigns.*?```toml\n(.*?)```", readme, re.S).group(1)
+    jobs = C.expand(C.spec_from_dict(tomllib.loads(block)))
+    # 2 scenarios x 2 fault entries, each run by 3 pi-ff gains and the diagnosing nmpc-oc
+    assert len(jobs) == 2 * 2 * 4
+    C.build_controller(next(j for j in jobs if j["controller"]["label"] == "nmpc-oc+diag")["controller"], 15.0)
+    for name in ("mc-robustness", "diagnosis-tuning"):
+        spec, _ = C.load_spec(name)
+        assert len(C.expand(spec)) > 0

@@ -32,7 +32,7 @@ import time
 import traceback
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -45,6 +45,9 @@ from workbench.experiments.pool import one_torch_thread
 from workbench.experiments.scenarios import Scenario, get_scenario
 from workbench.faults.library import FAULT_TYPES, fault_from_dict
 from workbench.io.atomic import atomic_directory, atomic_path
+
+if TYPE_CHECKING:
+    from workbench.diagnosis.supervisor import SupervisorConfig
 
 try:  # Python >= 3.11
     import tomllib
@@ -392,7 +395,7 @@ def expand(spec: CampaignSpec) -> list[dict[str, Any]]:
 
 
 # Running one job ----------------------------------------------------------------------------
-def supervisor_config(options: dict[str, Any], label: str) -> Any:
+def supervisor_config(options: dict[str, Any], label: str) -> "SupervisorConfig":
     """SupervisorConfig from ``supervisor.<field>`` / ``supervisor.<cusum>.<field>`` options."""
     from workbench.diagnosis.detectors import CusumConfig
     from workbench.diagnosis.supervisor import SupervisorConfig
@@ -640,6 +643,11 @@ def run_campaign(
     Returns
     -------
     dict with ``jobs``, ``skipped`` (already done), ``ran``, ``ok``, ``failed``, ``wall_s``.
+
+    Notes
+    -----
+    Jobs are identified by their configuration, not by the code that ran them: after
+    changing the workbench, run into a new ``out_dir`` rather than resuming an old one.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")

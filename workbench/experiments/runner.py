@@ -8,7 +8,9 @@ Each sample k at time t_k (DESIGN.md §1):
 4. actuator faults act on the command 10·u(k); the pump saturates and rate-limits it;
 5. ``plant.step(...)`` integrates the field PDE over [t_k, t_k + Ts].
 
-Row k of the result holds what was true and measured at t_k and what was decided then.
+Row k of the result holds what was true and measured at t_k and what was decided then;
+``sample_wall_ms`` is the wall time of the whole sample (steps 1–5; in a batch, the run's
+own work plus its share of the batched plant step).
 """
 
 from __future__ import annotations
@@ -151,11 +153,15 @@ def run_batch(
     desc = f"{scenarios[0].name} [{runs[0].ctrl.name}]" if n == 1 else f"{n} runs"
     for k in tqdm(range(n_samples), desc=desc, unit="sample", disable=not progress, leave=False):
         inputs = [r.decide(k, float(t_out[i]), loop_out[i], float(power[i])) for i, r in enumerate(runs)]
+        started = time.perf_counter()
         out = plant.step(
             [u.flow_total_l_s for u in inputs], [u.irradiance_w_m2 for u in inputs], [u.t_in_c for u in inputs],
             [u.t_amb_c for u in inputs], loop_open=np.stack([u.loop_open for u in inputs]),
             optical_factor=np.stack([u.optical_factor for u in inputs]), dt_s=ts,
         )
+        plant_share_ms = (time.perf_counter() - started) * 1e3 / n
+        for r in runs:  # a sample's wall time includes its field's share of the plant step
+            r.rows[-1]["sample_wall_ms"] += plant_share_ms
         t_out, loop_out, power = out.t_out_c, out.loop_t_out_c, out.power_w
         bad = ~np.isfinite(t_out)
         if bad.any():

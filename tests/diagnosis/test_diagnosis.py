@@ -11,7 +11,7 @@ from workbench.diagnosis.detectors import Cusum, CusumConfig
 from workbench.diagnosis.supervisor import CLASSES, Supervisor
 from workbench.experiments.runner import run_scenario
 from workbench.experiments.scenarios import SCENARIOS
-from workbench.faults.library import ActuatorBias
+from workbench.faults.library import ActuatorBias, SensorOffset
 from workbench.faults.schedule import clock_s
 
 
@@ -154,3 +154,25 @@ def test_fast_outlet_transients_pause_the_energy_cusum(gate_c, grows):
     before = sup.cusum["energy"].statistic
     _feed(sup, ramp[21:30])
     assert (sup.cusum["energy"].statistic > before + 1.0) is grows
+
+
+@pytest.mark.parametrize("fault, isolated", [
+    (ActuatorBias(offset_l_s=1.5, start_s=clock_s("13:20"), duration_s=1800.0), "actuator"),
+    (ActuatorBias(offset_l_s=-1.5, start_s=clock_s("13:20"), duration_s=1800.0), "actuator"),
+    (SensorOffset(signal="flow_l_s", offset=1.0, start_s=clock_s("13:20"), duration_s=1800.0), "sensor:flow_l_s"),
+])
+def test_pump_and_flow_meter_faults_are_told_apart_and_a_pump_bias_is_accommodated(fault, isolated):
+    """The flow residual alone cannot say whether the pump or the meter is wrong; the energy
+    balance driven by the true flow fits the outlet. A pump bias is then estimated and
+    taken off the command (the estimate converges to the injected bias)."""
+    scenario = dataclasses.replace(SCENARIOS["paper-5.1"], start="13:00", end="14:00", reference=(("12:00", 255.0),),
+                                   faults=(fault,))
+    s = run_scenario(scenario, "pi-ff", seed=1, diagnosis=True).signals
+    late = (s["time_s"] >= fault.start_s + 900) & (s["time_s"] < fault.end_s)
+    classes = s["ctrl_diag_class"][late].map(lambda v: CLASSES[int(v)])
+    assert (classes == isolated).all()
+    if isolated == "actuator":
+        # the command sent is the controller's minus this estimate, so the pump delivers what was asked
+        assert s["ctrl_diag_pump_error_l_s"][late].mean() == pytest.approx(fault.offset_l_s, abs=0.15)
+    else:
+        assert (s["ctrl_diag_pump_error_l_s"] == 0.0).all()

@@ -14,6 +14,10 @@ they react to different faults, so their pattern isolates them:
 * ``inlet_rate_c`` — change of the inlet reading over one sample [°C]: the tank cannot move
   10 °C in 15 s, a sensor can.
 
+Besides these, ``energy_balance_cmd_c`` is the energy balance driven by the pump model's
+delivered flow instead of the measured one: with a flow residual, whichever of the two
+balances fits the outlet says whether the pump or the flow meter is at fault.
+
 ``step`` takes the observation of sample k and the total flow commanded at k−1.
 """
 
@@ -75,12 +79,14 @@ class ResidualGenerator:
         self._pump: Pump | None = None
         self._inputs_prev = None
         self._t_lumped = float("nan")
+        self._t_lumped_cmd = float("nan")
         self._t_in_prev = float("nan")
         self._last: dict[str, float] = {}
         self.y_pred_c = float("nan")  # ŷ(k|k−1)
         self.y_filt_c = float("nan")  # ŷ(k|k)
         self.y_prev_c = float("nan")  # ŷ(k−1|k−1)
         self.sigma_c = float("nan")
+        self.delivered_l_s = float("nan")  # total flow the pump model says the last command delivered
 
     def _held(self, obs: Observation) -> dict[str, float]:
         out = {}
@@ -91,6 +97,15 @@ class ResidualGenerator:
             out[name] = self._last.get(name, float("nan"))
         return out
 
+    def _lumped_step(self, t_c: float, flow_total_l_s: float, signals: dict[str, float]) -> float:
+        """One sample of C dT/dt = η0S·I − Hl(T̄ − Ta) − q·ρc·(T − Tin) from T = ``t_c`` [°C]."""
+        c = self.config
+        q_m3 = flow_total_l_s / 1000.0
+        t_in, t_amb, irr = signals["t_in_c"], signals["t_amb_c"], signals["irradiance_w_m2"]
+        power = (c.optical_area_m2 * max(irr, 0.0) - c.loss_w_k * (0.5 * (t_c + t_in) - t_amb)
+                 - q_m3 * float(oil.volumetric_heat_capacity_j_m3_k(0.5 * (t_c + t_in))) * (t_c - t_in))
+        return t_c + c.sample_time_s * power / c.capacity_j_k
+
     def step(self, obs: Observation, flow_total_cmd_prev_l_s: float, outlet_valid: bool = True) -> dict[str, float]:
         """Residuals of sample k. ``outlet_valid=False`` runs the model without the outlet reading
         (when the supervisor knows it is faulty); the prediction is then the model's own."""
@@ -98,7 +113,7 @@ class ResidualGenerator:
         signals = self._held(obs)
         y = obs.t_out_c if outlet_valid else float("nan")
         q_cmd = flow_total_cmd_prev_l_s / 10.0
-        res = {name: 0.0 for name in RESIDUALS}
+        res = {name: 0.0 for name in (*RESIDUALS, "energy_balance_cmd_c")}
         if self._inputs_prev is None:
             if not math.isfinite(obs.t_out_c):
                 raise ValueError("ResidualGenerator: the first outlet reading must be finite")
@@ -106,7 +121,8 @@ class ResidualGenerator:
             self._pump = Pump(self.pump_config, initial_l_s=min(max(obs.flow_l_s, self.pump_config.min_total_l_s),
                                                                  self.pump_config.max_total_l_s)
                               if math.isfinite(obs.flow_l_s) else None)
-            self._t_lumped = obs.t_out_c
+            self._t_lumped = self._t_lumped_cmd = obs.t_out_c
+            self.delivered_l_s = obs.flow_l_s
             self.y_pred_c = self.y_filt_c = self.y_prev_c = obs.t_out_c
         else:
             self.y_prev_c = self.y_filt_c
@@ -117,16 +133,20 @@ class ResidualGenerator:
             self.y_filt_c = float(est.y_filt[0])
             self.sigma_c = float(torch.sqrt(self.filter.xf.S[0, 0]) * self.filter.model.y_std[0]) if not est.skipped else self.sigma_c
             res["innovation"] = float(est.innovation[0] / self.sigma_c) if not est.skipped else 0.0
-            # lumped energy-balance observer, driven by the measured flow and disturbances
-            q_m3 = (obs.flow_l_s if math.isfinite(obs.flow_l_s) else flow_total_cmd_prev_l_s) / 1000.0
-            t, t_in, t_amb, irr = self._t_lumped, signals["t_in_c"], signals["t_amb_c"], signals["irradiance_w_m2"]
-            power = (c.optical_area_m2 * max(irr, 0.0) - c.loss_w_k * (0.5 * (t + t_in) - t_amb)
-                     - q_m3 * float(oil.volumetric_heat_capacity_j_m3_k(0.5 * (t + t_in))) * (t - t_in))
-            predicted = t + c.sample_time_s * power / c.capacity_j_k
-            res["energy_balance_c"] = (obs.t_out_c - predicted) if (outlet_valid and math.isfinite(obs.t_out_c)) else 0.0
-            self._t_lumped = predicted + (c.observer_gain * res["energy_balance_c"])
             delivered = self._pump.step(flow_total_cmd_prev_l_s, c.sample_time_s).flow_total_l_s if self._pump else q_cmd * 10
+            # lumped energy-balance observer, driven by the measured flow and disturbances
+            outlet_ok = outlet_valid and math.isfinite(obs.t_out_c)
+            measured_l_s = obs.flow_l_s if math.isfinite(obs.flow_l_s) else flow_total_cmd_prev_l_s
+            predicted = self._lumped_step(self._t_lumped, measured_l_s, signals)
+            res["energy_balance_c"] = (obs.t_out_c - predicted) if outlet_ok else 0.0
+            self._t_lumped = predicted + (c.observer_gain * res["energy_balance_c"])
+            # the same observer driven by the flow the pump model says the command delivered:
+            # it is the right one when the flow meter, not the pump, is at fault
+            predicted = self._lumped_step(self._t_lumped_cmd, delivered, signals)
+            res["energy_balance_cmd_c"] = (obs.t_out_c - predicted) if outlet_ok else 0.0
+            self._t_lumped_cmd = predicted + (c.observer_gain * res["energy_balance_cmd_c"])
             res["flow_l_s"] = obs.flow_l_s - delivered if math.isfinite(obs.flow_l_s) else 0.0
+            self.delivered_l_s = delivered
             if math.isfinite(obs.t_in_c) and math.isfinite(self._t_in_prev):
                 res["inlet_rate_c"] = obs.t_in_c - self._t_in_prev
         if math.isfinite(obs.t_in_c):

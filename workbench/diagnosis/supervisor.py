@@ -19,7 +19,15 @@ Each sample, before the controller sees the readings:
    clears that sensor;
 5. **actuator / parameter faults** — CUSUMs on the flow residual and on the energy-balance
    and innovation residuals raise an alarm for slow faults (loop disconnection, soiling, a
-   pump bias): no accommodation of the signal, but
+   pump bias). A flow alarm is isolated over ``flow_isolation_samples`` samples by which of
+   two energy balances fits the outlet, one driven by the measured flow and one by the
+   flow the pump model says the command delivered: the first means the pump is at fault
+   (**actuator**), the second the flow meter (**flow sensor**). An actuator fault is
+   accommodated: the commanded flow is corrected by a running estimate of the pump's
+   error (measured − modelled flow), so the pump delivers what the controller asked;
+   if that estimate runs to its limit the pump is not responding (stuck) and the
+   correction is dropped. A flow-meter fault is accommodated by handing the controller
+   the pump model's flow instead of the reading. Parameter faults are not accommodated, but
 6. on any alarm the controller's adaptation is **frozen** (a fault must not be learned into
    the model) and resumes when every alarm has cleared.
 
@@ -37,7 +45,7 @@ from workbench.diagnosis.detectors import Cusum, CusumConfig
 from workbench.diagnosis.residuals import RESIDUALS, ResidualGenerator
 
 #: Isolated classes (codes logged as floats in ``diag_class``).
-CLASSES = ("none", "sensor_offset:t_out_c", "sensor_offset:t_in_c", "actuator", "parameter")
+CLASSES = ("none", "sensor_offset:t_out_c", "sensor_offset:t_in_c", "actuator", "parameter", "sensor:flow_l_s")
 
 
 @dataclass(frozen=True)
@@ -75,6 +83,11 @@ class SupervisorConfig:
     chosen with the campaign ``diagnosis-tuning`` (16 random cloudy days, fault-free and
     with slow faults, nmpc-oc): they cut the false alarms before any fault without losing
     a detection there; ``workbench campaign diagnosis-tuning`` reruns the comparison.
+    flow_isolation_samples : int
+        Samples after a flow alarm over which the two energy balances are compared.
+    actuator_gain, actuator_limit_l_s : float
+        Per-sample gain [-] of the pump-error estimate that corrects the command, and its
+        limit [l/s] (reached: the pump is taken as stuck and the correction dropped).
     energy, innovation, flow : CusumConfig
         CUSUMs of the energy-balance [°C], normalised innovation [-] and flow [l/s] residuals.
         The neural model's innovation is biased under passing clouds (measured on cloudy-day
@@ -92,6 +105,9 @@ class SupervisorConfig:
     cloud_step_w_m2: float = 40.0
     cloud_hold_samples: int = 12
     transient_step_c: float = 3.0
+    flow_isolation_samples: int = 20
+    actuator_gain: float = 0.3
+    actuator_limit_l_s: float = 3.0
     energy: CusumConfig = CusumConfig(sigma=3.0, drift=1.5, threshold=50.0)
     innovation: CusumConfig = CusumConfig(sigma=2.0, drift=1.5, threshold=200.0)
     flow: CusumConfig = CusumConfig(sigma=0.05, drift=2.0, threshold=15.0)
@@ -129,11 +145,32 @@ class Supervisor:
         self._irr_prev = float("nan")
         self._cloud_hold = 0
         self._cmd_total_prev = float("nan")
+        self._flow_fit = [0.0, 0.0, 0]  # Σ e² of the measured-flow and the commanded-flow balances, samples
+        self._flow_class: str | None = None
+        self.pump_error_l_s = 0.0  # estimate of measured − modelled delivered flow (actuator faults)
+        self._pump_stuck = False
 
     def _freeze(self, on: bool) -> None:
         hook = getattr(self.controller, "freeze" if on else "unfreeze", None)
         if hook is not None:
             hook()
+
+    def _isolate_flow(self, flow_alarm: bool, res: dict[str, float]) -> None:
+        """Pump or flow meter: the energy balance that fits the outlet over the first samples
+        of a flow alarm is driven by the true flow. Reset when the alarm clears."""
+        if not flow_alarm:
+            self._flow_fit = [0.0, 0.0, 0]
+            self._flow_class = None
+            self.pump_error_l_s = 0.0
+            self._pump_stuck = False
+            return
+        if self._flow_class is None:
+            fit = self._flow_fit
+            fit[0] += res["energy_balance_c"] ** 2
+            fit[1] += res.get("energy_balance_cmd_c", 0.0) ** 2
+            fit[2] += 1
+            if fit[2] >= self.config.flow_isolation_samples:
+                self._flow_class = "actuator" if fit[0] <= fit[1] else "sensor:flow_l_s"
 
     def step(self, observation: Observation, reference_c: float) -> ControlAction:
         c = self.config
@@ -201,12 +238,13 @@ class Supervisor:
             innovation_alarm = self.cusum["innovation"].statistic > c.innovation.threshold
         flow_alarm = self.cusum["flow"].step(res["flow_l_s"]) if not d.events else \
             self.cusum["flow"].statistic > c.flow.threshold
+        self._isolate_flow(flow_alarm, res)
         if d.bias_t_out_c:
             d.fault_class = "sensor_offset:t_out_c"
         elif d.bias_t_in_c:
             d.fault_class = "sensor_offset:t_in_c"
         elif flow_alarm:
-            d.fault_class = "actuator"
+            d.fault_class = self._flow_class or "actuator"
         elif energy_alarm or innovation_alarm:
             d.fault_class = "parameter"
         else:
@@ -214,7 +252,17 @@ class Supervisor:
         d.alarm = d.fault_class != "none"
         # 6. no learning of faults
         self._freeze(d.alarm)
+        if d.fault_class == "sensor:flow_l_s":
+            corrected = replace(corrected, flow_l_s=self.generator.delivered_l_s)
         action = self.controller.step(corrected, reference_c)
+        if d.fault_class == "actuator" and self._flow_class == "actuator" and not self._pump_stuck:
+            # the pump delivers measured − modelled more than commanded: ask for that much less
+            self.pump_error_l_s += c.actuator_gain * (res["flow_l_s"] - self.pump_error_l_s)
+            if abs(self.pump_error_l_s) >= c.actuator_limit_l_s:
+                self._pump_stuck = True
+                self.pump_error_l_s = 0.0
+                d.events.append("pump not responding")
+            action.flow_per_loop_l_s -= self.pump_error_l_s / 10.0
         self._cmd_total_prev = 10.0 * action.flow_per_loop_l_s
         action.info.update({
             "diag_alarm": float(d.alarm),
@@ -223,6 +271,7 @@ class Supervisor:
             "diag_bias_t_in_c": d.bias_t_in_c,
             "diag_t_out_used_c": corrected.t_out_c,
             "diag_t_in_used_c": corrected.t_in_c,
+            "diag_pump_error_l_s": self.pump_error_l_s,
             **{f"res_{k}": res[k] for k in RESIDUALS},
             **{f"cusum_{k}": v.statistic for k, v in self.cusum.items()},
         })

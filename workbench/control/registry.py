@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from dataclasses import fields
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from workbench.control.mpc import MPCConfig
@@ -45,3 +46,37 @@ def make_controller(name: str, sample_time_s: float = 15.0, checkpoint: str | Pa
                                  mpc=mpc or MPCConfig())
         return NeuralMPC(checkpoint, config, name=name)
     raise ValueError(f"unknown controller {name!r}; available: {list(CONTROLLER_NAMES)}")
+
+
+def controller_from_options(name: str, options: dict[str, Any], sample_time_s: float = 15.0,
+                            where: str = "options") -> Controller:
+    """A fresh controller from flat settings, as campaign specs give them.
+
+    For ``pi-ff``: fields of :class:`PIFeedforwardConfig`. For the neural MPCs:
+    ``checkpoint``, ``mpc.<field>`` (:class:`~workbench.control.mpc.MPCConfig`) and fields
+    of the dual-UKF configuration (``p_ww0``, ``mu``, ...). Unknown names are errors that
+    name ``where``.
+    """
+    options = dict(options)
+    if name == "pi-ff":
+        known = {f.name for f in fields(PIFeedforwardConfig)} - {"feedforward", "sample_time_s"}
+        if set(options) - known:
+            raise ValueError(f"{where}: unknown pi-ff setting(s) {sorted(set(options) - known)}; "
+                             f"known: {sorted(known)}")
+        ctrl: Controller = PIFeedforward(PIFeedforwardConfig(sample_time_s=sample_time_s, **options))
+        return ctrl
+    from workbench.control.mpc import MPCConfig
+    from workbench.estimation.dual_ukf import DualUKFConfig
+
+    checkpoint = options.pop("checkpoint", None)
+    mpc_fields = {k.split(".", 1)[1]: options.pop(k) for k in list(options) if k.startswith("mpc.")}
+    mknown = {f.name for f in fields(MPCConfig)}
+    if set(mpc_fields) - mknown:
+        raise ValueError(f"{where}: unknown MPC setting(s) "
+                         f"{sorted('mpc.' + k for k in set(mpc_fields) - mknown)}; known: mpc.{sorted(mknown)}")
+    fknown = {f.name for f in fields(DualUKFConfig)}
+    if set(options) - fknown:
+        raise ValueError(f"{where}: unknown setting(s) {sorted(set(options) - fknown)}; "
+                         f"known: checkpoint, mpc.<field>, {sorted(fknown)}")
+    mpc = MPCConfig(**mpc_fields) if mpc_fields else None
+    return make_controller(name, sample_time_s, checkpoint=checkpoint, mpc=mpc, **options)

@@ -38,7 +38,7 @@ The isolated class, the alarm, the biases and the residuals go to the controller
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 from workbench.control.base import ControlAction, Controller, Observation
 from workbench.diagnosis.detectors import Cusum, CusumConfig
@@ -111,6 +111,27 @@ class SupervisorConfig:
     energy: CusumConfig = CusumConfig(sigma=3.0, drift=1.5, threshold=50.0)
     innovation: CusumConfig = CusumConfig(sigma=2.0, drift=1.5, threshold=200.0)
     flow: CusumConfig = CusumConfig(sigma=0.05, drift=2.0, threshold=15.0)
+
+    @classmethod
+    def from_settings(cls, settings: dict[str, float], where: str = "supervisor") -> "SupervisorConfig":
+        """The defaults with ``settings`` applied: ``{"field": v}`` or, for the CUSUMs,
+        ``{"energy.threshold": v}``; unknown names are errors naming ``where``."""
+        config = cls()
+        known = {f.name for f in fields(cls)}
+        for key, value in settings.items():
+            path = key.split(".")
+            if path[0] not in known:
+                raise ValueError(f"{where}: unknown supervisor setting {key!r}; known: {sorted(known)}")
+            current = getattr(config, path[0])
+            if isinstance(current, CusumConfig):
+                cknown = {f.name for f in fields(CusumConfig)}
+                if len(path) != 2 or path[1] not in cknown:
+                    raise ValueError(f"{where}: {key!r} needs a CUSUM field: {path[0]}.{sorted(cknown)}")
+                value = replace(current, **{path[1]: value})
+            elif len(path) != 1:
+                raise ValueError(f"{where}: unknown supervisor setting {key!r}")
+            config = replace(config, **{path[0]: value})
+        return config
 
 
 @dataclass

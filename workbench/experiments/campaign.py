@@ -1,13 +1,8 @@
 """Campaigns: many closed-loop runs described as data, run in parallel, resumable.
 
-A campaign spec (TOML, see :class:`CampaignSpec`) names *cases* — scenarios (built-in, from
-files, or random days drawn from a template) × faults (none, explicit, or random) × seeds —
-and *controller variants* (a controller, its options, diagnosis on or off, and a grid or
-random sample over its settings). :func:`expand` turns a spec into jobs: every job is a
-plain, JSON-serialisable configuration whose result is a pure function of it (the seed is
-part of it), so the same campaign gives the same results on any backend, in any order.
-Every controller variant sees the same cases (the same days, faults and seeds): results
-are paired.
+The spec and its expansion into jobs live in :mod:`workbench.experiments.campaign_spec`
+(re-exported here): every job is a pure function of its configuration and seed, so the
+same campaign gives the same results on any backend, in any order.
 
 :func:`run_campaign` executes the jobs on a backend (a local process pool by default, or
 Ray) and stores each in its own directory ``jobs/<job_id>/`` (``result.json``, and
@@ -21,18 +16,16 @@ diagnosis, default settings) are simulated ``batch_size`` at a time on one batch
 
 from __future__ import annotations
 
-import hashlib
 import io
-import itertools
 import json
 import logging
 import math
 import os
 import time
 import traceback
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -40,427 +33,42 @@ from tqdm import tqdm
 
 import workbench
 from workbench.control.base import Controller
-from workbench.control.registry import CONTROLLER_NAMES, make_controller
+from workbench.control.registry import controller_from_options
+from workbench.experiments.campaign_spec import (  # noqa: F401 - the spec API, re-exported
+    BUILTIN_DIR,
+    CampaignSpec,
+    ControllerVariant,
+    RandomDays,
+    expand,
+    load_spec,
+    spec_from_dict,
+    tomllib,
+)
 from workbench.experiments.pool import one_torch_thread
-from workbench.experiments.scenarios import Scenario, get_scenario
-from workbench.faults.library import FAULT_TYPES, fault_from_dict
+from workbench.experiments.scenarios import Scenario
 from workbench.io.atomic import atomic_directory, atomic_path
 
-if TYPE_CHECKING:
-    from workbench.diagnosis.supervisor import SupervisorConfig
-
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
-
-#: Built-in campaign specs shipped with the package (``workbench campaign mc-robustness``).
-BUILTIN_DIR = Path(__file__).with_name("campaigns")
 BACKENDS = ("local", "ray")
 JOB_RESULT = "result.json"
 JOB_SIGNALS = "signals.parquet"
 MANIFEST = "campaign.json"
 
 
-# Spec ---------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class RandomDays:
-    """Random days drawn from a template scenario.
-
-    Attributes
-    ----------
-    n : int
-        Number of days.
-    template : str
-        Scenario (name or .json) whose clock times, reference step times and weather are kept.
-    date_from, date_to : str
-        ISO dates bounding the drawn date (inclusive).
-    cloudiness : str or None
-        Replaces the template's cloudiness ('clear', 'scattered', 'cloudy').
-    reference_jitter_c : float
-        Each reference level is the template's plus U(−j, j) [°C], rounded to 0.5 °C.
-    t_in_start_range_c : (float, float)
-        Range of the inlet temperature at the start [°C].
-    """
-
-    n: int
-    template: str = "cloudy-day"
-    date_from: str = "2002-06-01"
-    date_to: str = "2002-09-15"
-    cloudiness: str | None = None
-    reference_jitter_c: float = 10.0
-    t_in_start_range_c: tuple[float, float] = (150.0, 185.0)
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.n, int) and self.n >= 1):
-            raise ValueError(f"scenarios.random_days must be an integer >= 1, got {self.n!r}")
-        if np.datetime64(self.date_to) < np.datetime64(self.date_from):
-            raise ValueError(f"scenarios.date_to ({self.date_to}) is before date_from ({self.date_from})")
-        if not (math.isfinite(self.reference_jitter_c) and self.reference_jitter_c >= 0):
-            raise ValueError(f"scenarios.reference_jitter_c must be >= 0, got {self.reference_jitter_c!r}")
-        lo, hi = self.t_in_start_range_c
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-            raise ValueError(f"scenarios.t_in_start_range_c must be an increasing pair, got {self.t_in_start_range_c!r}")
-
-    def draw(self, rng: np.random.Generator) -> list[Scenario]:
-        base = get_scenario(self.template)
-        span = int((np.datetime64(self.date_to) - np.datetime64(self.date_from)) / np.timedelta64(1, "D"))
-        out = []
-        for i in range(self.n):
-            date = str(np.datetime64(self.date_from) + np.timedelta64(int(rng.integers(0, span + 1)), "D"))
-            weather = replace(base.weather, t_in_start_c=float(rng.uniform(*self.t_in_start_range_c)),
-                              **({"cloudiness": self.cloudiness} if self.cloudiness else {}))
-            top = base.t_out_max_c - 15.0
-            reference = tuple(
-                (t, float(min(top, round(2 * (v + rng.uniform(-1, 1) * self.reference_jitter_c)) / 2)))
-                for t, v in base.reference
-            )
-            out.append(replace(base, name=f"{base.name}-day{i:03d}", date=date, weather=weather, reference=reference,
-                               description=f"random day {i} from {base.name}"))
-        return out
-
-
-@dataclass(frozen=True)
-class ControllerVariant:
-    """A controller under test.
-
-    Attributes
-    ----------
-    label : str
-        Name in reports (unique in the campaign).
-    name : str
-        Registry name (``pi-ff``, ``nmpc-fixed``, ``nmpc``, ``nmpc-oc``).
-    diagnosis : bool
-        Wrap it in the fault-diagnosing supervisor.
-    options : dict
-        Settings: for ``pi-ff`` fields of PIFeedforwardConfig; for the neural MPCs
-        ``checkpoint``, ``mpc.<field>`` (MPCConfig) and dual-UKF fields (``p_ww0``, ``mu``, ...);
-        with diagnosis, ``supervisor.<field>`` or ``supervisor.<cusum>.<field>``
-        (SupervisorConfig, e.g. ``supervisor.energy.threshold``).
-    sweep : dict
-        Option name → list of values (grid, or choices when sampling at random), or
-        ``{uniform = [a, b]}`` / ``{log_uniform = [a, b]}`` (random sampling only).
-    """
-
-    label: str
-    name: str
-    diagnosis: bool = False
-    options: dict[str, Any] = field(default_factory=dict)
-    sweep: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if self.name not in CONTROLLER_NAMES:
-            raise ValueError(f"controllers[{self.label!r}].name must be one of {list(CONTROLLER_NAMES)}, got {self.name!r}")
-        for key, values in self.sweep.items():
-            if isinstance(values, dict):
-                if set(values) - {"uniform", "log_uniform"} or len(values) != 1:
-                    raise ValueError(f"controllers[{self.label!r}].sweep.{key} must be a list, {{uniform=[a,b]}} "
-                                     f"or {{log_uniform=[a,b]}}, got {values!r}")
-                (lo, hi), = values.values()
-                if not (lo < hi) or ("log_uniform" in values and lo <= 0):
-                    raise ValueError(f"controllers[{self.label!r}].sweep.{key} needs 0 < a < b (log) or a < b, got {values!r}")
-            elif not (isinstance(values, list) and values):
-                raise ValueError(f"controllers[{self.label!r}].sweep.{key} must be a non-empty list, got {values!r}")
-
-
-@dataclass(frozen=True)
-class CampaignSpec:
-    """What a campaign runs (read from TOML by :func:`load_spec`).
-
-    Attributes
-    ----------
-    name, description : str
-    seed : int
-        Draws the random days, random faults, run seeds and random samples.
-    scenarios : tuple of str
-        Built-in scenario names or .json files.
-    random_days : RandomDays or None
-        Random days added to ``scenarios``.
-    faults : tuple
-        Per case: ``"none"``, ``"random"`` (one random fault of ``random_fault_kinds``) or a
-        fault dict (``kind`` and its fields). Every scenario runs with every entry.
-    random_fault_kinds : tuple of str
-        Kinds drawn by ``"random"`` (default all).
-    seeds : tuple of int or None
-        Run seeds (clouds and noise); if None, ``replicates`` seeds are drawn per case.
-    replicates : int
-    controllers : tuple of ControllerVariant
-    sampling : str
-        ``"grid"`` (every case × every variant) or ``"random"`` (``n_jobs`` of them).
-    n_jobs : int or None
-    batch_size : int
-        Fields simulated at once for batchable jobs.
-    keep_signals : bool
-        Store each job's signal table.
-    """
-
-    name: str
-    controllers: tuple[ControllerVariant, ...]
-    description: str = ""
-    seed: int = 0
-    scenarios: tuple[str, ...] = ()
-    random_days: RandomDays | None = None
-    faults: tuple[Any, ...] = ("none",)
-    random_fault_kinds: tuple[str, ...] = tuple(FAULT_TYPES)
-    seeds: tuple[int, ...] | None = None
-    replicates: int = 1
-    sampling: str = "grid"
-    n_jobs: int | None = None
-    batch_size: int = 32
-    keep_signals: bool = True
-
-    def __post_init__(self) -> None:
-        if not self.controllers:
-            raise ValueError("campaign needs at least one [[controllers]] entry")
-        labels = [c.label for c in self.controllers]
-        if len(set(labels)) != len(labels):
-            raise ValueError(f"controllers[].label must be unique, got {labels}")
-        if not self.scenarios and self.random_days is None:
-            raise ValueError("campaign needs scenarios.names or scenarios.random_days")
-        for s in self.scenarios:
-            get_scenario(s)
-        for f in self.faults:
-            if isinstance(f, dict):
-                fault_from_dict(f)
-            elif f not in ("none", "random"):
-                raise ValueError(f"faults.cases entries must be 'none', 'random' or a fault table, got {f!r}")
-        bad = set(self.random_fault_kinds) - set(FAULT_TYPES)
-        if bad or not self.random_fault_kinds:
-            raise ValueError(f"faults.random_kinds must be non-empty kinds of {sorted(FAULT_TYPES)}, got {sorted(bad)}")
-        if not (isinstance(self.replicates, int) and self.replicates >= 1):
-            raise ValueError(f"replicates must be an integer >= 1, got {self.replicates!r}")
-        if self.sampling not in ("grid", "random"):
-            raise ValueError(f"sampling must be 'grid' or 'random', got {self.sampling!r}")
-        if self.sampling == "random" and not (isinstance(self.n_jobs, int) and self.n_jobs >= 1):
-            raise ValueError(f"sampling = 'random' needs n_jobs >= 1, got {self.n_jobs!r}")
-        if self.sampling == "grid":
-            for c in self.controllers:
-                for key, values in c.sweep.items():
-                    if isinstance(values, dict):
-                        raise ValueError(f"controllers[{c.label!r}].sweep.{key}: distributions need sampling = 'random'")
-        if not (isinstance(self.batch_size, int) and self.batch_size >= 1):
-            raise ValueError(f"batch_size must be an integer >= 1, got {self.batch_size!r}")
-
-
-def _resolve(name: str, base_dir: Path | None) -> str:
-    """A scenario file named relative to the spec's folder, as users write them."""
-    if base_dir is not None and name.endswith(".json") and not Path(name).is_absolute() and (base_dir / name).exists():
-        return str(base_dir / name)
-    return name
-
-
-def spec_from_dict(data: dict[str, Any], base_dir: str | Path | None = None) -> CampaignSpec:
-    """Build a spec from the TOML structure; unknown keys are errors naming the section.
-
-    Scenario files (``.json``) are looked up relative to ``base_dir`` (the spec's folder)
-    first, then to the working directory.
-    """
-    base = Path(base_dir) if base_dir is not None else None
-    d = json.loads(json.dumps(data))  # a deep copy we may consume
-    scen = d.pop("scenarios", {})
-    if "template" in scen:
-        scen["template"] = _resolve(str(scen["template"]), base)
-    if "names" in scen:
-        scen["names"] = [_resolve(str(n), base) for n in scen["names"]]
-    faults = d.pop("faults", {})
-    ctrls = d.pop("controllers", [])
-    if not isinstance(ctrls, list):
-        raise ValueError("controllers must be an array of tables ([[controllers]])")
-    random_days = None
-    if "random_days" in scen:
-        rd = {"n": scen.pop("random_days")}
-        for f in fields(RandomDays):
-            if f.name != "n" and f.name in scen:
-                rd[f.name] = scen.pop(f.name)
-        if "t_in_start_range_c" in rd:
-            rd["t_in_start_range_c"] = tuple(rd["t_in_start_range_c"])
-        random_days = RandomDays(**rd)
-    names = tuple(scen.pop("names", ()))
-    if scen:
-        raise ValueError(f"unknown key(s) in [scenarios]: {sorted(scen)}")
-    fault_cases = tuple(faults.pop("cases", ("none",)))
-    kinds = tuple(faults.pop("random_kinds", FAULT_TYPES))
-    if faults:
-        raise ValueError(f"unknown key(s) in [faults]: {sorted(faults)}")
-    variants = []
-    cknown = {f.name for f in fields(ControllerVariant)}
-    for i, c in enumerate(ctrls):
-        if set(c) - cknown:
-            raise ValueError(f"unknown key(s) in controllers[{i}]: {sorted(set(c) - cknown)}; known: {sorted(cknown)}")
-        c.setdefault("label", c.get("name", f"controller-{i}"))
-        variants.append(ControllerVariant(**c))
-    known = {f.name for f in fields(CampaignSpec)} - {"controllers", "scenarios", "random_days", "faults",
-                                                       "random_fault_kinds"}
-    if set(d) - known:
-        raise ValueError(f"unknown top-level key(s) {sorted(set(d) - known)}; known: {sorted(known)}")
-    if "name" not in d:
-        raise ValueError("campaign spec needs a top-level name")
-    if d.get("seeds") is not None:
-        d["seeds"] = tuple(int(s) for s in d["seeds"])
-    return CampaignSpec(controllers=tuple(variants), scenarios=names, random_days=random_days, faults=fault_cases,
-                        random_fault_kinds=kinds, **d)
-
-
-def load_spec(name_or_path: str | Path) -> tuple[CampaignSpec, dict[str, Any]]:
-    """A spec from a TOML file, or a built-in one by name; returns (spec, raw TOML data)."""
-    path = Path(name_or_path)
-    if not path.exists() and (BUILTIN_DIR / f"{name_or_path}.toml").exists():
-        path = BUILTIN_DIR / f"{name_or_path}.toml"
-    if not path.exists():
-        builtin = sorted(p.stem for p in BUILTIN_DIR.glob("*.toml"))
-        raise ValueError(f"campaign spec {str(name_or_path)!r} is neither a file nor a built-in spec {builtin}")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from exc
-    return spec_from_dict(data, base_dir=path.parent), data
-
-
-# Expansion ----------------------------------------------------------------------------------
-def _random_fault(rng: np.random.Generator, scenario: Scenario, kinds: Sequence[str]) -> dict[str, Any]:
-    from workbench.diagnosis.faultset import random_fault
-
-    fault = random_fault(rng, scenario.start_s, scenario.end_s, kinds=kinds)
-    assert fault is not None
-    return fault.to_dict()
-
-
-def _variant_settings(variant: ControllerVariant, rng: np.random.Generator, sampling: str) -> list[dict[str, Any]]:
-    """The option sets of a variant: its grid, or (random sampling) one draw."""
-    if not variant.sweep:
-        return [dict(variant.options)]
-    keys = sorted(variant.sweep)
-    if sampling == "grid":
-        return [{**variant.options, **dict(zip(keys, combo))}
-                for combo in itertools.product(*(variant.sweep[k] for k in keys))]
-    draw = {}
-    for k in keys:
-        v = variant.sweep[k]
-        if isinstance(v, list):
-            draw[k] = v[int(rng.integers(len(v)))]
-        elif "uniform" in v:
-            draw[k] = float(rng.uniform(*v["uniform"]))
-        else:
-            lo, hi = v["log_uniform"]
-            draw[k] = float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
-    return [{**variant.options, **draw}]
-
-
-def _job_id(config: dict[str, Any]) -> str:
-    digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()
-    return digest[:16]
-
-
-def expand(spec: CampaignSpec) -> list[dict[str, Any]]:
-    """The jobs of a campaign, in a fixed order; each a JSON-serialisable dict.
-
-    A job holds ``job_id`` (a hash of the rest), ``case`` (index of the scenario × fault ×
-    seed case), ``scenario`` (dict, faults included), ``fault_kind``, ``seed`` and
-    ``controller`` (label, name, diagnosis, options).
-    """
-    rng = np.random.default_rng(spec.seed)
-    scenarios = [get_scenario(s) for s in spec.scenarios]
-    if spec.random_days is not None:
-        scenarios += spec.random_days.draw(rng)
-    cases = []
-    for sc in scenarios:
-        for f in spec.faults:
-            seeds = spec.seeds if spec.seeds is not None else [int(rng.integers(0, 2**31 - 1)) for _ in range(spec.replicates)]
-            for seed in seeds:
-                if f == "none":
-                    fault = None
-                elif f == "random":
-                    fault = _random_fault(rng, sc, spec.random_fault_kinds)
-                else:
-                    fault = dict(f)
-                scenario = replace(sc, faults=(fault_from_dict(fault),) if fault else ())
-                cases.append((scenario.to_dict(), fault["kind"] if fault else "none", int(seed)))
-    jobs = []
-    for c_index, (scenario, kind, seed) in enumerate(cases):
-        for variant in spec.controllers:
-            for options in _variant_settings(variant, rng, spec.sampling):
-                config = {
-                    "case": c_index, "scenario": scenario, "fault_kind": kind, "seed": seed,
-                    "controller": {"label": variant.label, "name": variant.name, "diagnosis": variant.diagnosis,
-                                   "options": options},
-                }
-                jobs.append({"job_id": _job_id(config), **config})
-    if spec.sampling == "random" and spec.n_jobs < len(jobs):
-        keep = np.sort(rng.choice(len(jobs), size=spec.n_jobs, replace=False))
-        jobs = [jobs[i] for i in keep]
-    ids = [j["job_id"] for j in jobs]
-    if len(set(ids)) != len(ids):
-        raise ValueError("campaign has duplicate jobs (identical configuration); check scenarios, faults and seeds")
-    return jobs
-
-
 # Running one job ----------------------------------------------------------------------------
-def supervisor_config(options: dict[str, Any], label: str) -> "SupervisorConfig":
-    """SupervisorConfig from ``supervisor.<field>`` / ``supervisor.<cusum>.<field>`` options."""
-    from workbench.diagnosis.detectors import CusumConfig
-    from workbench.diagnosis.supervisor import SupervisorConfig
-
-    config = SupervisorConfig()
-    for key, value in options.items():
-        path = key.split(".")[1:]
-        known = {f.name for f in fields(SupervisorConfig)}
-        if not path or path[0] not in known:
-            raise ValueError(f"controllers[{label!r}].options: unknown supervisor setting {key!r}; known: "
-                             f"supervisor.{sorted(known)}")
-        current = getattr(config, path[0])
-        if isinstance(current, CusumConfig):
-            cknown = {f.name for f in fields(CusumConfig)}
-            if len(path) != 2 or path[1] not in cknown:
-                raise ValueError(f"controllers[{label!r}].options: {key!r} needs a CUSUM field: "
-                                 f"supervisor.{path[0]}.{sorted(cknown)}")
-            value = replace(current, **{path[1]: value})
-        elif len(path) != 1:
-            raise ValueError(f"controllers[{label!r}].options: unknown supervisor setting {key!r}")
-        config = replace(config, **{path[0]: value})
-    return config
-
-
 def build_controller(variant: dict[str, Any], sample_time_s: float) -> Controller:
     """The controller of a job's ``controller`` entry, wrapped in the diagnosing supervisor
-    when ``diagnosis`` is set (options validated; errors name them)."""
+    when ``diagnosis`` is set (``supervisor.*`` options go to it; errors name the option)."""
     name, options = variant["name"], dict(variant.get("options", {}))
-    label = variant.get("label", name)
-    sup_options = {k: options.pop(k) for k in list(options) if k.startswith("supervisor.")}
-    if sup_options and not variant.get("diagnosis"):
-        raise ValueError(f"controllers[{label!r}].options: supervisor settings need diagnosis = true")
-    ctrl = _plain_controller(name, options, label, sample_time_s)
+    where = f"controllers[{variant.get('label', name)!r}].options"
+    sup = {k.split(".", 1)[1]: options.pop(k) for k in list(options) if k.startswith("supervisor.")}
+    if sup and not variant.get("diagnosis"):
+        raise ValueError(f"{where}: supervisor settings need diagnosis = true")
+    ctrl = controller_from_options(name, options, sample_time_s, where)
     if variant.get("diagnosis"):
-        from workbench.diagnosis.supervisor import Supervisor
+        from workbench.diagnosis.supervisor import Supervisor, SupervisorConfig
 
-        ctrl = Supervisor(ctrl, config=supervisor_config(sup_options, label))
+        ctrl = Supervisor(ctrl, config=SupervisorConfig.from_settings(sup, where))
     return ctrl
-
-
-def _plain_controller(name: str, options: dict[str, Any], label: str, sample_time_s: float) -> Controller:
-    if name == "pi-ff":
-        from workbench.control.baselines import PIFeedforward, PIFeedforwardConfig
-
-        known = {f.name for f in fields(PIFeedforwardConfig)} - {"feedforward", "sample_time_s"}
-        if set(options) - known:
-            raise ValueError(f"controllers[{label!r}].options: unknown pi-ff setting(s) {sorted(set(options) - known)}; "
-                             f"known: {sorted(known)}")
-        ctrl: Controller = PIFeedforward(PIFeedforwardConfig(sample_time_s=sample_time_s, **options))
-        return ctrl
-    from workbench.control.mpc import MPCConfig
-    from workbench.estimation.dual_ukf import DualUKFConfig
-
-    checkpoint = options.pop("checkpoint", None)
-    mpc_fields = {k.split(".", 1)[1]: options.pop(k) for k in list(options) if k.startswith("mpc.")}
-    mknown = {f.name for f in fields(MPCConfig)}
-    if set(mpc_fields) - mknown:
-        raise ValueError(f"controllers[{label!r}].options: unknown MPC setting(s) "
-                         f"{sorted('mpc.' + k for k in set(mpc_fields) - mknown)}; known: mpc.{sorted(mknown)}")
-    fknown = {f.name for f in fields(DualUKFConfig)}
-    if set(options) - fknown:
-        raise ValueError(f"controllers[{label!r}].options: unknown setting(s) {sorted(set(options) - fknown)}; "
-                         f"known: checkpoint, mpc.<field>, supervisor.<field>, {sorted(fknown)}")
-    mpc = MPCConfig(**mpc_fields) if mpc_fields else None
-    return make_controller(name, sample_time_s, checkpoint=checkpoint, mpc=mpc, **options)
 
 
 def is_batchable(job: dict[str, Any]) -> bool:

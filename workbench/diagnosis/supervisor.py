@@ -78,13 +78,12 @@ class SupervisorConfig:
         Likewise, a change of the (corrected) outlet reading beyond this in one sample [°C]
         pauses them: the lumped energy balance has no transport delay, so it is wrong
         during fast closed-loop transients (set to inf to disable).
-
-    The defaults of ``transient_step_c``, ``outlet_trend_c`` and the energy threshold were
-    chosen with the campaign ``diagnosis-tuning`` (16 random cloudy days, fault-free and
-    with slow faults, nmpc-oc): they cut the false alarms before any fault without losing
-    a detection there; ``workbench campaign diagnosis-tuning`` reruns the comparison.
     flow_isolation_samples : int
-        Samples after a flow alarm over which the two energy balances are compared.
+        Samples after a flow alarm over which the two energy balances are compared (the
+        lumped balances have no transport delay: with pi-ff on paper-5.1, 8 samples took a
+        +1.5 l/s pump bias and a gain loss for flow-meter faults, and 40 started the
+        correction so late that it hurt; 20 isolated all the cases tried there, and on the
+        ``actuator-accommodation`` campaign 9 of 10 flow-meter offsets).
     actuator_gain, actuator_limit_l_s : float
         Per-sample gain [-] of the pump-error estimate that corrects the command, and its
         limit [l/s] (reached: the pump is taken as stuck and the correction dropped).
@@ -93,6 +92,14 @@ class SupervisorConfig:
         The neural model's innovation is biased under passing clouds (measured on cloudy-day
         with nmpc-oc: threshold 30 → 35 % of samples in alarm, 200 → 4 %), so its CUSUM only
         catches gross model failures; slow faults are found by the energy balance.
+
+    The defaults of ``transient_step_c``, ``outlet_trend_c`` and the energy threshold were
+    chosen by a sweep over 16 random cloudy days (fault-free and with slow faults, nmpc-oc,
+    seed 77) and checked by the shipped campaign ``diagnosis-tuning`` on other days (seed
+    78): there they cut the alarms on
+    fault-free days from 9.8 % to 0.5 % of the samples (mean), at the price of fewer
+    alarms during faults (on 31 % of the faulted days against 50 %, a figure the earlier
+    false alarms inflate); ``workbench campaign diagnosis-tuning`` reruns the comparison.
     """
 
     inlet_jump_c: float = 4.0

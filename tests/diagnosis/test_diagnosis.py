@@ -114,12 +114,14 @@ class _Hold:
 
 
 def _feed(supervisor, outlet_c):
-    """Outlet readings at constant sun, inlet, ambient and flow; the isolated classes."""
+    """Outlet readings (with the 0.1 °C noise of a live sensor) at constant sun, inlet,
+    ambient and flow; the isolated classes."""
     from workbench.control.base import Observation
 
+    noise = np.random.default_rng(0).normal(0.0, 0.1, len(outlet_c))
     out = []
     for k, t_out in enumerate(outlet_c):
-        obs = Observation(time_s=43200.0 + 15.0 * k, t_out_c=float(t_out), t_in_c=170.0, irradiance_w_m2=850.0,
+        obs = Observation(time_s=43200.0 + 15.0 * k, t_out_c=float(t_out + noise[k]), t_in_c=170.0, irradiance_w_m2=850.0,
                           t_amb_c=25.0, flow_l_s=6.0)
         supervisor.step(obs, 250.0)
         out.append(supervisor.diagnosis.fault_class)
@@ -176,3 +178,26 @@ def test_pump_and_flow_meter_faults_are_told_apart_and_a_pump_bias_is_accommodat
         assert s["ctrl_diag_pump_error_l_s"][late].mean() == pytest.approx(fault.offset_l_s, abs=0.15)
     else:
         assert (s["ctrl_diag_pump_error_l_s"] == 0.0).all()
+
+
+@pytest.mark.parametrize("kind", ["sensor_stuck", "sensor_missing"])
+def test_a_lost_outlet_reading_is_replaced_by_the_model_estimate(kind):
+    """A stuck or missing outlet reading leaves the controller blind; the supervisor isolates
+    it and hands the controller the model's estimate instead."""
+    from workbench.faults.library import SensorDropout, SensorStuck
+
+    onset = clock_s("12:55")
+    fault = (SensorStuck if kind == "sensor_stuck" else SensorDropout)(signal="t_out_c", start_s=onset, duration_s=1200.0)
+    scenario = dataclasses.replace(SCENARIOS["paper-5.2"], start="12:30", end="13:30", faults=(fault,))
+    window = None
+    errors = {}
+    for diag in (False, True):
+        s = run_scenario(scenario, "nmpc-oc", seed=2, diagnosis=diag).signals
+        window = (s["time_s"] >= onset + 60) & (s["time_s"] < fault.end_s)
+        errors[diag] = float((s["reference_c"] - s["t_out_true_c"])[window].abs().mean())
+        if diag:
+            classes = s["ctrl_diag_class"][window].map(lambda v: CLASSES[int(v)])
+            assert (classes == f"{kind}:t_out_c").all()
+            used = s["ctrl_diag_t_out_used_c"][window]
+            assert used.notna().all() and (used.diff().iloc[1:] != 0).all()  # a live estimate, not the stuck value
+    assert errors[True] < errors[False]

@@ -6,7 +6,10 @@ Each sample, before the controller sees the readings:
    (the tank cannot do that) is taken as a sensor step; its size is added to the inlet
    bias estimate, and the controller (and the residual model) get reading − bias;
 2. **residuals** — :class:`~workbench.diagnosis.residuals.ResidualGenerator` on the corrected
-   readings;
+   readings. An outlet reading that is missing, or has not changed by a single bit for
+   ``stuck_samples`` samples (a live sensor always moves with its noise), is not used:
+   the model runs on without it and the controller controls on the model's estimate
+   until the sensor is back;
 3. **outlet sensor** — a one-sample change of the reading of over ``outlet_jump_min_c`` °C
    that also exceeds the model's predicted change and the reading's own previous change
    by as much (a step out of the trend, not a fast real rise), with an innovation beyond ``outlet_jump_sigma``
@@ -45,7 +48,8 @@ from workbench.diagnosis.detectors import Cusum, CusumConfig
 from workbench.diagnosis.residuals import RESIDUALS, ResidualGenerator
 
 #: Isolated classes (codes logged as floats in ``diag_class``).
-CLASSES = ("none", "sensor_offset:t_out_c", "sensor_offset:t_in_c", "actuator", "parameter", "sensor:flow_l_s")
+CLASSES = ("none", "sensor_offset:t_out_c", "sensor_offset:t_in_c", "actuator", "parameter", "sensor:flow_l_s",
+           "sensor_stuck:t_out_c", "sensor_missing:t_out_c")
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,10 @@ class SupervisorConfig:
         Inlet step per sample taken as a sensor fault [°C].
     outlet_jump_sigma, outlet_jump_min_c : float
         Outlet step: innovation in predicted standard deviations, and in °C.
+    stuck_samples : int
+        Consecutive samples with an identical outlet reading after which the sensor is
+        taken as stuck (the simulated sensor has 0.1 °C of noise; a quantised one needs a
+        longer count).
     outlet_trend_c : float
         An outlet step must also differ from the reading's previous one-sample change by
         this much [°C] (0 disables): a sensor steps out of the trend, while a fast real rise
@@ -106,6 +114,7 @@ class SupervisorConfig:
     outlet_jump_sigma: float = 3.0
     outlet_jump_min_c: float = 5.0
     outlet_trend_c: float = 5.0
+    stuck_samples: int = 3
     bias_clear_c: float = 1.5
     confirm_samples: int = 4
     confirm_sigma: float = 3.0
@@ -168,6 +177,8 @@ class Supervisor:
         self._t_in_prev = float("nan")
         self._t_out_prev = float("nan")
         self._change_prev = 0.0
+        self._t_out_raw_prev = float("nan")
+        self._same_count = 0
         self._pending = 0
         self._bias_before = 0.0
         self._irr_prev = float("nan")
@@ -217,10 +228,17 @@ class Supervisor:
         if math.isfinite(t_in):
             self._t_in_prev = t_in
         corrected = replace(observation, t_in_c=t_in, t_out_c=observation.t_out_c - d.bias_t_out_c)
-        # 2. residuals
+        # 2. residuals, without an outlet reading that is missing or stuck
+        raw = observation.t_out_c
+        self._same_count = self._same_count + 1 if raw == self._t_out_raw_prev else 0
+        self._t_out_raw_prev = raw
+        outlet_lost = ("sensor_missing:t_out_c" if not math.isfinite(raw) else
+                       "sensor_stuck:t_out_c" if self._same_count >= c.stuck_samples else None)
         cmd_prev = self._cmd_total_prev if math.isfinite(self._cmd_total_prev) else observation.flow_l_s
-        res = self.generator.step(corrected, cmd_prev)
+        res = self.generator.step(corrected, cmd_prev, outlet_valid=outlet_lost is None)
         d.residuals = res
+        if outlet_lost is not None and math.isfinite(self.generator.y_pred_c):
+            corrected = replace(corrected, t_out_c=self.generator.y_pred_c)  # the model's estimate
         # 3. outlet sensor steps: the reading's own one-sample change beyond the model's
         if self._pending > 0:
             if abs(res["innovation"]) > c.confirm_sigma:
@@ -233,7 +251,8 @@ class Supervisor:
         change = corrected.t_out_c - self._t_out_prev
         jump = change - (self.generator.y_pred_c - self.generator.y_prev_c)
         out_of_trend = not math.isfinite(change) or abs(change - self._change_prev) > c.outlet_trend_c
-        if ("inlet step" not in d.events and abs(res["innovation"]) > c.outlet_jump_sigma and out_of_trend
+        if (outlet_lost is None and "inlet step" not in d.events and abs(res["innovation"]) > c.outlet_jump_sigma
+                and out_of_trend
                 and abs(change) > c.outlet_jump_min_c and abs(jump) > c.outlet_jump_min_c and res["energy_balance_c"] * jump > 0
                 and res["innovation"] * jump > 0):
             self._bias_before = d.bias_t_out_c
@@ -267,7 +286,9 @@ class Supervisor:
         flow_alarm = self.cusum["flow"].step(res["flow_l_s"]) if not d.events else \
             self.cusum["flow"].statistic > c.flow.threshold
         self._isolate_flow(flow_alarm, res)
-        if d.bias_t_out_c:
+        if outlet_lost is not None:
+            d.fault_class = outlet_lost
+        elif d.bias_t_out_c:
             d.fault_class = "sensor_offset:t_out_c"
         elif d.bias_t_in_c:
             d.fault_class = "sensor_offset:t_in_c"

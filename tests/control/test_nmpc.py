@@ -39,3 +39,30 @@ def test_controller_rejects_a_checkpoint_it_cannot_serve(tmp_path):
                            tmp_path / "m.pt")
     with pytest.raises(ValueError, match="wind_m_s"):
         NeuralMPC(path)
+
+
+def test_a_non_physical_adapted_model_is_reset_to_the_offline_weights():
+    """If adaptation turns the flow gain the wrong way (more flow, hotter outlet), the MPC
+    would drive the field the wrong way: the controller restarts from the offline weights."""
+    from workbench.control.base import Observation
+
+    ctrl = make_controller("nmpc")
+    offline = ctrl.model.flat_weights()
+    obs = Observation(time_s=45000.0, t_out_c=250.0, t_in_c=170.0, irradiance_w_m2=850.0, t_amb_c=25.0, flow_l_s=6.0)
+    ctrl.step(obs, 255.0)
+    assert ctrl.model_resets == 0
+    bad = ctrl.model.weights()
+    flipped = ctrl.model.flat_weights()
+    n_a = bad["W_A"].numel()
+    flipped[n_a:n_a + bad["W_B"].numel()] *= -1.0  # W_B follows W_A in the flat layout
+    ctrl.filter.reset_weights(flipped)
+    assert not ctrl._physical(ctrl._linearize(ctrl._signals(obs), ctrl.inputs.values(ctrl._signals(obs), ctrl._u_prev)))
+    action = ctrl.step(obs, 255.0)
+    assert ctrl.model_resets == 1 and action.info["model_resets"] == 1.0
+    # the reset weights are the offline ones, moved by at most this sample's adaptation step
+    assert torch.allclose(ctrl.model.flat_weights(), offline, atol=1e-2)
+
+
+def test_healthy_runs_need_no_model_reset():
+    s = run_scenario(SHORT, make_controller("nmpc-oc"), seed=0).signals
+    assert (s["ctrl_model_resets"] == 0).all()

@@ -19,8 +19,8 @@ import numpy as np
 import torch
 
 from workbench.control.base import ControlAction, Observation
-from workbench.control.linearize import linearize
-from workbench.control.mpc import MPC, MPCConfig
+from workbench.control.linearize import LinearModel, linearize
+from workbench.control.mpc import MPC, MPCConfig, prediction_matrices
 from workbench.control.offset import OffsetCompensator, OffsetConfig
 from workbench.estimation.dual_ukf import DualUKF, DualUKFConfig
 from workbench.model.checkpoint import Checkpoint, load_checkpoint
@@ -76,6 +76,8 @@ class NeuralMPC:
         self.checkpoint = ckpt
         self.model = copy.deepcopy(ckpt.model)
         self.filter = DualUKF(self.model, self.config.filter)
+        self._theta_offline = self.model.flat_weights().detach().clone()
+        self.model_resets = 0
         if not self.config.adapt:
             self.filter.freeze()
         self.mpc = MPC(self.config.mpc)
@@ -105,6 +107,17 @@ class NeuralMPC:
             out[name] = self._last[name]
         return out
 
+    def _linearize(self, signals: dict[str, float], u0: np.ndarray) -> LinearModel:
+        return linearize(self.model, self.filter.xf.x, torch.as_tensor(u0),
+                         flow_gradient=self.inputs.flow_gradient(signals, self._u_prev), flow=self._u_prev)
+
+    def _physical(self, lin: LinearModel) -> bool:
+        """More flow must cool the outlet: the model's response over the horizon to a step
+        of the flow is negative."""
+        c = self.config.mpc
+        _, G = prediction_matrices(lin, self.filter.xf.x.numpy(), c.horizon_p, c.control_m)
+        return bool(G[-1].sum() < 0)
+
     def step(self, observation: Observation, reference_c: float) -> ControlAction:
         if not math.isfinite(reference_c):
             raise ValueError(f"reference_c must be finite, got {reference_c!r}")
@@ -121,8 +134,13 @@ class NeuralMPC:
             est = self.filter.step(torch.tensor([y]), torch.as_tensor(self._inputs_prev))
         signals = self._signals(observation)
         u0 = self.inputs.values(signals, self._u_prev)
-        lin = linearize(self.model, self.filter.xf.x, torch.as_tensor(u0),
-                        flow_gradient=self.inputs.flow_gradient(signals, self._u_prev), flow=self._u_prev)
+        lin = self._linearize(signals, u0)
+        if self.config.adapt and not self._physical(lin):
+            # adaptation has turned the model's flow gain non-physical (more flow, hotter
+            # outlet): an MPC on it drives the field the wrong way. Restart from the offline weights.
+            self.filter.reset_weights(self._theta_offline)
+            self.model_resets += 1
+            lin = self._linearize(signals, u0)
         target = self.offset.step(reference_c, y) if self.offset is not None else reference_c
         result = self.mpc.solve(lin, self.filter.xf.x.numpy(), target, self._u_prev)
         self._u_prev = result.u
@@ -138,5 +156,6 @@ class NeuralMPC:
             "adapting": float(est.adapting) if est is not None else 0.0,
             "nis": float(est.nis) if est is not None else float("nan"),
             "y_filt_c": float(est.y_filt[0]) if est is not None else float(y),
+            "model_resets": float(self.model_resets),
         }
         return ControlAction(result.u, info)

@@ -188,6 +188,14 @@ class DualUKF:
         """Current weight estimate θ̂ (flat)."""
         return self.wf.x
 
+    def reset_weights(self, theta: Tensor) -> None:
+        """Restart the weight filter from ``theta`` with its initial covariance Pww(0)
+        (e.g. the offline weights, when adaptation has led the model astray)."""
+        self.wf.x = theta.detach().clone().to(self.wf.x.dtype)
+        self.wf.P = self.config.p_ww0 * torch.eye(self.wf.x.numel(), dtype=self.wf.x.dtype)
+        with torch.no_grad():
+            self.model.theta.copy_(self.wf.x)
+
     @property
     def jitter_repairs(self) -> int:
         return self.wf.jitter_repairs + self.xf.jitter_repairs

@@ -105,9 +105,10 @@ class SupervisorConfig:
     chosen by a sweep over 16 random cloudy days (fault-free and with slow faults, nmpc-oc,
     seed 77) and checked by the shipped campaign ``diagnosis-tuning`` on other days (seed
     78): there they cut the alarms on
-    fault-free days from 9.8 % to 0.5 % of the samples (mean), at the price of fewer
-    alarms during faults (on 31 % of the faulted days against 50 %, a figure the earlier
-    false alarms inflate); ``workbench campaign diagnosis-tuning`` reruns the comparison.
+    fault-free days from 11.5 % to 1.0 % of the samples (mean; 2 of 16 days above 0.5 %
+    against 12), at the price of fewer alarms during faults (on 38 % of the faulted days
+    against 56 %, a figure the earlier false alarms inflate); ``workbench campaign
+    diagnosis-tuning`` reruns the comparison.
     """
 
     inlet_jump_c: float = 4.0

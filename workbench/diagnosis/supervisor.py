@@ -207,7 +207,7 @@ class Supervisor:
         if self._flow_class is None:
             fit = self._flow_fit
             fit[0] += res["energy_balance_c"] ** 2
-            fit[1] += res.get("energy_balance_cmd_c", 0.0) ** 2
+            fit[1] += res["energy_balance_cmd_c"] ** 2
             fit[2] += 1
             if fit[2] >= self.config.flow_isolation_samples:
                 self._flow_class = "actuator" if fit[0] <= fit[1] else "sensor:flow_l_s"

@@ -45,9 +45,6 @@ def _stats(values: pd.Series) -> dict[str, Any]:
 def _with_variant_names(ok: pd.DataFrame) -> pd.DataFrame:
     """Name each controller variant: its label, plus the swept settings when a label has several."""
     ok = ok.copy()
-    names = []
-    for label, opts in zip(ok["controller"], ok["options"]):
-        names.append((label, opts))
     varying: dict[str, set[str]] = {}
     for label in set(ok["controller"]):
         sets = [json.loads(o) for o in set(ok.loc[ok["controller"] == label, "options"])]
@@ -61,7 +58,7 @@ def _with_variant_names(ok: pd.DataFrame) -> pd.DataFrame:
         d = json.loads(opts)
         return f"{label} [" + ", ".join(f"{k}={d.get(k)}" for k in keys) + "]"
 
-    ok["controller"] = [name(label, o) for label, o in names]
+    ok["controller"] = [name(label, o) for label, o in zip(ok["controller"], ok["options"])]
     return ok
 
 

@@ -363,29 +363,13 @@ def cmd_make_faultset(args: argparse.Namespace) -> int:
     return 0
 
 
-def _load_faultset(directory: Path):
-    import pandas as pd
-
-    from workbench.diagnosis.faultset import CLASSES, FEATURES
-
-    path = Path(directory) / "faultset.parquet"
-    if not path.exists():
-        raise FileNotFoundError(f"no fault set at {path} (make one with `workbench make-faultset`)")
-    table = pd.read_parquet(path)
-    missing = [c for c in (*FEATURES, "label", "case_id") if c not in table.columns]
-    if missing:
-        raise ValueError(f"{path}: missing columns {missing}")
-    unknown = sorted(set(table["label"]) - set(CLASSES))
-    if unknown:
-        raise ValueError(f"{path}: unknown labels {unknown}")
-    y = table["label"].map({c: i for i, c in enumerate(CLASSES)}).to_numpy()
-    return table, table[list(FEATURES)].to_numpy(), y, list(FEATURES), list(CLASSES)
-
-
 def cmd_train_classifier(args: argparse.Namespace) -> int:
     from workbench.diagnosis.classifiers import ClassifierConfig, save_classifier, train_classifier
 
-    _, x, y, features, classes = _load_faultset(args.data)
+    from workbench.diagnosis.faultset import load_faultset
+
+    fs = load_faultset(args.data)
+    x, y, features, classes = fs.x, fs.y, fs.features, fs.classes
     config = ClassifierConfig(kind=args.kind, epochs=args.epochs, seed=args.seed)
     clf = train_classifier(x, y, features, classes, config, progress=not args.no_progress)
     clf.info["data"] = str(args.data)
@@ -408,8 +392,11 @@ def cmd_eval_classifier(args: argparse.Namespace) -> int:
     from workbench.diagnosis.metrics import classification_metrics, detection_metrics
     from workbench.io.plots import plot_confusion
 
+    from workbench.diagnosis.faultset import load_faultset
+
     clf = load_classifier(args.checkpoint)
-    table, x, y, features, classes = _load_faultset(args.data)
+    fs = load_faultset(args.data)
+    table, x, y, features, classes = fs.table, fs.x, fs.y, fs.features, fs.classes
     if features != clf.features or classes != clf.classes:
         raise ValueError(f"{args.checkpoint}: trained on other features or classes than {args.data}")
     pred = clf.predict(x)

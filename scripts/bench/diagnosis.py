@@ -20,13 +20,12 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from workbench.diagnosis.classifiers import load_classifier  # noqa: E402
-from workbench.diagnosis.faultset import CLASSES, FEATURES, make_faultset  # noqa: E402
+from workbench.diagnosis.faultset import CLASSES, load_faultset, make_faultset  # noqa: E402
 from workbench.diagnosis.metrics import classification_metrics, detection_metrics  # noqa: E402
 from workbench.diagnosis.supervisor import CLASSES as SUP_CLASSES  # noqa: E402
 from workbench.experiments.runner import run_scenario  # noqa: E402
@@ -39,9 +38,8 @@ def classifiers() -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         make_faultset(80, seed=7, out_dir=Path(tmp) / "heldout", workers=2)
-        table = pd.read_parquet(Path(tmp) / "heldout" / "faultset.parquet")
-    x = table[list(FEATURES)].to_numpy()
-    y = table["label"].map({c: i for i, c in enumerate(CLASSES)}).to_numpy()
+        fs = load_faultset(Path(tmp) / "heldout")
+    table, x, y = fs.table, fs.x, fs.y
     for kind in ("neural", "fuzzy"):
         clf = load_classifier(ROOT / "checkpoints" / f"classifier-{kind}.pt")
         pred = clf.predict(x)

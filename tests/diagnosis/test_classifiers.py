@@ -5,7 +5,9 @@ import pandas as pd
 import pytest
 
 from workbench.diagnosis.classifiers import ClassifierConfig, load_classifier, save_classifier, train_classifier
-from workbench.diagnosis.faultset import CLASSES, FEATURES, make_faultset
+from workbench.diagnosis.faultset import (
+    CLASSES, FEATURES, RAW_COLUMNS, features, load_faultset, make_faultset, table_features,
+)
 from workbench.diagnosis.metrics import classification_metrics, detection_metrics
 
 
@@ -18,8 +20,8 @@ def small_sets(tmp_path_factory):
 
 
 def load(path):
-    t = pd.read_parquet(path / "faultset.parquet")
-    return t, t[list(FEATURES)].to_numpy(), t["label"].map({c: i for i, c in enumerate(CLASSES)}).to_numpy()
+    fs = load_faultset(path)
+    return fs.table, fs.x, fs.y
 
 
 def test_faultset_is_reproducible_from_its_seed(small_sets, tmp_path):
@@ -27,7 +29,7 @@ def test_faultset_is_reproducible_from_its_seed(small_sets, tmp_path):
     first = pd.read_parquet(small_sets / "train" / "faultset.parquet")
     again = pd.read_parquet(tmp_path / "again" / "faultset.parquet")
     pd.testing.assert_frame_equal(first[first["case_id"] < 3].reset_index(drop=True), again)
-    assert set(first["label"]) <= set(CLASSES) and np.isfinite(first[list(FEATURES)].to_numpy()).all()
+    assert set(first["label"]) <= set(CLASSES) and np.isfinite(load(small_sets / "train")[1]).all()
 
 
 @pytest.mark.parametrize("kind", ["neural", "fuzzy"])
@@ -73,3 +75,30 @@ def test_bad_classifier_files(tmp_path):
         load_classifier(tmp_path / "x.pt")
     with pytest.raises(ValueError, match="kind"):
         ClassifierConfig(kind="svm")
+
+
+def test_features_are_causal_and_per_case():
+    """A case's features do not depend on the case before it in the table, nor a sample's on later ones."""
+    rng = np.random.default_rng(0)
+    n = 40
+    raw = {c: rng.normal(size=2 * n) for c in RAW_COLUMNS}
+    raw["t_in_c"][n + 5] = np.nan
+    table = pd.DataFrame({"case_id": np.repeat([3, 1], n), "label": "none", **raw})
+    feats = table_features(table)
+    second = features(table.iloc[n:].reset_index(drop=True))
+    np.testing.assert_array_equal(feats.iloc[n:].to_numpy(), second.to_numpy())
+    head = features(table.iloc[:10].reset_index(drop=True))
+    np.testing.assert_array_equal(feats.iloc[:10].to_numpy(), head.to_numpy())
+    assert list(feats.columns) == list(FEATURES) and np.isfinite(feats.to_numpy()).all()
+
+
+def test_load_faultset_rejects_bad_tables(tmp_path):
+    with pytest.raises(FileNotFoundError, match="make-faultset"):
+        load_faultset(tmp_path)
+    pd.DataFrame({"case_id": [0], "label": ["none"], "innovation_last": [0.0]}).to_parquet(tmp_path / "faultset.parquet")
+    with pytest.raises(ValueError, match="missing columns.*res_innovation"):
+        load_faultset(tmp_path)
+    bad = pd.DataFrame({"case_id": [0], "label": ["meteor"], **{c: [0.0] for c in RAW_COLUMNS}})
+    bad.to_parquet(tmp_path / "faultset.parquet")
+    with pytest.raises(ValueError, match="unknown labels.*meteor"):
+        load_faultset(tmp_path)

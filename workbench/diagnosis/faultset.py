@@ -2,9 +2,11 @@
 
 Each case is a short closed-loop run (pi-ff) of a random July day with random clouds, with
 one random fault (kind, onset, magnitude, duration) or none. The residual generator runs on
-the raw readings; every sample becomes one row of features (:func:`features`, summaries of
-the residuals and readings over the last ``WINDOW`` samples) with the ground-truth class
-of the fault active at that sample. Cases run in parallel over a process pool; the set is a
+the raw readings; every sample becomes one row of the table, holding the residuals
+(``res_*``) and readings with the ground-truth class of the fault active at that sample.
+The classifiers' features (:func:`features`: summaries of the residuals and readings over
+the last ``WINDOW`` and ``LONG_WINDOW`` samples) are computed from these rows per case when
+a set is loaded (:func:`load_faultset`), so a change of features needs no new simulation. Cases run in parallel over a process pool; the set is a
 parquet table plus a manifest (seed, cases, content hash); it is reproducible from its seed.
 """
 
@@ -36,32 +38,104 @@ from workbench.plant.weather import WeatherSpec
 
 #: Classes of the isolation problem: no fault and each fault kind.
 CLASSES = ("none",) + tuple(F.FAULT_TYPES)
+#: Short window [samples]: the last value and the largest excursion of each residual.
 WINDOW = 8
+#: Long window [samples] (8 min at 15 s): level, spread and trend of each residual — a
+#: drift or a parameter fault shows as a slow change that a short window does not see.
+LONG_WINDOW = 32
 READINGS = ("t_out_c", "t_in_c", "irradiance_w_m2", "flow_l_s")
+#: Residuals the classifiers read: the detector's (:data:`RESIDUALS`) and the energy balance
+#: driven by the commanded flow, which tells a pump fault from a flow-meter fault.
+CLASSIFIER_RESIDUALS = (*RESIDUALS, "energy_balance_cmd_c")
 FEATURES = (
-    [f"{r}_last" for r in RESIDUALS]
-    + [f"{r}_absmax" for r in RESIDUALS]
+    [f"{r}_last" for r in CLASSIFIER_RESIDUALS]
+    + [f"{r}_absmax" for r in CLASSIFIER_RESIDUALS]
+    + [f"{r}_mean{LONG_WINDOW}" for r in CLASSIFIER_RESIDUALS]
+    + [f"{r}_std{LONG_WINDOW}" for r in CLASSIFIER_RESIDUALS]
+    + [f"{r}_trend" for r in CLASSIFIER_RESIDUALS]
     + [f"d_{s}_absmax" for s in READINGS]
+    + [f"d_{s}_std{LONG_WINDOW}" for s in READINGS]
     + [f"{s}_missing" for s in READINGS]
     + [f"{s}_frozen" for s in READINGS]
 )
+#: Per-sample columns of a fault set besides case_id, time_s, label and fault_kind.
+RAW_COLUMNS = tuple(f"res_{r}" for r in CLASSIFIER_RESIDUALS) + READINGS
 CASE_MINUTES = 90
 
 
 def features(frame: pd.DataFrame) -> pd.DataFrame:
-    """Per-sample features from one case's residuals (``res_*``) and raw readings."""
+    """Per-sample features from one case's residuals (``res_*``) and raw readings.
+
+    All are causal (sample k uses samples ≤ k). Per residual r: ``r_last`` (clipped to
+    ±50), ``r_absmax`` over :data:`WINDOW`, ``r_mean32`` and ``r_std32`` over
+    :data:`LONG_WINDOW`, and ``r_trend``, the mean of the last :data:`WINDOW` samples minus
+    that of the :data:`WINDOW` before. Per reading s: the largest one-sample change
+    ``d_s_absmax``, its spread ``d_s_std32`` (noise), and whether it was ``missing`` or
+    ``frozen`` (unchanged for 4 samples).
+    """
     out = {}
-    for r in RESIDUALS:
+    w, lw = WINDOW, LONG_WINDOW
+    for r in CLASSIFIER_RESIDUALS:
         x = frame[f"res_{r}"].fillna(0.0).clip(-50, 50)
+        short_mean = x.rolling(w, min_periods=1).mean()
         out[f"{r}_last"] = x
-        out[f"{r}_absmax"] = x.abs().rolling(WINDOW, min_periods=1).max()
+        out[f"{r}_absmax"] = x.abs().rolling(w, min_periods=1).max()
+        out[f"{r}_mean{lw}"] = x.rolling(lw, min_periods=1).mean()
+        out[f"{r}_std{lw}"] = x.rolling(lw, min_periods=2).std().fillna(0.0)
+        out[f"{r}_trend"] = short_mean - short_mean.shift(w).fillna(0.0)
     for s in READINGS:
         v = frame[s]
         d = v.diff().fillna(0.0)
-        out[f"d_{s}_absmax"] = d.abs().clip(upper=100).rolling(WINDOW, min_periods=1).max()
-        out[f"{s}_missing"] = v.isna().astype(float).rolling(WINDOW, min_periods=1).max()
+        dc = d.abs().clip(upper=100)
+        out[f"d_{s}_absmax"] = dc.rolling(w, min_periods=1).max()
+        out[f"d_{s}_std{lw}"] = d.clip(-100, 100).rolling(lw, min_periods=2).std().fillna(0.0)
+        out[f"{s}_missing"] = v.isna().astype(float).rolling(w, min_periods=1).max()
         out[f"{s}_frozen"] = (d == 0).astype(float).rolling(4, min_periods=4).min().fillna(0.0)
     return pd.DataFrame(out)[list(FEATURES)]
+
+
+def table_features(table: pd.DataFrame) -> pd.DataFrame:
+    """:func:`features` of every case of a fault-set table (rows in the table's order)."""
+    parts = [features(g.reset_index(drop=True)).set_axis(g.index) for _, g in table.groupby("case_id", sort=False)]
+    return pd.concat(parts).loc[table.index] if parts else pd.DataFrame(columns=list(FEATURES))
+
+
+@dataclass
+class FaultSet:
+    """A loaded fault set: the table, its feature rows ``x`` (N, D), class indices ``y`` (N,)."""
+
+    table: pd.DataFrame
+    x: np.ndarray
+    y: np.ndarray
+    features: list[str]
+    classes: list[str]
+
+
+def load_faultset(directory: str | Path) -> FaultSet:
+    """Read ``directory/faultset.parquet``, check it and compute the features.
+
+    Raises
+    ------
+    FileNotFoundError
+        No fault set there.
+    ValueError
+        Missing columns, unknown labels or non-finite features, naming them.
+    """
+    path = Path(directory) / "faultset.parquet"
+    if not path.exists():
+        raise FileNotFoundError(f"no fault set at {path} (make one with `workbench make-faultset`)")
+    table = pd.read_parquet(path)
+    missing = [c for c in ("case_id", "label", *RAW_COLUMNS) if c not in table.columns]
+    if missing:
+        raise ValueError(f"{path}: missing columns {missing} (a fault set from an older version? make it again)")
+    unknown = sorted(set(table["label"]) - set(CLASSES))
+    if unknown:
+        raise ValueError(f"{path}: unknown labels {unknown}")
+    x = table_features(table).to_numpy()
+    if not np.all(np.isfinite(x)):
+        raise ValueError(f"{path}: features hold non-finite values")
+    y = table["label"].map({c: i for i, c in enumerate(CLASSES)}).to_numpy()
+    return FaultSet(table, x, y, list(FEATURES), list(CLASSES))
 
 
 class _Recorder:
@@ -151,7 +225,8 @@ def make_case(case_id: int, rng: np.random.Generator) -> Case:
 
 
 def run_cases(cases: Sequence[Case]) -> list[pd.DataFrame]:
-    """Simulate cases of equal length together on one batched plant; rows of features with labels.
+    """Simulate cases of equal length together on one batched plant; rows of residuals and
+    readings (:data:`RAW_COLUMNS`) with labels.
 
     Each case's rows equal those of simulating it alone (see
     :func:`~workbench.experiments.runner.run_batch`).
@@ -161,19 +236,19 @@ def run_cases(cases: Sequence[Case]) -> list[pd.DataFrame]:
     frames = []
     for case, result in zip(cases, results):
         s = result.signals
-        frame = s.rename(columns={f"ctrl_res_{r}": f"res_{r}" for r in RESIDUALS})
-        feats = features(frame)
+        frame = s.rename(columns={f"ctrl_res_{r}": f"res_{r}" for r in CLASSIFIER_RESIDUALS})
+        rows = frame[list(RAW_COLUMNS)].reset_index(drop=True)
         labels = s["faults"].astype(str).map(lambda v: v.split("|")[0].split(":")[0] if v else "none")
-        feats.insert(0, "label", labels.to_numpy())
-        feats.insert(0, "time_s", s["time_s"].to_numpy())
-        feats.insert(0, "case_id", case.case_id)
-        feats["fault_kind"] = case.scenario["faults"][0]["kind"] if case.scenario["faults"] else "none"
-        frames.append(feats)
+        rows.insert(0, "label", labels.to_numpy())
+        rows.insert(0, "time_s", s["time_s"].to_numpy())
+        rows.insert(0, "case_id", case.case_id)
+        rows["fault_kind"] = case.scenario["faults"][0]["kind"] if case.scenario["faults"] else "none"
+        frames.append(rows)
     return frames
 
 
 def run_case(case: Case) -> pd.DataFrame:
-    """Simulate one case; rows of features with labels."""
+    """Simulate one case; rows of residuals and readings with labels."""
     return run_cases([case])[0]
 
 
@@ -213,7 +288,8 @@ def make_faultset(n: int, seed: int, out_dir: str | Path, workers: int = 1, prog
         digest = hashlib.sha256((tmp / "faultset.parquet").read_bytes()).hexdigest()
         manifest = {
             "kind": "workbench-faultset", "workbench_version": workbench.__version__, "seed": seed, "n": n,
-            "classes": list(CLASSES), "features": list(FEATURES), "window": WINDOW,
+            "classes": list(CLASSES), "columns": list(RAW_COLUMNS), "features": list(FEATURES),
+            "window": WINDOW, "long_window": LONG_WINDOW,
             "cases": [{"case_id": c.case_id, "seed": c.seed, "scenario": c.scenario} for c in cases],
             "content_hash": digest,
         }

@@ -7,7 +7,9 @@
 2. wall time of one full closed-loop sample (plant PDE, sensors, dual UKF, linearisation,
    MPC), median over the same run (target ≤ 5 ms);
 3. pi-ff, nmpc-fixed, nmpc, nmpc-oc on paper-5.2 and cloudy-day, same day and seed: the
-   metrics and the targets (nmpc-oc IAE ≤ 0.6 × pi-ff, settled MAE ≤ 0.5 °C, outlet ≤ 305 °C).
+   metrics and the targets (nmpc-oc IAE ≤ 0.6 × pi-ff, settled MAE ≤ 0.5 °C, outlet ≤ 305 °C);
+   beside them, the share of pi-ff's IAE accrued while the flow sat at a pump limit and the
+   IAE ratio over the other samples.
 Prints one JSON object.
 """
 
@@ -27,7 +29,7 @@ from workbench.experiments.runner import run_scenario  # noqa: E402
 from workbench.experiments.scenarios import SCENARIOS  # noqa: E402
 
 CONTROLLERS = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc")
-KEYS = ("iae_c_h", "rmse_c", "settled_mae_c", "max_t_out_c", "time_above_305_s", "energy_mwh", "flow_total_variation_l_s")
+KEYS = ("iae_c_h", "iae_at_flow_limit_c_h", "rmse_c", "settled_mae_c", "max_t_out_c", "time_above_305_s", "energy_mwh", "flow_total_variation_l_s")
 
 
 def resolve_timing(problems: list[tuple]) -> dict:
@@ -49,6 +51,10 @@ def resolve_timing(problems: list[tuple]) -> dict:
                                                                            out["cvxpy"].pop("_moves")))))
     out["problems"] = len(problems)
     return out
+
+
+def _off_limit(row: dict) -> float:
+    return row["iae_c_h"] - row["iae_at_flow_limit_c_h"]
 
 
 def main() -> None:
@@ -79,6 +85,10 @@ def main() -> None:
             rows[ctrl] = row
         rows["targets"] = {
             "nmpc_oc_iae_over_pi_ff": rows["nmpc-oc"]["iae_c_h"] / rows["pi-ff"]["iae_c_h"],
+            # the same ratio over the samples away from the pump's flow limits, where the
+            # controllers could act (diagnostic, not the target)
+            "nmpc_oc_iae_off_limit_over_pi_ff": _off_limit(rows["nmpc-oc"]) / _off_limit(rows["pi-ff"]),
+            "pi_ff_iae_share_at_flow_limit": rows["pi-ff"]["iae_at_flow_limit_c_h"] / rows["pi-ff"]["iae_c_h"],
             "nmpc_oc_settled_mae_c": rows["nmpc-oc"]["settled_mae_c"],
             "nmpc_oc_max_t_out_c": rows["nmpc-oc"]["max_t_out_c"],
         }

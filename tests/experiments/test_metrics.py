@@ -26,6 +26,16 @@ def test_tracking_metrics_closed_form():
     assert m["energy_mwh"] == pytest.approx(1e5 * 8 * 15 / 3.6e9)
 
 
+def test_iae_at_the_flow_limits_closed_form():
+    frame = _frame([0] * 6, [""] * 6)
+    frame["flow_total_l_s"] = [2.0, 2.0, 6.0, 12.0, 7.0, 2.0 + 1e-3]
+    frame["t_out_true_c"] = [240.0, 244.0, 248.0, 253.0, 250.0, 249.0]
+    m = compute_metrics(frame, 15.0, [], flow_limits_l_s=(2.0, 12.0))
+    assert m["iae_at_flow_limit_c_h"] == pytest.approx((10 + 6 + 3) * 15 / 3600)
+    assert m["iae_c_h"] == pytest.approx((10 + 6 + 2 + 3 + 0 + 1) * 15 / 3600)
+    assert "iae_at_flow_limit_c_h" not in compute_metrics(frame, 15.0, [])
+
+
 def test_false_alarms_count_only_before_the_first_fault():
     # 4 fault-free samples (1 alarmed), then a fault (alarmed), then alarms that outlast it
     alarm = [0, 1, 0, 0, 1, 1, 1, 1]

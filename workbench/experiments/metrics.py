@@ -17,6 +17,7 @@ def compute_metrics(
     sample_time_s: float,
     change_times_s: list[float],
     t_out_max_c: float = 305.0,
+    flow_limits_l_s: tuple[float, float] | None = None,
 ) -> dict[str, float]:
     """Metrics of a run.
 
@@ -32,6 +33,8 @@ def compute_metrics(
         samples at least 10 min after the latest of these (and after the start).
     t_out_max_c : float
         Outlet limit [°C] for ``time_above_305_s``.
+    flow_limits_l_s : (float, float), optional
+        The pump's total-flow range [l/s]; with it, ``iae_at_flow_limit_c_h`` is reported.
 
     Returns
     -------
@@ -40,7 +43,9 @@ def compute_metrics(
     ``flow_total_variation_l_s`` (Σ|Δq| of the delivered total flow [l/s]), ``settled_mae_c``
     [°C] (NaN when no sample qualifies), ``settled_samples``, ``sensor_fault_true_mae_c``
     (mean |r − true outlet| while a sensor fault is active; NaN without one),
-    ``pump_saturated_fraction`` and ``n_samples``. Runs with the diagnosing supervisor
+    ``pump_saturated_fraction``, ``iae_at_flow_limit_c_h`` (the part of ``iae_c_h`` accrued
+    while the delivered flow sat at a limit of the pump, where no controller could have done
+    more at that instant; needs ``flow_limits_l_s``) and ``n_samples``. Runs with the diagnosing supervisor
     (``ctrl_diag_alarm`` logged) add ``false_alarm_fraction`` (alarmed share of the samples
     before the first fault, all samples of a fault-free run; after a fault, an alarm may
     rightly outlast it) and ``fault_detected`` (1 if an alarm was raised while a fault was
@@ -76,4 +81,9 @@ def compute_metrics(
         metrics["fault_detected"] = float(alarm[faulty].any()) if faulty.any() else float("nan")
     if "pump_saturated" in signals:
         metrics["pump_saturated_fraction"] = float(signals["pump_saturated"].to_numpy(dtype=float).mean())
+    if flow_limits_l_s is not None:
+        lo, hi = flow_limits_l_s
+        tol = 1e-6 * (hi - lo)
+        at_limit = (flow <= lo + tol) | (flow >= hi - tol)
+        metrics["iae_at_flow_limit_c_h"] = float(abs_err[at_limit].sum() * sample_time_s / 3600.0)
     return metrics

@@ -260,7 +260,8 @@ class _FieldRun:
         signals = pd.DataFrame(self.rows)
         signals["loop_flow_l_s"] = signals["flow_total_l_s"] / signals["loops_open"].clip(lower=1)
         change_times = scenario.reference_step_times_s() + self.schedule.change_times_s()
-        metrics = compute_metrics(signals, self.ts, change_times, scenario.t_out_max_c)
+        metrics = compute_metrics(signals, self.ts, change_times, scenario.t_out_max_c,
+                                  (self.pump_config.min_total_l_s, self.pump_config.max_total_l_s))
         config = {
             "scenario": scenario.to_dict(),
             "controller": self.ctrl.name,

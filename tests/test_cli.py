@@ -158,6 +158,11 @@ def test_faultset_classifier_commands(capsys, tmp_path):
     code, out, _ = run_cli(capsys, "train-classifier", "--data", str(fs), "--kind", "fuzzy", "--epochs", "2", "--out",
                            str(clf), "--json", "--no-progress")
     assert code == 0 and json.loads(out)["rules"]
+    code, out, _ = run_cli(capsys, "make-faultset", "--n", "2", "--seed", "5", "--out", str(tmp_path / "fs2"), "--json",
+                           "--no-progress")
+    code, out, _ = run_cli(capsys, "train-classifier", "--data", str(fs), str(tmp_path / "fs2"), "--kind", "neural",
+                           "--epochs", "1", "--out", str(tmp_path / "pooled.pt"), "--json", "--no-progress")
+    assert code == 0 and json.loads(out)["samples"] == 5 * 360
     png = tmp_path / "cm.png"
     code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png), "--json")
     report = json.loads(out)

@@ -364,15 +364,17 @@ def cmd_make_faultset(args: argparse.Namespace) -> int:
 
 
 def cmd_train_classifier(args: argparse.Namespace) -> int:
-    from workbench.diagnosis.classifiers import ClassifierConfig, save_classifier, train_classifier
+    import numpy as np
 
+    from workbench.diagnosis.classifiers import ClassifierConfig, save_classifier, train_classifier
     from workbench.diagnosis.faultset import load_faultset
 
-    fs = load_faultset(args.data)
-    x, y, features, classes = fs.x, fs.y, fs.features, fs.classes
+    sets = [load_faultset(d) for d in args.data]
+    x, y = np.concatenate([fs.x for fs in sets]), np.concatenate([fs.y for fs in sets])
+    features, classes = sets[0].features, sets[0].classes
     config = ClassifierConfig(kind=args.kind, epochs=args.epochs, seed=args.seed)
     clf = train_classifier(x, y, features, classes, config, progress=not args.no_progress)
-    clf.info["data"] = str(args.data)
+    clf.info["data"] = [{"path": str(d), "content_hash": fs.content_hash} for d, fs in zip(args.data, sets)]
     save_classifier(clf, args.out)
     report = {"out": str(args.out), "kind": args.kind, "samples": int(len(y)), "final_loss": clf.info["loss_history"][-1],
               "wall_time_s": clf.info["wall_time_s"]}
@@ -389,10 +391,9 @@ def cmd_train_classifier(args: argparse.Namespace) -> int:
 
 def cmd_eval_classifier(args: argparse.Namespace) -> int:
     from workbench.diagnosis.classifiers import load_classifier
+    from workbench.diagnosis.faultset import load_faultset
     from workbench.diagnosis.metrics import classification_metrics, detection_metrics
     from workbench.io.plots import plot_confusion
-
-    from workbench.diagnosis.faultset import load_faultset
 
     clf = load_classifier(args.checkpoint)
     fs = load_faultset(args.data)
@@ -638,7 +639,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train-classifier", help="train a fault-isolation classifier",
                        description="Train the neuro-fuzzy (Takagi-Sugeno) or the neural isolation classifier on a fault set.")
-    p.add_argument("--data", type=Path, required=True, help="fault-set directory")
+    p.add_argument("--data", type=Path, nargs="+", required=True, help="fault-set directories (their rows are pooled)")
     p.add_argument("--kind", choices=["fuzzy", "neural"], required=True, help="classifier kind")
     p.add_argument("--epochs", type=int, default=40, help="training epochs (default 40)")
     p.add_argument("--seed", type=int, default=0, help="seed")

@@ -1,7 +1,7 @@
 """Benchmark: fault diagnosis (issue 6 item 8).
 
-1. Isolation classifiers (the shipped neural and fuzzy ones, trained on
-   datasets/faultset-sim, seed 2002) on a held-out fault set generated here with another
+1. Isolation classifiers (the shipped neural and fuzzy ones, trained on fault sets of
+   seeds 2002 and 2003) on a held-out fault set of 240 cases generated here with another
    seed (7), so other days, magnitudes and onsets: accuracy, macro-F1, detection delay,
    false-alarm and missed-detection rates (target macro-F1 ≥ 0.95).
 2. The supervisor (residuals + CUSUM + step isolation): detection delay of ±10 °C outlet
@@ -37,7 +37,7 @@ from workbench.faults.schedule import clock_s  # noqa: E402
 def classifiers() -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        make_faultset(80, seed=7, out_dir=Path(tmp) / "heldout", workers=2)
+        make_faultset(240, seed=7, out_dir=Path(tmp) / "heldout", workers=2)
         fs = load_faultset(Path(tmp) / "heldout")
     table, x, y = fs.table, fs.x, fs.y
     for kind in ("neural", "fuzzy"):

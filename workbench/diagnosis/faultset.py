@@ -102,13 +102,15 @@ def table_features(table: pd.DataFrame) -> pd.DataFrame:
 
 @dataclass
 class FaultSet:
-    """A loaded fault set: the table, its feature rows ``x`` (N, D), class indices ``y`` (N,)."""
+    """A loaded fault set: the table, its feature rows ``x`` (N, D), class indices ``y`` (N,)
+    and the manifest's content hash (None without a manifest)."""
 
     table: pd.DataFrame
     x: np.ndarray
     y: np.ndarray
     features: list[str]
     classes: list[str]
+    content_hash: str | None = None
 
 
 def load_faultset(directory: str | Path) -> FaultSet:
@@ -135,7 +137,9 @@ def load_faultset(directory: str | Path) -> FaultSet:
     if not np.all(np.isfinite(x)):
         raise ValueError(f"{path}: features hold non-finite values")
     y = table["label"].map({c: i for i, c in enumerate(CLASSES)}).to_numpy()
-    return FaultSet(table, x, y, list(FEATURES), list(CLASSES))
+    manifest = Path(directory) / "manifest.json"
+    digest = json.loads(manifest.read_text()).get("content_hash") if manifest.exists() else None
+    return FaultSet(table, x, y, list(FEATURES), list(CLASSES), digest)
 
 
 class _Recorder:

@@ -7,7 +7,11 @@ Wall time and final free-run RMSE of training
   30 June and 4 July 2016, score the held-out 1 July at 15 s over operating segments
   (focus > 0.5 and mass_flow_kg_s > 0.5), with the three measured inputs (mass flow,
   DNI·cos(incidence)·focus, inlet temperature) and with the same plus the derived
-  feature irradiance/flow (the steady-state rise of an energy balance).
+  feature irradiance/flow (the steady-state rise of an energy balance). The PSA cases are
+  trained from three seeds: the held-out figure depends strongly on the seed (two days
+  do not pin down the steady-state gains at the held-out day's lower temperatures), so
+  each seed's figure and their median are reported; seed 0 is the one the adaptation
+  benchmark uses.
 Prints one JSON object.
 """
 
@@ -16,7 +20,10 @@ from __future__ import annotations
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
@@ -60,10 +67,14 @@ def main() -> None:
         test_files = [PSA / "2016_07_01.csv"]
         where = "focus > 0.5 and mass_flow_kg_s > 0.5"
         cfg = TrainConfig(iterations=1000, window=240, stride=60, eval_every=50, patience=6)
-        cases.append(case("psa real, 3 inputs", train_files, test_files, ["mass_flow_kg_s", IRR, "t_in_c"], "t_out_c",
-                          where, NSSNNConfig(n_inputs=3, n_states=2), cfg))
-        cases.append(case("psa real, 3 inputs + irradiance/flow", train_files, test_files,
-                          ["mass_flow_kg_s", IRR, IRR_Q, "t_in_c"], "t_out_c", where, NSSNNConfig(n_inputs=4, n_states=2), cfg))
+        for name, inputs in (("psa real, 3 inputs", ["mass_flow_kg_s", IRR, "t_in_c"]),
+                             ("psa real, 3 inputs + irradiance/flow", ["mass_flow_kg_s", IRR, IRR_Q, "t_in_c"])):
+            runs = [case(name, train_files, test_files, inputs, "t_out_c", where,
+                         NSSNNConfig(n_inputs=len(inputs), n_states=2), replace(cfg, seed=seed)) for seed in (0, 1, 2)]
+            cases.append({**runs[0], "seeds": [0, 1, 2],
+                          "heldout_free_run_rmse_per_seed": [r["heldout_free_run_rmse"] for r in runs],
+                          "heldout_free_run_rmse_median": float(np.median([r["heldout_free_run_rmse"] for r in runs])),
+                          "wall_time_s_median": float(np.median([r["wall_time_s"] for r in runs]))})
     print(json.dumps({"benchmark": "train", "cases": cases}, indent=2))
 
 

@@ -201,3 +201,25 @@ def test_a_lost_outlet_reading_is_replaced_by_the_model_estimate(kind):
             used = s["ctrl_diag_t_out_used_c"][window]
             assert used.notna().all() and (used.diff().iloc[1:] != 0).all()  # a live estimate, not the stuck value
     assert errors[True] < errors[False]
+
+
+@pytest.mark.parametrize("verify_samples, withdrawn", [(40, True), (10**6, False)])
+def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, withdrawn):
+    """Reconnecting loops 4 and 6 flushes stagnant oil: a sudden outlet rise the step test
+    took for a sensor offset (random day 8 of the parameter-fault trial). The observer fed
+    with the raw reading fits the physics; the subtracted bias is withdrawn."""
+    from workbench.diagnosis.supervisor import SupervisorConfig
+    from workbench.faults.library import LoopDisconnection
+
+    base = SCENARIOS["paper-5.2"]
+    scenario = dataclasses.replace(
+        base, name="reconnection", date="2002-07-09", start="12:40", end="14:40",
+        reference=(("12:00", 254.5), ("12:50", 263.0), ("13:40", 250.0), ("14:30", 273.0)),
+        weather=dataclasses.replace(base.weather, t_in_start_c=175.97),
+        faults=(LoopDisconnection(loops=(4, 6), start_s=46800.0, duration_s=3000.0),))
+    ctrl = Supervisor(make_controller("nmpc-oc"), config=SupervisorConfig(verify_samples=verify_samples))
+    s = run_scenario(scenario, ctrl, seed=261037649).signals
+    classes = s["ctrl_diag_class"].map(lambda v: CLASSES[int(v)])
+    assert (classes == "sensor_offset:t_out_c").any()  # the false step happens
+    late = s["time_s"] >= clock_s("14:20")
+    assert bool((s["ctrl_diag_bias_t_out_c"][late] == 0.0).all()) == withdrawn

@@ -16,7 +16,10 @@ they react to different faults, so their pattern isolates them:
 
 Besides these, ``energy_balance_cmd_c`` is the energy balance driven by the pump model's
 delivered flow instead of the measured one: with a flow residual, whichever of the two
-balances fits the outlet says whether the pump or the flow meter is at fault.
+balances fits the outlet says whether the pump or the flow meter is at fault. And
+``energy_balance_raw_c`` is the same observer fed with the outlet reading as the sensor
+gave it (``raw_t_out_c``) rather than the supervisor's corrected one: while an outlet bias
+is being subtracted, whichever of the two fits the physics says whether the bias is real.
 
 ``step`` takes the observation of sample k and the total flow commanded at k−1.
 """
@@ -80,6 +83,7 @@ class ResidualGenerator:
         self._inputs_prev = None
         self._t_lumped = float("nan")
         self._t_lumped_cmd = float("nan")
+        self._t_lumped_raw = float("nan")
         self._t_in_prev = float("nan")
         self._last: dict[str, float] = {}
         self.y_pred_c = float("nan")  # ŷ(k|k−1)
@@ -106,14 +110,17 @@ class ResidualGenerator:
                  - q_m3 * float(oil.volumetric_heat_capacity_j_m3_k(0.5 * (t_c + t_in))) * (t_c - t_in))
         return t_c + c.sample_time_s * power / c.capacity_j_k
 
-    def step(self, obs: Observation, flow_total_cmd_prev_l_s: float, outlet_valid: bool = True) -> dict[str, float]:
+    def step(self, obs: Observation, flow_total_cmd_prev_l_s: float, outlet_valid: bool = True,
+             raw_t_out_c: float | None = None) -> dict[str, float]:
         """Residuals of sample k. ``outlet_valid=False`` runs the model without the outlet reading
-        (when the supervisor knows it is faulty); the prediction is then the model's own."""
+        (when the supervisor knows it is faulty); the prediction is then the model's own.
+        ``raw_t_out_c`` is the outlet reading before any correction (default: ``obs.t_out_c``)."""
         c = self.config
         signals = self._held(obs)
         y = obs.t_out_c if outlet_valid else float("nan")
         q_cmd = flow_total_cmd_prev_l_s / 10.0
-        res = {name: 0.0 for name in (*RESIDUALS, "energy_balance_cmd_c")}
+        raw = obs.t_out_c if raw_t_out_c is None else raw_t_out_c
+        res = {name: 0.0 for name in (*RESIDUALS, "energy_balance_cmd_c", "energy_balance_raw_c")}
         if self._inputs_prev is None:
             if not math.isfinite(obs.t_out_c):
                 raise ValueError("ResidualGenerator: the first outlet reading must be finite")
@@ -122,6 +129,7 @@ class ResidualGenerator:
                                                                  self.pump_config.max_total_l_s)
                               if math.isfinite(obs.flow_l_s) else None)
             self._t_lumped = self._t_lumped_cmd = obs.t_out_c
+            self._t_lumped_raw = raw if math.isfinite(raw) else obs.t_out_c
             self.delivered_l_s = obs.flow_l_s
             self.y_pred_c = self.y_filt_c = self.y_prev_c = obs.t_out_c
         else:
@@ -145,6 +153,10 @@ class ResidualGenerator:
             predicted = self._lumped_step(self._t_lumped_cmd, delivered, signals)
             res["energy_balance_cmd_c"] = (obs.t_out_c - predicted) if outlet_ok else 0.0
             self._t_lumped_cmd = predicted + (c.observer_gain * res["energy_balance_cmd_c"])
+            # and the one fed with the uncorrected reading
+            predicted = self._lumped_step(self._t_lumped_raw, measured_l_s, signals)
+            res["energy_balance_raw_c"] = (raw - predicted) if outlet_ok and math.isfinite(raw) else 0.0
+            self._t_lumped_raw = predicted + (c.observer_gain * res["energy_balance_raw_c"])
             res["flow_l_s"] = obs.flow_l_s - delivered if math.isfinite(obs.flow_l_s) else 0.0
             self.delivered_l_s = delivered
             if math.isfinite(obs.t_in_c) and math.isfinite(self._t_in_prev):

@@ -19,7 +19,11 @@ Each sample, before the controller sees the readings:
    The step stays tentative for ``confirm_samples`` samples and is withdrawn if the corrected
    reading then departs from the model (a real sudden change);
 4. a bias back within ``bias_clear_c`` of zero (the opposite step at the fault's end)
-   clears that sensor;
+   clears that sensor; and an outlet bias is checked for as long as it is subtracted: the
+   energy-balance observer fed with the raw reading runs beside the one fed with the
+   corrected reading, and if over ``verify_samples`` samples the raw one fits the physics
+   much better (mean squared residual below ``verify_ratio`` times the other's), the step
+   was real (stagnant oil flushed when loops are reconnected, say) and the bias is withdrawn;
 5. **actuator / parameter faults** — CUSUMs on the flow residual and on the energy-balance
    and innovation residuals raise an alarm for slow faults (loop disconnection, soiling, a
    pump bias). A flow alarm is isolated over ``flow_isolation_samples`` samples by which of
@@ -32,7 +36,10 @@ Each sample, before the controller sees the readings:
    correction is dropped. A flow-meter fault is accommodated by handing the controller
    the pump model's flow instead of the reading. Parameter faults are not accommodated, but
 6. on any alarm the controller's adaptation is **frozen** (a fault must not be learned into
-   the model) and resumes when every alarm has cleared.
+   the model) and resumes when every alarm has cleared. Letting it learn a parameter fault
+   (a real change of the plant) was tried on 10 days with scattered clouds: it did not
+   lower the tracking error in the fault windows, and after a 30 % optical loss ended the
+   adapted model drove the outlet to 348 °C (310 °C frozen).
 
 The isolated class, the alarm, the biases and the residuals go to the controller's info
 (and so to the run's MCAP log under /control).
@@ -77,11 +84,21 @@ class SupervisorConfig:
         An outlet step is tentative for this many samples and is withdrawn if the corrected
         reading then leaves the model by more than ``confirm_sigma`` predicted standard
         deviations (a real sudden change, such as stagnant oil flushed on reconnection).
+    verify_samples, verify_ratio : int, float
+        Window [samples] and ratio of the check of a subtracted outlet bias (see 4.): on
+        days with loops reconnected, a flush of stagnant oil was taken for a sensor step
+        and, with nothing to clear it, subtracted for the rest of the day (30 °C tracking
+        errors on 3 of 10 days).
     cloud_step_w_m2, cloud_hold_samples : float, int
         An irradiance change beyond ``cloud_step_w_m2`` in one sample (a cloud edge) pauses
         the slow-fault CUSUMs of the energy-balance and innovation residuals for
         ``cloud_hold_samples`` samples: the models' transient errors after a cloud edge are
         expected, not a fault (the price: slow faults that start under clouds are found later).
+    low_sun_w_m2 : float
+        Below this irradiance [W/m²] the same CUSUMs are paused too (0 disables): under deep
+        clouds at minimum flow both models drift from the plant (innovations of −16 σ for
+        minutes were measured on fault-free cloudy days), while the heat a parameter fault
+        removes, and so the evidence for it, shrinks with the sun.
     transient_step_c : float
         Likewise, a change of the (corrected) outlet reading beyond this in one sample [°C]
         pauses them: the lumped energy balance has no transport delay, so it is wrong
@@ -119,8 +136,11 @@ class SupervisorConfig:
     bias_clear_c: float = 1.5
     confirm_samples: int = 4
     confirm_sigma: float = 3.0
+    verify_samples: int = 40
+    verify_ratio: float = 0.25
     cloud_step_w_m2: float = 40.0
     cloud_hold_samples: int = 12
+    low_sun_w_m2: float = 500.0
     transient_step_c: float = 3.0
     flow_isolation_samples: int = 20
     actuator_gain: float = 0.3
@@ -182,6 +202,7 @@ class Supervisor:
         self._same_count = 0
         self._pending = 0
         self._bias_before = 0.0
+        self._verify = [0.0, 0.0, 0]  # Σ e² of the raw-reading and corrected-reading balances, samples
         self._irr_prev = float("nan")
         self._cloud_hold = 0
         self._cmd_total_prev = float("nan")
@@ -236,7 +257,7 @@ class Supervisor:
         outlet_lost = ("sensor_missing:t_out_c" if not math.isfinite(raw) else
                        "sensor_stuck:t_out_c" if self._same_count >= c.stuck_samples else None)
         cmd_prev = self._cmd_total_prev if math.isfinite(self._cmd_total_prev) else observation.flow_l_s
-        res = self.generator.step(corrected, cmd_prev, outlet_valid=outlet_lost is None)
+        res = self.generator.step(corrected, cmd_prev, outlet_valid=outlet_lost is None, raw_t_out_c=raw)
         d.residuals = res
         if outlet_lost is not None and math.isfinite(self.generator.y_pred_c):
             corrected = replace(corrected, t_out_c=self.generator.y_pred_c)  # the model's estimate
@@ -264,6 +285,20 @@ class Supervisor:
                 d.bias_t_out_c = 0.0
                 d.events.append("outlet cleared")
             corrected = replace(corrected, t_out_c=observation.t_out_c - d.bias_t_out_c)
+        # 4. a subtracted outlet bias must keep fitting the physics better than the raw reading
+        if d.bias_t_out_c and self._pending == 0 and not d.events and outlet_lost is None:
+            v = self._verify
+            v[0] += res["energy_balance_raw_c"] ** 2
+            v[1] += res["energy_balance_c"] ** 2
+            v[2] += 1
+            if v[2] >= c.verify_samples:
+                if v[0] < c.verify_ratio * v[1]:
+                    d.bias_t_out_c = 0.0
+                    d.events.append("outlet bias withdrawn")
+                    corrected = replace(corrected, t_out_c=observation.t_out_c)
+                self._verify = [0.0, 0.0, 0]
+        elif d.events or not d.bias_t_out_c:
+            self._verify = [0.0, 0.0, 0]
         if math.isfinite(corrected.t_out_c):
             # the trend the next sample is judged against: the corrected reading's own change
             self._change_prev = corrected.t_out_c - self._t_out_prev if math.isfinite(self._t_out_prev) else 0.0
@@ -274,6 +309,8 @@ class Supervisor:
             self._cloud_hold = c.cloud_hold_samples
         if math.isfinite(irr):
             self._irr_prev = irr
+            if irr < c.low_sun_w_m2:
+                self._cloud_hold = max(self._cloud_hold, 1)
         if not d.events and math.isfinite(change) and abs(change) > c.transient_step_c:
             self._cloud_hold = c.cloud_hold_samples
         model_residuals_valid = not d.events and self._cloud_hold == 0

@@ -121,11 +121,14 @@ class SupervisorConfig:
     The defaults of ``transient_step_c``, ``outlet_trend_c`` and the energy threshold were
     chosen by a sweep over 16 random cloudy days (fault-free and with slow faults, nmpc-oc,
     seed 77) and checked by the shipped campaign ``diagnosis-tuning`` on other days (seed
-    78): there they cut the alarms on
-    fault-free days from 11.5 % to 1.0 % of the samples (mean; 2 of 16 days above 0.5 %
-    against 12), at the price of fewer alarms during faults (on 38 % of the faulted days
-    against 56 %, a figure the earlier false alarms inflate); ``workbench campaign
-    diagnosis-tuning`` reruns the comparison.
+    78), where one fault-free day still had alarms under deep clouds; ``low_sun_w_m2`` was
+    then chosen on those days (0, 300, 500 W/m² tried) and made no difference on the days of
+    seeds 77 and 79 (no false alarms with any of the three; the same faults detected). With
+    all of them, ``diagnosis-tuning`` (at 1701422) gives no alarms on any of its 16
+    fault-free days, against 11.5 % of the samples (12 days above 0.5 %) with the earlier
+    settings, at the price of fewer alarms during faults (on 5 of 16 faulted days against
+    9, a figure the earlier false alarms inflate); ``workbench campaign diagnosis-tuning``
+    reruns the comparison.
     """
 
     inlet_jump_c: float = 4.0

@@ -223,3 +223,12 @@ def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, w
     assert (classes == "sensor_offset:t_out_c").any()  # the false step happens
     late = s["time_s"] >= clock_s("14:20")
     assert bool((s["ctrl_diag_bias_t_out_c"][late] == 0.0).all()) == withdrawn
+
+
+@pytest.mark.parametrize("field, value", [("verify_samples", 0), ("low_sun_w_m2", -1.0), ("verify_ratio", float("nan")),
+                                          ("stuck_samples", 2.5)])
+def test_bad_supervisor_settings_name_the_field(field, value):
+    from workbench.diagnosis.supervisor import SupervisorConfig
+
+    with pytest.raises(ValueError, match=f"SupervisorConfig.{field}"):
+        SupervisorConfig.from_settings({field: value})

@@ -6,8 +6,9 @@ the raw readings; every sample becomes one row of the table, holding the residua
 (``res_*``) and readings with the ground-truth class of the fault active at that sample.
 The classifiers' features (:func:`features`: summaries of the residuals and readings over
 the last ``WINDOW`` and ``LONG_WINDOW`` samples) are computed from these rows per case when
-a set is loaded (:func:`load_faultset`), so a change of features needs no new simulation. Cases run in parallel over a process pool; the set is a
-parquet table plus a manifest (seed, cases, content hash); it is reproducible from its seed.
+a set is loaded (:func:`load_faultset`), so a change of features needs no new simulation.
+Cases run in parallel over a process pool; the set is a parquet table plus a manifest
+(seed, cases, content hash); it is reproducible from its seed.
 """
 
 from __future__ import annotations

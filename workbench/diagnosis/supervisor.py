@@ -152,6 +152,18 @@ class SupervisorConfig:
     innovation: CusumConfig = CusumConfig(sigma=2.0, drift=1.5, threshold=200.0)
     flow: CusumConfig = CusumConfig(sigma=0.05, drift=2.0, threshold=15.0)
 
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, CusumConfig):
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or v < 0:
+                raise ValueError(f"SupervisorConfig.{f.name} must be a number >= 0, got {v!r}")
+        for name in ("stuck_samples", "verify_samples", "flow_isolation_samples"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise ValueError(f"SupervisorConfig.{name} must be a positive integer, got {v!r}")
+
     @classmethod
     def from_settings(cls, settings: dict[str, float], where: str = "supervisor") -> "SupervisorConfig":
         """The defaults with ``settings`` applied: ``{"field": v}`` or, for the CUSUMs,

@@ -128,6 +128,25 @@ def _feed(supervisor, outlet_c):
     return out
 
 
+def test_the_interlock_defocuses_above_its_limit_and_refocuses_below_the_lower_one():
+    """A slow rise (2 °C per sample, no sensor step) past 300 °C defocuses 10 % of the
+    field per sample; inside the 290–300 °C band the focus is held; below, it returns."""
+    from workbench.control.base import Observation
+
+    sup = Supervisor(_Hold())
+    _feed(sup, np.arange(250.0, 299.0, 2.0))  # up to 298: below the limit
+    assert sup.focus == 1.0
+    _feed(sup, [302.0, 304.0, 306.0])
+    assert sup.focus == pytest.approx(0.7)
+    _feed(sup, [304.0, 302.0, 298.0, 296.0, 294.0, 292.0])
+    assert sup.focus == pytest.approx(0.5)  # 304 and 302 still defocus; then held
+    obs = Observation(time_s=0.0, t_out_c=288.0, t_in_c=170.0, irradiance_w_m2=850.0, t_amb_c=25.0, flow_l_s=6.0)
+    action = sup.step(obs, 250.0)
+    assert action.focus == pytest.approx(0.6) and action.info["diag_focus"] == pytest.approx(0.6)
+    _feed(sup, np.arange(286.0, 270.0, -2.0))
+    assert sup.focus == 1.0
+
+
 @pytest.mark.parametrize("trend_c, isolated", [(5.0, False), (0.0, True)])
 def test_a_fast_real_rise_is_not_taken_for_a_sensor_step(trend_c, isolated):
     """A rise that accelerates (1, 2, ... 7 °C per sample, as under an oscillating closed
@@ -226,9 +245,9 @@ def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, w
 
 
 @pytest.mark.parametrize("field, value", [("verify_samples", 0), ("low_sun_w_m2", -1.0), ("verify_ratio", float("nan")),
-                                          ("stuck_samples", 2.5)])
+                                          ("stuck_samples", 2.5), ("refocus_below_c", 305.0)])
 def test_bad_supervisor_settings_name_the_field(field, value):
     from workbench.diagnosis.supervisor import SupervisorConfig
 
-    with pytest.raises(ValueError, match=f"SupervisorConfig.{field}"):
+    with pytest.raises(ValueError, match=f"SupervisorConfig.*{field}"):
         SupervisorConfig.from_settings({field: value})

@@ -64,3 +64,35 @@ def test_unknown_names_are_clear_errors():
         run_scenario(short(), "bang-bang")
     with pytest.raises(ValueError, match="unknown scenario key"):
         Scenario.from_dict({**SCENARIOS["paper-5.1"].to_dict(), "colour": "red"})
+
+
+class _Fixed:
+    """Constant flow and focus."""
+
+    name = "fixed"
+
+    def __init__(self, focus: float) -> None:
+        self.focus = focus
+
+    def step(self, observation, reference_c):
+        from workbench.control.base import ControlAction
+
+        return ControlAction(0.6, {}, focus=self.focus)
+
+
+def test_defocusing_half_the_field_equals_halving_its_optical_efficiency():
+    from workbench.faults.library import OpticalEfficiencyLoss
+
+    loss = OpticalEfficiencyLoss(factor=0.5, start_s=clock_s("11:00"), duration_s=7200.0)
+    a = run_scenario(short(), _Fixed(0.5), seed=0).signals
+    b = run_scenario(short(faults=(loss,)), _Fixed(1.0), seed=0).signals
+    np.testing.assert_array_equal(a["t_out_true_c"].to_numpy(), b["t_out_true_c"].to_numpy())
+    full = run_scenario(short(), _Fixed(1.0), seed=0).signals
+    assert full["power_w"].iloc[-1] > 1.5 * a["power_w"].iloc[-1] > 0
+
+
+def test_focus_outside_zero_one_is_refused():
+    from workbench.control.base import ControlAction
+
+    with pytest.raises(ValueError, match="ControlAction.focus"):
+        ControlAction(0.6, {}, focus=1.2)

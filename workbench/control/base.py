@@ -50,14 +50,20 @@ class ControlAction:
         u: commanded flow per loop as if all loops were open [l/s].
     info : dict
         Diagnostics of the step (floats or bools), logged under /control.
+    focus : float
+        Share of the collectors kept focused on the sun [0, 1]; below 1 the rest is
+        defocused (the field's protection against overheating). Default 1.
     """
 
     flow_per_loop_l_s: float
     info: dict[str, float] = field(default_factory=dict)
+    focus: float = 1.0
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.flow_per_loop_l_s):
             raise ValueError(f"ControlAction.flow_per_loop_l_s must be finite, got {self.flow_per_loop_l_s!r}")
+        if not (0.0 <= self.focus <= 1.0):
+            raise ValueError(f"ControlAction.focus must be in [0, 1], got {self.focus!r}")
 
 
 class Controller(Protocol):

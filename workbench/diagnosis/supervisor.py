@@ -41,6 +41,14 @@ Each sample, before the controller sees the readings:
    lower the tracking error in the fault windows, and after a 30 % optical loss ended the
    adapted model drove the outlet to 348 °C (310 °C frozen).
 
+7. **overheating** — whatever the cause (a stuck pump cannot be accommodated by the flow),
+   while the outlet (the corrected reading, or the model's estimate when the reading is
+   lost) is above ``defocus_above_c`` the supervisor defocuses a further
+   ``defocus_step`` of the collectors each sample, and refocuses them by the same steps
+   once it is below ``refocus_below_c``: the field's own protection, as ACUREX's collectors
+   defocus to keep the oil below its limit. The residual models and the controller are then
+   given the irradiance times the focused share, the sun the field actually collects.
+
 The isolated class, the alarm, the biases and the residuals go to the controller's info
 (and so to the run's MCAP log under /control).
 """
@@ -112,6 +120,10 @@ class SupervisorConfig:
     actuator_gain, actuator_limit_l_s : float
         Per-sample gain [-] of the pump-error estimate that corrects the command, and its
         limit [l/s] (reached: the pump is taken as stuck and the correction dropped).
+    defocus_above_c, refocus_below_c, defocus_step : float
+        The overheating interlock (see 7.): outlet temperature [°C] above which collectors
+        are defocused, below which they are refocused, and the share of the field moved per
+        sample [-]. ``defocus_step`` = 0 disables it.
     energy, innovation, flow : CusumConfig
         CUSUMs of the energy-balance [°C], normalised innovation [-] and flow [l/s] residuals.
         The neural model's innovation is biased under passing clouds (measured on cloudy-day
@@ -148,6 +160,9 @@ class SupervisorConfig:
     flow_isolation_samples: int = 20
     actuator_gain: float = 0.3
     actuator_limit_l_s: float = 3.0
+    defocus_above_c: float = 300.0
+    refocus_below_c: float = 290.0
+    defocus_step: float = 0.1
     energy: CusumConfig = CusumConfig(sigma=3.0, drift=1.5, threshold=50.0)
     innovation: CusumConfig = CusumConfig(sigma=2.0, drift=1.5, threshold=200.0)
     flow: CusumConfig = CusumConfig(sigma=0.05, drift=2.0, threshold=15.0)
@@ -159,6 +174,9 @@ class SupervisorConfig:
                 continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or v < 0:
                 raise ValueError(f"SupervisorConfig.{f.name} must be a number >= 0, got {v!r}")
+        if self.refocus_below_c >= self.defocus_above_c or self.defocus_step > 1.0:
+            raise ValueError(f"SupervisorConfig: refocus_below_c ({self.refocus_below_c}) must be below defocus_above_c "
+                             f"({self.defocus_above_c}) and defocus_step ({self.defocus_step}) at most 1")
         for name in ("stuck_samples", "verify_samples", "flow_isolation_samples"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
@@ -225,6 +243,7 @@ class Supervisor:
         self._flow_class: str | None = None
         self.pump_error_l_s = 0.0  # estimate of measured − modelled delivered flow (actuator faults)
         self._pump_stuck = False
+        self.focus = 1.0  # share of the collectors focused (the overheating interlock)
 
     def _freeze(self, on: bool) -> None:
         hook = getattr(self.controller, "freeze" if on else "unfreeze", None)
@@ -264,7 +283,9 @@ class Supervisor:
             t_in = observation.t_in_c
         if math.isfinite(t_in):
             self._t_in_prev = t_in
-        corrected = replace(observation, t_in_c=t_in, t_out_c=observation.t_out_c - d.bias_t_out_c)
+        # the collectors defocused by the interlock (7.) collect that much less of the sun
+        corrected = replace(observation, t_in_c=t_in, t_out_c=observation.t_out_c - d.bias_t_out_c,
+                            irradiance_w_m2=observation.irradiance_w_m2 * self.focus)
         # 2. residuals, without an outlet reading that is missing or stuck
         raw = observation.t_out_c
         self._same_count = self._same_count + 1 if raw == self._t_out_raw_prev else 0
@@ -319,7 +340,7 @@ class Supervisor:
             self._change_prev = corrected.t_out_c - self._t_out_prev if math.isfinite(self._t_out_prev) else 0.0
             self._t_out_prev = corrected.t_out_c
         # 5. slow faults (not fed with the samples of a sensor step, nor just after a cloud edge)
-        irr = observation.irradiance_w_m2
+        irr = corrected.irradiance_w_m2
         if math.isfinite(irr) and math.isfinite(self._irr_prev) and abs(irr - self._irr_prev) > c.cloud_step_w_m2:
             self._cloud_hold = c.cloud_hold_samples
         if math.isfinite(irr):
@@ -356,7 +377,9 @@ class Supervisor:
         self._freeze(d.alarm)
         if d.fault_class == "sensor:flow_l_s":
             corrected = replace(corrected, flow_l_s=self.generator.delivered_l_s)
-        action = self.controller.step(corrected, reference_c)
+        # the controller is told the full sun: its flow then stays where the focused field
+        # needs it, and refocusing does not overheat the outlet again
+        action = self.controller.step(replace(corrected, irradiance_w_m2=observation.irradiance_w_m2), reference_c)
         if d.fault_class == "actuator" and self._flow_class == "actuator" and not self._pump_stuck:
             # the pump delivers measured − modelled more than commanded: ask for that much less
             self.pump_error_l_s += c.actuator_gain * (res["flow_l_s"] - self.pump_error_l_s)
@@ -366,6 +389,14 @@ class Supervisor:
                 d.events.append("pump not responding")
             action.flow_per_loop_l_s -= self.pump_error_l_s / 10.0
         self._cmd_total_prev = 10.0 * action.flow_per_loop_l_s
+        # 7. overheating: defocus above the limit, refocus below the lower one
+        t_hot = corrected.t_out_c
+        if math.isfinite(t_hot) and c.defocus_step > 0:
+            if t_hot > c.defocus_above_c:
+                self.focus = max(0.0, self.focus - c.defocus_step)
+            elif t_hot < c.refocus_below_c:
+                self.focus = min(1.0, self.focus + c.defocus_step)
+        action.focus = min(action.focus, self.focus)
         action.info.update({
             "diag_alarm": float(d.alarm),
             "diag_class": float(CLASSES.index(d.fault_class)),
@@ -374,6 +405,7 @@ class Supervisor:
             "diag_t_out_used_c": corrected.t_out_c,
             "diag_t_in_used_c": corrected.t_in_c,
             "diag_pump_error_l_s": self.pump_error_l_s,
+            "diag_focus": action.focus,
             **{f"res_{k}": res[k] for k in RESIDUALS},
             **{f"cusum_{k}": v.statistic for k, v in self.cusum.items()},
         })

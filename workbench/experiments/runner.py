@@ -4,7 +4,8 @@ Each sample k at time t_k (DESIGN.md §1):
 
 1. disturbances d(k) from the scenario's profile; parameter/process faults act on them;
 2. the instruments read the plant's true outputs; sensor faults act on the readings;
-3. ``controller.step(observation, r(k)) -> u(k)`` (flow per loop, all-loops-open basis);
+3. ``controller.step(observation, r(k)) -> u(k)`` (flow per loop, all-loops-open basis, and
+   the share of the collectors kept focused, which scales their optical efficiency);
 4. actuator faults act on the command 10·u(k); the pump saturates and rate-limits it;
 5. ``plant.step(...)`` integrates the field PDE over [t_k, t_k + Ts].
 
@@ -253,7 +254,7 @@ class _FieldRun:
         })
         self.flow_delivered = pump_out.flow_total_l_s
         return _PlantInputs(pump_out.flow_total_l_s, true["irradiance_w_m2"], process.t_in_c, true["t_amb_c"],
-                            process.loop_open, process.optical_factor)
+                            process.loop_open, process.optical_factor * action.focus)
 
     def result(self) -> RunResult:
         scenario, params, pump_config = self.scenario, self.params, self.pump_config

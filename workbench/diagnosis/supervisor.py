@@ -46,8 +46,10 @@ Each sample, before the controller sees the readings:
    lost) is above ``defocus_above_c`` the supervisor defocuses a further
    ``defocus_step`` of the collectors each sample, and refocuses them by the same steps
    once it is below ``refocus_below_c``: the field's own protection, as ACUREX's collectors
-   defocus to keep the oil below its limit. The residual models and the controller are then
-   given the irradiance times the focused share, the sun the field actually collects.
+   defocus to keep the oil below its limit. The residual models are given the irradiance
+   times the focused share, the sun the field actually collects; the controller is told the
+   full sun, so that its flow stays where the focused field needs it (told the reduced sun,
+   it cut the flow, and each refocusing overheated the outlet again).
 
 The isolated class, the alarm, the biases and the residuals go to the controller's info
 (and so to the run's MCAP log under /control).
@@ -377,8 +379,7 @@ class Supervisor:
         self._freeze(d.alarm)
         if d.fault_class == "sensor:flow_l_s":
             corrected = replace(corrected, flow_l_s=self.generator.delivered_l_s)
-        # the controller is told the full sun: its flow then stays where the focused field
-        # needs it, and refocusing does not overheat the outlet again
+        # the controller is told the full sun (see 7.)
         action = self.controller.step(replace(corrected, irradiance_w_m2=observation.irradiance_w_m2), reference_c)
         if d.fault_class == "actuator" and self._flow_class == "actuator" and not self._pump_stuck:
             # the pump delivers measured − modelled more than commanded: ask for that much less

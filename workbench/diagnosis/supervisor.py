@@ -177,8 +177,8 @@ class SupervisorConfig:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or v < 0:
                 raise ValueError(f"SupervisorConfig.{f.name} must be a number >= 0, got {v!r}")
         if self.refocus_below_c >= self.defocus_above_c or self.defocus_step > 1.0:
-            raise ValueError(f"SupervisorConfig: refocus_below_c ({self.refocus_below_c}) must be below defocus_above_c "
-                             f"({self.defocus_above_c}) and defocus_step ({self.defocus_step}) at most 1")
+            raise ValueError(f"SupervisorConfig: refocus_below_c ({self.refocus_below_c}) must be below "
+                             f"defocus_above_c ({self.defocus_above_c}) and defocus_step ({self.defocus_step}) at most 1")
         for name in ("stuck_samples", "verify_samples", "flow_isolation_samples"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:

@@ -45,8 +45,8 @@ def compute_metrics(
     (mean |r − true outlet| while a sensor fault is active; NaN without one),
     ``pump_saturated_fraction``, ``iae_at_flow_limit_c_h`` (the part of ``iae_c_h`` accrued
     while the delivered flow sat at a limit of the pump, where no controller could have done
-    more at that instant; needs ``flow_limits_l_s``) and ``n_samples``. Runs with the diagnosing supervisor
-    (``ctrl_diag_alarm`` logged) add ``false_alarm_fraction`` (alarmed share of the samples
+    more at that instant; needs ``flow_limits_l_s``) and ``n_samples``. Runs with the
+    diagnosing supervisor (``ctrl_diag_alarm`` logged) add ``false_alarm_fraction`` (alarmed share of the samples
     before the first fault, all samples of a fault-free run; after a fault, an alarm may
     rightly outlast it) and ``fault_detected`` (1 if an alarm was raised while a fault was
     active, 0 if not, NaN without a fault).

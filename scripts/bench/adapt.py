@@ -1,6 +1,8 @@
 """Benchmark: online adaptation on real data (issue 4 item 6).
 
-A model is trained on two real PSA trough-loop days (30 June and 4 July 2016) and the held-out
+A model is trained on two real PSA trough-loop days (30 June and 4 July 2016; inputs: flow,
+irradiance and inlet temperature carrying the loop's physics,
+:data:`~workbench.model.trough_inputs.PSA_PHYSICS_INPUTS`) and the held-out
 1 July is replayed at 15 s over operating segments through the dual UKF, adapted and frozen;
 reported: one-step and 10-step (150 s) prediction RMSE from the filtered state with the
 logged future inputs. Target: adapted horizon RMSE ≤ 1.0 °C and below the frozen model's.
@@ -25,14 +27,17 @@ from workbench.estimation.replay import replay  # noqa: E402
 from workbench.model.data import load_segments  # noqa: E402
 from workbench.model.nssnn import NSSNNConfig  # noqa: E402
 from workbench.model.train import TrainConfig, train  # noqa: E402
+from workbench.model.trough_inputs import PSA_OPERATING, PSA_PHYSICS_INPUTS  # noqa: E402
 
 PSA = ROOT.parent / "shared" / "data" / "psa_trough_loop_2016"
-INPUTS = ["mass_flow_kg_s", "irr_w_m2=dni_w_m2*cos(incidence_rad)*focus",
-          "irr_per_flow=dni_w_m2*cos(incidence_rad)*focus/mass_flow_kg_s", "t_in_c"]
-WHERE = "focus > 0.5 and mass_flow_kg_s > 0.5"
+INPUTS = list(PSA_PHYSICS_INPUTS)
+WHERE = PSA_OPERATING
 SETTINGS = {
     "paper-5.1 (Pww 5e-3)": DualUKFConfig(p_ww0=5e-3, mu=0.9986, r_output=1.0, q_x=1e-2),
     "workbench (Pww 1e-4)": DualUKFConfig(p_ww0=1e-4, mu=0.9986, r_output=1.0, q_x=1e-2),
+    # replaying the two training days, Pww 1e-4 ran away (10-step RMSE above 8 °C) in 7 of
+    # 12 settings of q_x, mu and R tried; Pww 1e-5 stayed within 1.13-1.21 °C in all 12
+    "workbench (Pww 1e-5)": DualUKFConfig(p_ww0=1e-5, mu=0.9986, r_output=1.0, q_x=1e-2),
 }
 
 

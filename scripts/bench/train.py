@@ -6,11 +6,12 @@ Wall time and final free-run RMSE of training
 - on the real PSA trough-loop days (../shared/data, skipped when absent): train on
   30 June and 4 July 2016, score the held-out 1 July at 15 s over operating segments
   (focus > 0.5 and mass_flow_kg_s > 0.5), with the three measured inputs (mass flow,
-  DNI·cos(incidence)·focus, inlet temperature) and with the same plus the derived
-  feature irradiance/flow (the steady-state rise of an energy balance). The PSA cases are
-  trained from three seeds: the held-out figure depends strongly on the seed (two days
-  do not pin down the steady-state gains at the held-out day's lower temperatures), so
-  each seed's figure and their median are reported; seed 0 is the one the adaptation
+  DNI·cos(incidence)·focus, inlet temperature) and with the same signals carrying the
+  loop's physics (:mod:`workbench.model.trough_inputs`: the incidence-angle modifier and
+  the steady-state rise term irradiance/(flow·c_p)). The PSA cases are trained from five
+  seeds: the held-out figure depends strongly on the seed (two days do not pin down how
+  the model extrapolates to the held-out day's lower temperatures and flows), so each
+  seed's figure and their median are reported; seed 0 is the one the adaptation
   benchmark uses.
 Prints one JSON object.
 """
@@ -32,10 +33,10 @@ from workbench.model.data import load_segments  # noqa: E402
 from workbench.model.evaluate import evaluate  # noqa: E402
 from workbench.model.nssnn import NSSNNConfig  # noqa: E402
 from workbench.model.train import TrainConfig, train  # noqa: E402
+from workbench.model.trough_inputs import PSA_INPUTS, PSA_OPERATING, PSA_PHYSICS_INPUTS  # noqa: E402
 
 PSA = ROOT.parent / "shared" / "data" / "psa_trough_loop_2016"
-IRR = "irr_w_m2=dni_w_m2*cos(incidence_rad)*focus"
-IRR_Q = "irr_per_flow=dni_w_m2*cos(incidence_rad)*focus/mass_flow_kg_s"
+SEEDS = (0, 1, 2, 3, 4)
 
 
 def case(name, train_files, test_files, inputs, output, where, model, config) -> dict:
@@ -65,13 +66,12 @@ def main() -> None:
     if PSA.exists():
         train_files = [PSA / "2016_06_30.csv", PSA / "2016_07_04.csv"]
         test_files = [PSA / "2016_07_01.csv"]
-        where = "focus > 0.5 and mass_flow_kg_s > 0.5"
         cfg = TrainConfig(iterations=1000, window=240, stride=60, eval_every=50, patience=6)
-        for name, inputs in (("psa real, 3 inputs", ["mass_flow_kg_s", IRR, "t_in_c"]),
-                             ("psa real, 3 inputs + irradiance/flow", ["mass_flow_kg_s", IRR, IRR_Q, "t_in_c"])):
-            runs = [case(name, train_files, test_files, inputs, "t_out_c", where,
-                         NSSNNConfig(n_inputs=len(inputs), n_states=2), replace(cfg, seed=seed)) for seed in (0, 1, 2)]
-            cases.append({**runs[0], "seeds": [0, 1, 2],
+        for name, inputs in (("psa real, 3 inputs", list(PSA_INPUTS)),
+                             ("psa real, 3 signals with the loop's physics (IAM, rise term)", list(PSA_PHYSICS_INPUTS))):
+            runs = [case(name, train_files, test_files, inputs, "t_out_c", PSA_OPERATING,
+                         NSSNNConfig(n_inputs=len(inputs), n_states=2), replace(cfg, seed=seed)) for seed in SEEDS]
+            cases.append({**runs[0], "seeds": list(SEEDS),
                           "heldout_free_run_rmse_per_seed": [r["heldout_free_run_rmse"] for r in runs],
                           "heldout_free_run_rmse_median": float(np.median([r["heldout_free_run_rmse"] for r in runs])),
                           "wall_time_s_median": float(np.median([r["wall_time_s"] for r in runs]))})

@@ -6,14 +6,10 @@ from workbench.model.data import load_segments
 from workbench.model.evaluate import evaluate
 from workbench.model.nssnn import NSSNNConfig
 from workbench.model.train import TrainConfig, train
+from workbench.model.trough_inputs import PSA_OPERATING, PSA_PHYSICS_INPUTS
 
-INPUTS = [
-    "mass_flow_kg_s",
-    "irr_w_m2=dni_w_m2*cos(incidence_rad)*focus",
-    "irr_per_flow=dni_w_m2*cos(incidence_rad)*focus/mass_flow_kg_s",
-    "t_in_c",
-]
-WHERE = "focus > 0.5 and mass_flow_kg_s > 0.5"
+INPUTS = list(PSA_PHYSICS_INPUTS)
+WHERE = PSA_OPERATING
 
 
 def test_train_on_two_real_days_check_the_third(shared_data):

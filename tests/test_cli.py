@@ -163,6 +163,12 @@ def test_faultset_classifier_commands(capsys, tmp_path):
     code, out, _ = run_cli(capsys, "train-classifier", "--data", str(fs), str(tmp_path / "fs2"), "--kind", "neural",
                            "--epochs", "1", "--out", str(tmp_path / "pooled.pt"), "--json", "--no-progress")
     assert code == 0 and json.loads(out)["samples"] == 5 * 360
+    rec = tmp_path / "recurrent.pt"
+    code, out, _ = run_cli(capsys, "train-classifier", "--data", str(fs), str(tmp_path / "fs2"), "--kind", "recurrent",
+                           "--epochs", "1", "--out", str(rec), "--json", "--no-progress")
+    assert code == 0 and json.loads(out)["samples"] == 5 * 360
+    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(rec), "--data", str(fs), "--json")
+    assert code == 0 and 0 <= json.loads(out)["macro_f1"] <= 1
     png = tmp_path / "cm.png"
     code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png), "--json")
     report = json.loads(out)

@@ -371,9 +371,12 @@ def cmd_train_classifier(args: argparse.Namespace) -> int:
 
     sets = [load_faultset(d) for d in args.data]
     x, y = np.concatenate([fs.x for fs in sets]), np.concatenate([fs.y for fs in sets])
+    # case numbers restart in every set: shift each set's past the previous ones
+    offsets = np.cumsum([0] + [int(fs.table["case_id"].max()) + 1 for fs in sets[:-1]])
+    case_ids = np.concatenate([fs.table["case_id"].to_numpy() + off for fs, off in zip(sets, offsets)])
     features, classes = sets[0].features, sets[0].classes
     config = ClassifierConfig(kind=args.kind, epochs=args.epochs, seed=args.seed)
-    clf = train_classifier(x, y, features, classes, config, progress=not args.no_progress)
+    clf = train_classifier(x, y, features, classes, config, progress=not args.no_progress, case_ids=case_ids)
     clf.info["data"] = [{"path": str(d), "content_hash": fs.content_hash} for d, fs in zip(args.data, sets)]
     save_classifier(clf, args.out)
     report = {"out": str(args.out), "kind": args.kind, "samples": int(len(y)), "final_loss": clf.info["loss_history"][-1],
@@ -400,7 +403,7 @@ def cmd_eval_classifier(args: argparse.Namespace) -> int:
     table, x, y, features, classes = fs.table, fs.x, fs.y, fs.features, fs.classes
     if features != clf.features or classes != clf.classes:
         raise ValueError(f"{args.checkpoint}: trained on other features or classes than {args.data}")
-    pred = clf.predict(x)
+    pred = clf.predict(x, case_ids=table["case_id"].to_numpy())
     report = {"checkpoint": str(args.checkpoint), "data": str(args.data), **classification_metrics(y, pred, classes),
               **detection_metrics(table, y, pred)}
     png = Path(args.out) if args.out else Path(args.data) / f"confusion-{Path(args.checkpoint).stem}.png"
@@ -640,7 +643,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("train-classifier", help="train a fault-isolation classifier",
                        description="Train the neuro-fuzzy (Takagi-Sugeno) or the neural isolation classifier on a fault set.")
     p.add_argument("--data", type=Path, nargs="+", required=True, help="fault-set directories (their rows are pooled)")
-    p.add_argument("--kind", choices=["fuzzy", "neural"], required=True, help="classifier kind")
+    p.add_argument("--kind", choices=["fuzzy", "neural", "recurrent"], required=True,
+                   help="classifier kind: fuzzy (Takagi-Sugeno rules), neural (per-sample MLP), recurrent (GRU over each case)")
     p.add_argument("--epochs", type=int, default=40, help="training epochs (default 40)")
     p.add_argument("--seed", type=int, default=0, help="seed")
     p.add_argument("--out", type=Path, required=True, help="classifier file (.pt)")

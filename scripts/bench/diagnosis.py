@@ -1,7 +1,7 @@
 """Benchmark: fault diagnosis (issue 6 item 8).
 
-1. Isolation classifiers (the shipped neural and fuzzy ones, trained on fault sets of
-   seeds 2002, 2003 and 2004) on a held-out fault set of 240 cases generated here with another
+1. Isolation classifiers (the shipped recurrent, neural and fuzzy ones, trained on fault sets
+   of seeds 2002 to 2005) on a held-out fault set of 240 cases generated here with another
    seed (7), so other days, magnitudes and onsets: accuracy, macro-F1, detection delay,
    false-alarm and missed-detection rates (target macro-F1 ≥ 0.95).
 2. The supervisor (residuals + CUSUM + step isolation): detection delay of ±10 °C outlet
@@ -40,9 +40,9 @@ def classifiers() -> dict:
         make_faultset(240, seed=7, out_dir=Path(tmp) / "heldout", workers=2)
         fs = load_faultset(Path(tmp) / "heldout")
     table, x, y = fs.table, fs.x, fs.y
-    for kind in ("neural", "fuzzy"):
+    for kind in ("recurrent", "neural", "fuzzy"):
         clf = load_classifier(ROOT / "checkpoints" / f"classifier-{kind}.pt")
-        pred = clf.predict(x)
+        pred = clf.predict(x, case_ids=table["case_id"].to_numpy())
         m = classification_metrics(y, pred, CLASSES)
         out[kind] = {"accuracy": m["accuracy"], "macro_f1": m["macro_f1"], **detection_metrics(table, y, pred),
                      "per_class_f1": {k: v["f1"] for k, v in m["per_class"].items()}}

@@ -3,8 +3,11 @@
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 
-from workbench.diagnosis.classifiers import ClassifierConfig, load_classifier, save_classifier, train_classifier
+from workbench.diagnosis.classifiers import (
+    Classifier, ClassifierConfig, load_classifier, save_classifier, train_classifier,
+)
 from workbench.diagnosis.faultset import (
     CLASSES, FEATURES, RAW_COLUMNS, features, load_faultset, make_faultset, table_features,
 )
@@ -32,19 +35,45 @@ def test_faultset_is_reproducible_from_its_seed(small_sets, tmp_path):
     assert set(first["label"]) <= set(CLASSES) and np.isfinite(load(small_sets / "train")[1]).all()
 
 
-@pytest.mark.parametrize("kind", ["neural", "fuzzy"])
+@pytest.mark.parametrize("kind", ["neural", "fuzzy", "recurrent"])
 def test_classifier_beats_chance_on_held_out_cases(small_sets, tmp_path, kind):
-    _, x, y = load(small_sets / "train")
+    train_table, x, y = load(small_sets / "train")
     table, xt, yt = load(small_sets / "test")
-    clf = train_classifier(x, y, FEATURES, CLASSES, ClassifierConfig(kind=kind, epochs=30, seed=0))
+    config = ClassifierConfig(kind=kind, epochs=60 if kind == "recurrent" else 30, cases_per_batch=4, seed=0)
+    clf = train_classifier(x, y, FEATURES, CLASSES, config, case_ids=train_table["case_id"].to_numpy())
     back = load_classifier(save_classifier(clf, tmp_path / f"{kind}.pt"))
-    pred = back.predict(xt)
-    assert np.array_equal(pred, clf.predict(xt))
+    pred = back.predict(xt, case_ids=table["case_id"].to_numpy())
+    assert np.array_equal(pred, clf.predict(xt, case_ids=table["case_id"].to_numpy()))
     m = classification_metrics(yt, pred, CLASSES)
     # chance: a uniform guess has macro-F1 ≈ 1/12; demand twice that, and half the samples right
     assert m["accuracy"] > 0.5 and m["macro_f1"] > 2.0 / len(CLASSES)
     d = detection_metrics(table, yt, pred)
     assert d["faulty_cases"] >= 1 and 0.0 <= d["false_alarm_rate"] <= 1.0
+
+
+def test_recurrent_classifier_is_causal_and_reads_cases_apart(small_sets):
+    table, x, y = load(small_sets / "train")
+    ids = table["case_id"].to_numpy()
+    clf = train_classifier(x, y, FEATURES, CLASSES, ClassifierConfig(kind="recurrent", hidden=16, epochs=2, seed=0),
+                           case_ids=ids)
+    pred = clf.predict(x, case_ids=ids)
+    # the class at sample k depends on samples <= k only: scrambling a case's later rows
+    # leaves its earlier predictions alone
+    first = np.flatnonzero(ids == ids[0])
+    cut = first[len(first) // 2]
+    scrambled = x.copy()
+    scrambled[cut : first[-1] + 1] = np.random.default_rng(0).normal(size=scrambled[cut : first[-1] + 1].shape)
+    again = clf.predict(scrambled, case_ids=ids)
+    assert np.array_equal(again[first[0] : cut], pred[first[0] : cut])
+    # and cases do not leak into each other: another case alone is classified as in the pool
+    other = np.flatnonzero(ids == ids[-1])
+    assert np.array_equal(clf.predict(x[other], case_ids=ids[other]), pred[other])
+    with pytest.raises(ValueError, match="case_ids"):
+        clf.predict(x)
+    with pytest.raises(ValueError, match="case_ids"):
+        train_classifier(x, y, FEATURES, CLASSES, ClassifierConfig(kind="recurrent", epochs=1))
+    with pytest.raises(ValueError, match="kind"):
+        ClassifierConfig(kind="lstm")
 
 
 def test_fuzzy_rules_are_readable(small_sets):
@@ -67,6 +96,23 @@ def test_metrics_closed_form():
     d = detection_metrics(table, np.array([0, 1, 1, 0, 0, 0]), np.array([0, 0, 1, 1, 0, 0]))
     assert d["detection_delay_mean_samples"] == 1.0 and d["missed_detection_rate"] == 0.0
     assert d["false_alarm_rate"] == pytest.approx(1 / 4)
+
+
+def test_decision_divides_the_class_weights_out(tmp_path):
+    # scores of a linear model that returns its input: x = (2.0, 1.5, 0.0) → class 0; with
+    # weights (e², 1, 1) the adjusted scores are (0.0, 1.5, 0.0) → class 1 (closed form)
+    model = torch.nn.Linear(3, 3, bias=False)
+    with torch.no_grad():
+        model.weight.copy_(torch.eye(3))
+    config = ClassifierConfig(kind="neural")
+    clf = Classifier(model, config, ["a", "b", "c"], ["p", "q", "r"], torch.zeros(3), torch.ones(3), {},
+                     torch.tensor([np.e**2, 1.0, 1.0]))
+    x = np.array([[2.0, 1.5, 0.0]])
+    assert clf.predict(x).tolist() == [1]
+    assert Classifier(model, config, clf.features, clf.classes, clf.mean, clf.std, {}).predict(x).tolist() == [0]
+    # a class never seen in training (weight 0) is not forced on every sample
+    clf.class_weights = torch.tensor([1.0, 1.0, 0.0])
+    assert clf.predict(x).tolist() == [0]
 
 
 def test_bad_classifier_files(tmp_path):

@@ -5,11 +5,16 @@
   w_r(x) = Π_d exp(−½((x_d − c_rd)/σ_rd)²), normalised over the rules; the class scores are
   Σ_r w̄_r θ_r. Trained end to end by gradient descent (centres, widths, consequents), its
   rules print as "IF feature is about c (±σ) AND … THEN class".
-* :class:`NeuralClassifier` — a two-hidden-layer perceptron.
+* :class:`NeuralClassifier` — a two-hidden-layer perceptron on each sample's features.
+* :class:`RecurrentClassifier` — a GRU over the feature rows of a case so far: it keeps what
+  a fixed window forgets (the step in a reading at a fault's onset, how a residual has grown
+  since), which tells apart faults whose present residuals look alike. Causal: the class at
+  sample k depends on samples ≤ k only; it needs each row's case (``case_ids``).
 
 Features are standardised with the training set's mean and standard deviation, stored with
-the model. :func:`train_classifier` fits either with Adam on class-balanced cross-entropy;
-checkpoints are one file, written atomically and validated on load.
+the model. :func:`train_classifier` fits each with Adam on class-balanced cross-entropy, and
+the decision divides the balancing out again (:class:`Classifier`); checkpoints are one
+file, written atomically and validated on load.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
+import pandas as pd
 import torch
 from torch import Tensor, nn
 from tqdm import tqdm
@@ -76,15 +82,36 @@ class NeuralClassifier(nn.Module):
         return self.net(x)
 
 
+class RecurrentClassifier(nn.Module):
+    """Encoder (linear + ReLU) → GRU over the samples of a case → class scores from the
+    encoding and the GRU state (see module docstring). ``forward`` takes (B, T, D) feature
+    sequences and returns (B, T, K) scores."""
+
+    def __init__(self, n_features: int, n_classes: int, hidden: int = 64) -> None:
+        super().__init__()
+        self.encoder = nn.Sequential(nn.Linear(n_features, hidden), nn.ReLU())
+        self.gru = nn.GRU(hidden, hidden, batch_first=True)
+        self.head = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, n_classes))
+
+    def forward(self, x: Tensor) -> Tensor:
+        z = self.encoder(x)
+        g, _ = self.gru(z)
+        return self.head(torch.cat([z, g], dim=-1))
+
+
+KINDS = ("fuzzy", "neural", "recurrent")
+
+
 @dataclass(frozen=True)
 class ClassifierConfig:
     """Attributes
     ----------
-    kind : {'fuzzy', 'neural'}
+    kind : {'fuzzy', 'neural', 'recurrent'}
     n_rules : int, rules of the fuzzy model.
-    hidden : int, width of the neural model.
+    hidden : int, width of the neural and recurrent models.
     epochs : int, passes over the training set.
-    batch_size : int
+    batch_size : int, rows per step (fuzzy, neural).
+    cases_per_batch : int, whole cases per step (recurrent).
     lr : float
     seed : int
     """
@@ -94,20 +121,28 @@ class ClassifierConfig:
     hidden: int = 64
     epochs: int = 40
     batch_size: int = 512
+    cases_per_batch: int = 32
     lr: float = 3e-3
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.kind not in ("fuzzy", "neural"):
-            raise ValueError(f"ClassifierConfig.kind must be 'fuzzy' or 'neural', got {self.kind!r}")
-        for name in ("n_rules", "hidden", "epochs", "batch_size"):
+        if self.kind not in KINDS:
+            raise ValueError(f"ClassifierConfig.kind must be one of {KINDS}, got {self.kind!r}")
+        for name in ("n_rules", "hidden", "epochs", "batch_size", "cases_per_batch"):
             if getattr(self, name) < 1:
                 raise ValueError(f"ClassifierConfig.{name} must be >= 1, got {getattr(self, name)!r}")
 
 
 @dataclass
 class Classifier:
-    """A trained classifier with its feature scaling, names and classes."""
+    """A trained classifier with its feature scaling, names and classes.
+
+    ``class_weights`` (K,) are the weights of its training loss. The weighted loss makes the
+    model's scores those of a posterior tilted by w_k; :meth:`predict` takes the class of
+    highest score − log w_k, which divides the tilt out again (logit adjustment, Menon et
+    al., "Long-tail learning via logit adjustment", ICLR 2021): the weights help the rare
+    faults be learnt without tilting the decision towards them. None: no adjustment.
+    """
 
     model: nn.Module
     config: ClassifierConfig
@@ -116,12 +151,37 @@ class Classifier:
     mean: Tensor
     std: Tensor
     info: dict
+    class_weights: Tensor | None = None
+
+    def _decide(self, scores: Tensor) -> Tensor:
+        if self.class_weights is None:
+            return scores.argmax(-1)
+        w = self.class_weights.to(scores.dtype)
+        # a class absent from training (weight 0) is left as it is
+        return (scores - torch.where(w > 0, w.clamp(min=1e-30).log(), torch.zeros_like(w))).argmax(-1)
 
     @torch.no_grad()
-    def predict(self, x: np.ndarray) -> np.ndarray:
-        """Class indices for feature rows (N, D)."""
+    def predict(self, x: np.ndarray, case_ids: np.ndarray | None = None) -> np.ndarray:
+        """Class indices for feature rows (N, D).
+
+        ``case_ids`` (N,) names each row's case; the recurrent classifier needs it and reads
+        each case's rows in the order given (time order, as in a fault set's table). The
+        others classify every row on its own and ignore it.
+        """
         xt = (torch.as_tensor(np.asarray(x, dtype=np.float32)) - self.mean) / self.std
-        return self.model(xt).argmax(-1).numpy()
+        if not isinstance(self.model, RecurrentClassifier):
+            return self._decide(self.model(xt)).numpy()
+        if case_ids is None:
+            raise ValueError("the recurrent classifier needs case_ids: the case of each feature row")
+        groups = _case_rows(case_ids, len(xt))
+        out = np.empty(len(xt), dtype=np.int64)
+        for i in range(0, len(groups), 64):
+            chunk = groups[i : i + 64]
+            seq, _ = _pad([xt[g] for g in chunk])
+            pred = self._decide(self.model(seq))
+            for j, g in enumerate(chunk):
+                out[g] = pred[j, : len(g)].numpy()
+        return out
 
     def rules(self, top: int = 3) -> list[str]:
         if not isinstance(self.model, FuzzyClassifier):
@@ -132,12 +192,38 @@ class Classifier:
 def _build(config: ClassifierConfig, n_features: int, n_classes: int, centres: Tensor | None = None) -> nn.Module:
     if config.kind == "fuzzy":
         return FuzzyClassifier(n_features, n_classes, config.n_rules, centres)
+    if config.kind == "recurrent":
+        return RecurrentClassifier(n_features, n_classes, config.hidden)
     return NeuralClassifier(n_features, n_classes, config.hidden)
 
 
+def _case_rows(case_ids: np.ndarray, n: int) -> list[np.ndarray]:
+    """Row indices of each case, rows in the order given."""
+    ids = np.asarray(case_ids)
+    if ids.shape != (n,):
+        raise ValueError(f"case_ids must hold one case per feature row ({n}), got shape {ids.shape}")
+    return list(pd.Series(np.arange(n)).groupby(ids, sort=False).indices.values())
+
+
+def _pad(seqs: Sequence[Tensor]) -> tuple[Tensor, Tensor]:
+    """Sequences (T_i, D) → zero-padded (B, T_max, D) and a (B, T_max) mask of real rows."""
+    t_max = max(len(s) for s in seqs)
+    out = torch.zeros(len(seqs), t_max, seqs[0].shape[-1], dtype=seqs[0].dtype)
+    mask = torch.zeros(len(seqs), t_max, dtype=torch.bool)
+    for i, s in enumerate(seqs):
+        out[i, : len(s)] = s
+        mask[i, : len(s)] = True
+    return out, mask
+
+
 def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], classes: Sequence[str],
-                     config: ClassifierConfig | None = None, progress: bool = False) -> Classifier:
-    """Fit a classifier on feature rows ``x`` (N, D) and class indices ``y`` (N,)."""
+                     config: ClassifierConfig | None = None, progress: bool = False,
+                     case_ids: np.ndarray | None = None) -> Classifier:
+    """Fit a classifier on feature rows ``x`` (N, D) and class indices ``y`` (N,).
+
+    The recurrent kind also needs ``case_ids`` (N,): the case of each row, each case's rows
+    in time order (padding at a case's end cannot reach its earlier samples: the GRU is causal).
+    """
     config = config or ClassifierConfig()
     x = np.array(x, dtype=np.float32)
     y = np.array(y, dtype=np.int64)
@@ -145,6 +231,8 @@ def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], clas
         raise ValueError(f"features must be (N, {len(features)}) with N labels, got {x.shape} and {y.shape}")
     if not np.all(np.isfinite(x)):
         raise ValueError("features hold non-finite values")
+    if config.kind == "recurrent" and case_ids is None:
+        raise ValueError("the recurrent classifier needs case_ids: the case of each feature row")
     torch.manual_seed(config.seed)
     gen = torch.Generator().manual_seed(config.seed)
     mean = torch.as_tensor(x.mean(0))
@@ -167,6 +255,10 @@ def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], clas
     loss_fn = nn.CrossEntropyLoss(weight=weights)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     t0 = time.perf_counter()
+    if config.kind == "recurrent":
+        history = _fit_sequences(model, opt, xt, yt, _case_rows(case_ids, len(xt)), weights, config, gen, progress)
+        info = {"loss_history": history, "wall_time_s": time.perf_counter() - t0, "n_samples": int(len(x))}
+        return Classifier(model.eval(), config, list(features), list(classes), mean, std, info, weights)
     history = []
     for epoch in tqdm(range(config.epochs), desc=f"train {config.kind}", disable=not progress, leave=False):
         perm = torch.randperm(len(xt), generator=gen)
@@ -180,14 +272,41 @@ def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], clas
             total += float(loss.detach()) * len(b)
         history.append(total / len(xt))
     info = {"loss_history": history, "wall_time_s": time.perf_counter() - t0, "n_samples": int(len(x))}
-    return Classifier(model.eval(), config, list(features), list(classes), mean, std, info)
+    return Classifier(model.eval(), config, list(features), list(classes), mean, std, info, weights)
+
+
+def _fit_sequences(model: nn.Module, opt: torch.optim.Optimizer, xt: Tensor, yt: Tensor, groups: list[np.ndarray],
+                   weights: Tensor, config: ClassifierConfig, gen: torch.Generator, progress: bool) -> list[float]:
+    """Epochs of whole-case batches for the recurrent classifier; the class-weighted mean
+    cross-entropy over the real (unpadded) rows; gradients clipped to norm 1."""
+    seq, mask = _pad([xt[g] for g in groups])
+    labels, _ = _pad([yt[g].unsqueeze(-1) for g in groups])
+    labels = labels.squeeze(-1)
+    history = []
+    for _ in tqdm(range(config.epochs), desc="train recurrent", disable=not progress, leave=False):
+        perm = torch.randperm(len(groups), generator=gen)
+        total, rows = 0.0, 0
+        for i in range(0, len(groups), config.cases_per_batch):
+            b = perm[i : i + config.cases_per_batch]
+            m = mask[b].reshape(-1)
+            scores = model(seq[b]).reshape(-1, weights.numel())[m]
+            target = labels[b].reshape(-1)[m]
+            opt.zero_grad()
+            loss = nn.functional.cross_entropy(scores, target, weight=weights)
+            loss.backward()
+            nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+            opt.step()
+            total += float(loss.detach()) * int(m.sum())
+            rows += int(m.sum())
+        history.append(total / rows)
+    return history
 
 
 def save_classifier(clf: Classifier, path: str | Path) -> Path:
     payload = {
         "format": FORMAT, "workbench_version": workbench.__version__, "config": asdict(clf.config),
         "features": clf.features, "classes": clf.classes, "mean": clf.mean, "std": clf.std,
-        "state_dict": clf.model.state_dict(), "info": clf.info,
+        "state_dict": clf.model.state_dict(), "info": clf.info, "class_weights": clf.class_weights,
     }
     return save_payload(payload, path)
 
@@ -199,11 +318,14 @@ def load_classifier(path: str | Path) -> Classifier:
         config = ClassifierConfig(**payload["config"])
         model = _build(config, len(payload["features"]), len(payload["classes"]))
         model.load_state_dict(payload["state_dict"])
-    except (KeyError, TypeError, RuntimeError, ValueError) as exc:
+        weights = payload.get("class_weights")
+        if weights is not None and tuple(weights.shape) != (len(payload["classes"]),):
+            raise ValueError(f"class_weights of shape {tuple(weights.shape)} for {len(payload['classes'])} classes")
+    except (KeyError, TypeError, RuntimeError, ValueError, AttributeError) as exc:
         raise ValueError(f"{path}: classifier does not match its configuration ({exc})") from exc
     return Classifier(model.eval(), config, list(payload["features"]), list(payload["classes"]),
-                      payload["mean"], payload["std"], dict(payload.get("info", {})))
+                      payload["mean"], payload["std"], dict(payload.get("info", {})), weights)
 
 
-__all__ = ["FuzzyClassifier", "NeuralClassifier", "ClassifierConfig", "Classifier", "train_classifier",
+__all__ = ["FuzzyClassifier", "NeuralClassifier", "RecurrentClassifier", "ClassifierConfig", "Classifier", "train_classifier",
            "save_classifier", "load_classifier"]

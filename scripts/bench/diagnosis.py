@@ -1,7 +1,7 @@
 """Benchmark: fault diagnosis (issue 6 item 8).
 
 1. Isolation classifiers (the shipped recurrent, neural and fuzzy ones, trained on fault sets
-   of seeds 2002 to 2005) on a held-out fault set of 240 cases generated here with another
+   of seeds 2002 to 2006) on a held-out fault set of 240 cases generated here with another
    seed (7), so other days, magnitudes and onsets: accuracy, macro-F1, detection delay,
    false-alarm and missed-detection rates (target macro-F1 ≥ 0.95).
 2. The supervisor (residuals + CUSUM + step isolation): detection delay of ±10 °C outlet

@@ -641,7 +641,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_make_faultset)
 
     p = sub.add_parser("train-classifier", help="train a fault-isolation classifier",
-                       description="Train the neuro-fuzzy (Takagi-Sugeno) or the neural isolation classifier on a fault set.")
+                       description="Train the neuro-fuzzy (Takagi-Sugeno), the neural or the recurrent isolation classifier on fault sets.")
     p.add_argument("--data", type=Path, nargs="+", required=True, help="fault-set directories (their rows are pooled)")
     p.add_argument("--kind", choices=["fuzzy", "neural", "recurrent"], required=True,
                    help="classifier kind: fuzzy (Takagi-Sugeno rules), neural (per-sample MLP), recurrent (GRU over each case)")

@@ -252,15 +252,22 @@ def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], clas
     counts = torch.bincount(yt, minlength=len(classes)).float()
     # square-root class balancing: rare faults count more without flooding "none" with alarms
     weights = torch.where(counts > 0, (counts.sum() / (len(classes) * counts.clamp(min=1))).sqrt(), torch.zeros_like(counts))
-    loss_fn = nn.CrossEntropyLoss(weight=weights)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     t0 = time.perf_counter()
     if config.kind == "recurrent":
         history = _fit_sequences(model, opt, xt, yt, _case_rows(case_ids, len(xt)), weights, config, gen, progress)
-        info = {"loss_history": history, "wall_time_s": time.perf_counter() - t0, "n_samples": int(len(x))}
-        return Classifier(model.eval(), config, list(features), list(classes), mean, std, info, weights)
+    else:
+        history = _fit_rows(model, opt, xt, yt, weights, config, gen, progress)
+    info = {"loss_history": history, "wall_time_s": time.perf_counter() - t0, "n_samples": int(len(x))}
+    return Classifier(model.eval(), config, list(features), list(classes), mean, std, info, weights)
+
+
+def _fit_rows(model: nn.Module, opt: torch.optim.Optimizer, xt: Tensor, yt: Tensor, weights: Tensor,
+              config: ClassifierConfig, gen: torch.Generator, progress: bool) -> list[float]:
+    """Epochs of shuffled row batches (fuzzy, neural); the class-weighted cross-entropy."""
+    loss_fn = nn.CrossEntropyLoss(weight=weights)
     history = []
-    for epoch in tqdm(range(config.epochs), desc=f"train {config.kind}", disable=not progress, leave=False):
+    for _ in tqdm(range(config.epochs), desc=f"train {config.kind}", disable=not progress, leave=False):
         perm = torch.randperm(len(xt), generator=gen)
         total = 0.0
         for i in range(0, len(xt), config.batch_size):
@@ -271,8 +278,7 @@ def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], clas
             opt.step()
             total += float(loss.detach()) * len(b)
         history.append(total / len(xt))
-    info = {"loss_history": history, "wall_time_s": time.perf_counter() - t0, "n_samples": int(len(x))}
-    return Classifier(model.eval(), config, list(features), list(classes), mean, std, info, weights)
+    return history
 
 
 def _fit_sequences(model: nn.Module, opt: torch.optim.Optimizer, xt: Tensor, yt: Tensor, groups: list[np.ndarray],

@@ -2,8 +2,10 @@
 
 Each case is a short closed-loop run (pi-ff) of a random July day with random clouds, with
 one random fault (kind, onset, magnitude, duration) or none. The residual generator runs on
-the raw readings; every sample becomes one row of the table, holding the residuals
-(``res_*``) and readings with the ground-truth class of the fault active at that sample.
+the raw readings, and the field-model residual (:mod:`workbench.diagnosis.field_model`) on
+the run's readings, for a batch of cases at once; every sample becomes one row of the
+table, holding the residuals (``res_*``) and readings with the ground-truth class of the
+fault active at that sample.
 The classifiers' features (:func:`features`: summaries of the residuals and readings over
 the last ``WINDOW`` and ``LONG_WINDOW`` samples) are computed from these rows per case when
 a set is loaded (:func:`load_faultset`), so a change of features needs no new simulation.
@@ -29,6 +31,8 @@ from tqdm import tqdm
 import workbench
 from workbench.control.baselines import PIFeedforward
 from workbench.control.base import ControlAction, Observation
+from workbench.diagnosis.field_model import READINGS as FIELD_MODEL_READINGS
+from workbench.diagnosis.field_model import field_model_residuals
 from workbench.diagnosis.residuals import RESIDUALS, ResidualGenerator
 from workbench.experiments.pool import one_torch_thread
 from workbench.experiments.runner import run_batch
@@ -45,9 +49,11 @@ WINDOW = 8
 #: drift or a parameter fault shows as a slow change that a short window does not see.
 LONG_WINDOW = 32
 READINGS = ("t_out_c", "t_in_c", "irradiance_w_m2", "flow_l_s")
-#: Residuals the classifiers read: the detector's (:data:`RESIDUALS`) and the energy balance
-#: driven by the commanded flow, which tells a pump fault from a flow-meter fault.
-CLASSIFIER_RESIDUALS = (*RESIDUALS, "energy_balance_cmd_c")
+#: Residuals the classifiers read: the detector's (:data:`RESIDUALS`), the energy balance
+#: driven by the commanded flow, which tells a pump fault from a flow-meter fault, and the
+#: distributed field model's (:mod:`workbench.diagnosis.field_model`), which sees through
+#: the transport delay that blurs the lumped balance when clouds pass.
+CLASSIFIER_RESIDUALS = (*RESIDUALS, "energy_balance_cmd_c", "field_model_c")
 FEATURES = (
     [f"{r}_last" for r in CLASSIFIER_RESIDUALS]
     + [f"{r}_absmax" for r in CLASSIFIER_RESIDUALS]
@@ -58,6 +64,7 @@ FEATURES = (
     + [f"d_{s}_std{LONG_WINDOW}" for s in READINGS]
     + [f"{s}_missing" for s in READINGS]
     + [f"{s}_frozen" for s in READINGS]
+    + [f"field_model_rel_mean{WINDOW}", f"field_model_rel_mean{LONG_WINDOW}"]
 )
 #: Per-sample columns of a fault set besides case_id, time_s, label and fault_kind.
 RAW_COLUMNS = tuple(f"res_{r}" for r in CLASSIFIER_RESIDUALS) + READINGS
@@ -72,7 +79,10 @@ def features(frame: pd.DataFrame) -> pd.DataFrame:
     :data:`LONG_WINDOW`, and ``r_trend``, the mean of the last :data:`WINDOW` samples minus
     that of the :data:`WINDOW` before. Per reading s: the largest one-sample change
     ``d_s_absmax``, its spread ``d_s_std32`` (noise), and whether it was ``missing`` or
-    ``frozen`` (unchanged for 4 samples).
+    ``frozen`` (unchanged for 4 samples). And the field-model residual relative to the
+    measured temperature rise (at least 10 °C), ``field_model_rel`` [-], the share of the
+    heat missing, averaged over both windows: an optical loss by a factor f shows as about
+    −(1 − f) and n loops of ten disconnected as about −n/10, whatever the operating point.
     """
     out = {}
     w, lw = WINDOW, LONG_WINDOW
@@ -92,6 +102,10 @@ def features(frame: pd.DataFrame) -> pd.DataFrame:
         out[f"d_{s}_std{lw}"] = d.clip(-100, 100).rolling(lw, min_periods=2).std().fillna(0.0)
         out[f"{s}_missing"] = v.isna().astype(float).rolling(w, min_periods=1).max()
         out[f"{s}_frozen"] = (d == 0).astype(float).rolling(4, min_periods=4).min().fillna(0.0)
+    rise_c = (frame["t_out_c"] - frame["t_in_c"]).ffill().fillna(10.0).clip(lower=10.0)
+    rel = (frame["res_field_model_c"].fillna(0.0) / rise_c).clip(-1.0, 1.0)
+    out[f"field_model_rel_mean{w}"] = rel.rolling(w, min_periods=1).mean()
+    out[f"field_model_rel_mean{lw}"] = rel.rolling(lw, min_periods=1).mean()
     return pd.DataFrame(out)[list(FEATURES)]
 
 
@@ -238,10 +252,14 @@ def run_cases(cases: Sequence[Case]) -> list[pd.DataFrame]:
     """
     scenarios = [Scenario.from_dict(c.scenario) for c in cases]
     results = run_batch(scenarios, [_Recorder() for _ in cases], [c.seed for c in cases])
+    # the field model's residual, for all cases at once (they have the same length)
+    field_res = field_model_residuals({name: np.stack([r.signals[name].to_numpy() for r in results])
+                                       for name in FIELD_MODEL_READINGS})
     frames = []
-    for case, result in zip(cases, results):
+    for case, result, field_res_c in zip(cases, results, field_res):
         s = result.signals
         frame = s.rename(columns={f"ctrl_res_{r}": f"res_{r}" for r in CLASSIFIER_RESIDUALS})
+        frame["res_field_model_c"] = field_res_c
         rows = frame[list(RAW_COLUMNS)].reset_index(drop=True)
         labels = s["faults"].astype(str).map(lambda v: v.split("|")[0].split(":")[0] if v else "none")
         rows.insert(0, "label", labels.to_numpy())

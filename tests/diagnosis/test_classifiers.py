@@ -148,3 +148,28 @@ def test_load_faultset_rejects_bad_tables(tmp_path):
     bad.to_parquet(tmp_path / "faultset.parquet")
     with pytest.raises(ValueError, match="unknown labels.*meteor"):
         load_faultset(tmp_path)
+
+
+def test_relative_features_read_the_share_of_heat_and_flow_missing():
+    """Closed form: a field-model residual of −20 % of the rise reads −0.2 at any operating
+    point; a pump delivering 80 % of the modelled flow reads a constant −0.2 (spread 0),
+    while a constant flow bias on a varying flow does not."""
+    n = 40
+    k = np.arange(n)
+    rise_c = 60.0 + k  # a rising operating point
+    modelled_l_s = 4.0 + 0.05 * k
+    frame = pd.DataFrame({c: np.zeros(n) for c in RAW_COLUMNS})
+    frame["t_in_c"], frame["t_out_c"] = 180.0, 180.0 + rise_c
+    frame["res_field_model_c"] = -0.2 * rise_c
+    frame["flow_l_s"] = 0.8 * modelled_l_s
+    frame["res_flow_l_s"] = frame["flow_l_s"] - modelled_l_s
+    got = features(frame)
+    np.testing.assert_allclose(got["field_model_rel_mean32"], -0.2, rtol=1e-12)
+    np.testing.assert_allclose(got["field_model_rel_mean8"], -0.2, rtol=1e-12)
+    # the ratio's denominator is the modelled flow: measured minus the flow residual
+    np.testing.assert_allclose(got["flow_rel_mean8"], -0.2, rtol=1e-12)
+    np.testing.assert_allclose(got["flow_rel_std32"], 0.0, atol=1e-12)
+    frame["flow_l_s"] = modelled_l_s - 1.0
+    frame["res_flow_l_s"] = -1.0
+    assert got["flow_rel_std32"].iloc[-1] < 1e-12 < features(frame)["flow_rel_std32"].iloc[-1]
+

@@ -65,6 +65,7 @@ FEATURES = (
     + [f"{s}_missing" for s in READINGS]
     + [f"{s}_frozen" for s in READINGS]
     + [f"field_model_rel_mean{WINDOW}", f"field_model_rel_mean{LONG_WINDOW}"]
+    + [f"flow_rel_mean{WINDOW}", f"flow_rel_std{LONG_WINDOW}"]
 )
 #: Per-sample columns of a fault set besides case_id, time_s, label and fault_kind.
 RAW_COLUMNS = tuple(f"res_{r}" for r in CLASSIFIER_RESIDUALS) + READINGS
@@ -83,6 +84,9 @@ def features(frame: pd.DataFrame) -> pd.DataFrame:
     measured temperature rise (at least 10 °C), ``field_model_rel`` [-], the share of the
     heat missing, averaged over both windows: an optical loss by a factor f shows as about
     −(1 − f) and n loops of ten disconnected as about −n/10, whatever the operating point.
+    And the flow residual relative to the pump model's flow (at least 1 l/s), ``flow_rel``
+    [-], its mean over :data:`WINDOW` and spread over :data:`LONG_WINDOW`: a pump gain loss
+    is a constant share however the flow moves, a pump bias is not.
     """
     out = {}
     w, lw = WINDOW, LONG_WINDOW
@@ -106,6 +110,10 @@ def features(frame: pd.DataFrame) -> pd.DataFrame:
     rel = (frame["res_field_model_c"].fillna(0.0) / rise_c).clip(-1.0, 1.0)
     out[f"field_model_rel_mean{w}"] = rel.rolling(w, min_periods=1).mean()
     out[f"field_model_rel_mean{lw}"] = rel.rolling(lw, min_periods=1).mean()
+    modelled_l_s = (frame["flow_l_s"] - frame["res_flow_l_s"]).ffill().fillna(1.0).clip(lower=1.0)
+    flow_rel = (frame["res_flow_l_s"].fillna(0.0) / modelled_l_s).clip(-1.0, 1.0)
+    out[f"flow_rel_mean{w}"] = flow_rel.rolling(w, min_periods=1).mean()
+    out[f"flow_rel_std{lw}"] = flow_rel.rolling(lw, min_periods=2).std().fillna(0.0)
     return pd.DataFrame(out)[list(FEATURES)]
 
 

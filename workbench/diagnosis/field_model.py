@@ -6,8 +6,13 @@ lumped model's error then swamps a fault of a few degrees (on cloudy days its re
 several times larger than on clear ones). This residual runs the field's own PDE
 (:class:`~workbench.plant.acurex.AcurexField`, DESIGN.md §2), open loop, driven by the
 readings (total flow, effective irradiance, inlet and ambient temperature), and compares its
-outlet with the outlet reading. The ten loops are identical and see the
-same sun, so the model is one representative loop taking a tenth of the total flow.
+outlet with the outlet reading. The ten loops are identical and see the same sun, so the
+model is one representative loop taking a tenth of the total flow.
+
+On the simulated field the model is the plant's own equations with its parameters, so the
+fault-free residual is the sensors' noise carried through the field (about 0.26 °C rms on
+clear and cloudy days alike); on a real field its floor is the model's error instead
+(unmeasured here), of which the bias tracker takes up the slow part.
 
 A slowly tracked bias b (gain ``bias_gain`` per sample) absorbs a steady model–plant
 mismatch; the residual is r(k) = y(k) − ŷ(k) − b(k−1). A missing reading is replaced by
@@ -73,7 +78,7 @@ class FieldModelResidual:
         self.batch_size = int(batch_size)
         self.field = AcurexField(self.params, batch_size=self.batch_size)
         self.bias_c = np.zeros(self.batch_size)
-        # (5, B): flow, irradiance, t_in, t_amb and commanded flow of k−1, the last valid values
+        # (4, B): irradiance, t_in, t_amb and commanded total flow of k−1 (last valid values)
         self._held: np.ndarray | None = None
 
     def step(self, t_out_c: ArrayLike, flow_total_l_s: ArrayLike, flow_total_cmd_l_s: ArrayLike,
@@ -88,22 +93,22 @@ class FieldModelResidual:
                 for a in (t_out_c, flow_total_l_s, flow_total_cmd_l_s, irradiance_w_m2, t_in_c, t_amb_c)]
         y, flow, flow_cmd, irr, t_in, t_amb = args
         n = self.config.n_loops
+        new = np.stack([irr, t_in, t_amb, flow_cmd])
         if self._held is None:
-            held = np.stack([np.where(np.isfinite(flow), flow, flow_cmd), irr, t_in, t_amb, flow_cmd])
-            if not (np.all(np.isfinite(held)) and np.all(np.isfinite(y))):
+            flow0 = np.where(np.isfinite(flow), flow, flow_cmd)
+            if not (np.all(np.isfinite(new)) and np.all(np.isfinite(flow0)) and np.all(np.isfinite(y))):
                 raise ValueError("FieldModelResidual: the first readings must be finite")
-            self.field.set_steady_state(held[1], held[2], held[3], held[0] / n)
+            self.field.set_steady_state(irr, t_in, t_amb, flow0 / n)
             self.bias_c = y - self.field.t_fluid_c[:, 0, -1]
-            self._held = held
+            self._held = new
             return np.zeros(self.batch_size)
         prev = self._held
-        flow_used = np.where(np.isfinite(flow), flow, prev[4])
-        out = self.field.step(np.maximum(flow_used / n, 0.0), prev[1], prev[2], prev[3],
+        flow_used = np.where(np.isfinite(flow), flow, prev[3])
+        out = self.field.step(np.maximum(flow_used / n, 0.0), prev[0], prev[1], prev[2],
                               dt_s=self.config.sample_time_s)
         ok = np.isfinite(y)
         residual = np.where(ok, y - out.t_out_c - self.bias_c, 0.0)
         self.bias_c = self.bias_c + self.config.bias_gain * residual
-        new = np.stack([flow_used, irr, t_in, t_amb, flow_cmd])
         self._held = np.where(np.isfinite(new), new, prev)
         return residual
 

@@ -172,4 +172,3 @@ def test_relative_features_read_the_share_of_heat_and_flow_missing():
     frame["flow_l_s"] = modelled_l_s - 1.0
     frame["res_flow_l_s"] = -1.0
     assert got["flow_rel_std32"].iloc[-1] < 1e-12 < features(frame)["flow_rel_std32"].iloc[-1]
-

@@ -148,6 +148,12 @@ def test_compare_writes_table(capsys, tmp_path):
     assert rows[1]["flagged_solves"] == 0 and rows[1]["solve_ms_median"] > 0
     assert "| nmpc-fixed |" in (tmp_path / "cmp" / "comparison.md").read_text()
     assert (tmp_path / "cmp" / "nmpc-fixed" / "log.mcap").exists()
+    # with --preview the neural MPC is labelled as such; pi-ff does not preview
+    code, out, _ = run_cli(capsys, "compare", str(short), "--controllers", "pi-ff", "nmpc-fixed", "--preview",
+                           "--out", str(tmp_path / "cmp-preview"), "--json", "--no-progress")
+    assert code == 0
+    assert [r["controller"] for r in json.loads(out)["controllers"]] == ["pi-ff", "nmpc-fixed+preview"]
+    assert (tmp_path / "cmp-preview" / "nmpc-fixed-preview" / "log.mcap").exists()
 
 
 def test_faultset_classifier_commands(capsys, tmp_path):

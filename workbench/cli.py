@@ -78,11 +78,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         changes["reference"] = ((args.start, scenario.reference[0][1]),) + scenario.reference[1:]
     if changes:
         scenario = replace(scenario, **changes)
-    controller = args.controller or scenario.controller
-    result = run_scenario(scenario, _controller(args, controller, scenario.sample_time_s), seed=args.seed,
-                          progress=not args.no_progress, diagnosis=args.diagnosis == "on")
+    ctrl = _controller(args, args.controller or scenario.controller, scenario.sample_time_s)
+    controller = _label(args.controller or scenario.controller, ctrl)
+    result = run_scenario(scenario, ctrl, seed=args.seed, progress=not args.no_progress,
+                          diagnosis=args.diagnosis == "on")
     suffix = "-diag" if args.diagnosis == "on" else ""
-    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{controller}{suffix}"
+    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{controller.replace('+', '-')}{suffix}"
     write_run(result, out)
     report = {"scenario": scenario.name, "controller": controller, "diagnosis": args.diagnosis, "seed": args.seed,
               "out": str(out), "metrics": result.metrics}
@@ -95,6 +96,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _label(name: str, ctrl: Any) -> str:
+    """The controller's name in reports: ``NAME+preview`` when it previews the reference."""
+    return f"{name}+preview" if getattr(ctrl, "preview_samples", 0) else name
+
+
 def _controller(args: argparse.Namespace, name: str, sample_time_s: float):
     """A controller from its name and the NMPC options of ``run``/``compare``."""
     from workbench.control.registry import make_controller
@@ -105,7 +111,7 @@ def _controller(args: argparse.Namespace, name: str, sample_time_s: float):
         return make_controller(name, sample_time_s)
     from workbench.control.mpc import MPCConfig
 
-    mpc = MPCConfig(horizon_p=args.horizon_p, control_m=args.control_m)
+    mpc = MPCConfig(horizon_p=args.horizon_p, control_m=args.control_m, reference_preview=args.preview)
     return make_controller(name, sample_time_s, checkpoint=args.checkpoint, mpc=mpc, **overrides)
 
 
@@ -134,10 +140,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"compare-{scenario.name}"
     rows = []
     for name in args.controllers:
-        result = run_scenario(scenario, _controller(args, name, scenario.sample_time_s), seed=args.seed,
-                              progress=not args.no_progress)
-        write_run(result, out / name)
-        rows.append({"controller": name, **result.metrics, **solve_stats(result.signals)})
+        ctrl = _controller(args, name, scenario.sample_time_s)
+        label = _label(name, ctrl)
+        result = run_scenario(scenario, ctrl, seed=args.seed, progress=not args.no_progress)
+        write_run(result, out / label.replace("+", "-"))
+        rows.append({"controller": label, **result.metrics, **solve_stats(result.signals)})
     keys = ["iae_c_h", "rmse_c", "settled_mae_c", "max_t_out_c", "time_above_305_s", "energy_mwh",
             "flow_total_variation_l_s", "solve_ms_median", "solve_ms_p95", "solver_ms_median", "flagged_solves"]
     lines = [f"# {scenario.name} ({scenario.date}), seed {args.seed}", "",
@@ -487,6 +494,9 @@ def _nmpc_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mu", type=float, help="forgetting factor of the adaptive NMPC (default: the paper's)")
     p.add_argument("--horizon-p", type=int, default=10, help="NMPC prediction horizon P [samples] (paper: 10)")
     p.add_argument("--control-m", type=int, default=1, help="NMPC control horizon M [samples] (paper: 1)")
+    p.add_argument("--preview", action="store_true",
+                   help="the NMPC controllers track the scenario's known future set points over "
+                        "the horizon (default off: the paper's r(k) held over the horizon)")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -6,7 +6,8 @@
    ``problem.solve``, on the same recorded problems;
 2. wall time of one full closed-loop sample (plant PDE, sensors, dual UKF, linearisation,
    MPC), median over the same run (target ≤ 5 ms);
-3. pi-ff, nmpc-fixed, nmpc, nmpc-oc on paper-5.2 and cloudy-day, same day and seed: the
+3. pi-ff, nmpc-fixed, nmpc, nmpc-oc and nmpc-oc with the reference preview (the known
+   future set points over the horizon) on paper-5.2 and cloudy-day, same day and seed: the
    metrics and the targets (nmpc-oc IAE ≤ 0.6 × pi-ff, settled MAE ≤ 0.5 °C, outlet ≤ 305 °C);
    beside them, the share of pi-ff's IAE accrued while the flow sat at a pump limit and the
    IAE ratio over the other samples.
@@ -28,7 +29,7 @@ from workbench.control.registry import make_controller  # noqa: E402
 from workbench.experiments.runner import run_scenario  # noqa: E402
 from workbench.experiments.scenarios import SCENARIOS  # noqa: E402
 
-CONTROLLERS = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc")
+CONTROLLERS = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-oc+preview")
 KEYS = ("iae_c_h", "iae_at_flow_limit_c_h", "rmse_c", "settled_mae_c", "max_t_out_c", "time_above_305_s", "energy_mwh", "flow_total_variation_l_s")
 
 
@@ -64,7 +65,8 @@ def main() -> None:
     for name in ("paper-5.2", "cloudy-day"):
         rows = {}
         for ctrl in CONTROLLERS:
-            controller = make_controller(ctrl)
+            base, _, extra = ctrl.partition("+")
+            controller = make_controller(base, mpc=MPCConfig(reference_preview=extra == "preview"))
             if name == "paper-5.2" and ctrl == "nmpc-oc":
                 solve = controller.mpc.solve
 
@@ -91,6 +93,10 @@ def main() -> None:
             "pi_ff_iae_share_at_flow_limit": rows["pi-ff"]["iae_at_flow_limit_c_h"] / rows["pi-ff"]["iae_c_h"],
             "nmpc_oc_settled_mae_c": rows["nmpc-oc"]["settled_mae_c"],
             "nmpc_oc_max_t_out_c": rows["nmpc-oc"]["max_t_out_c"],
+            # with the known future set points over the horizon (MPCConfig.reference_preview)
+            "nmpc_oc_preview_iae_over_pi_ff": rows["nmpc-oc+preview"]["iae_c_h"] / rows["pi-ff"]["iae_c_h"],
+            "nmpc_oc_preview_settled_mae_c": rows["nmpc-oc+preview"]["settled_mae_c"],
+            "nmpc_oc_preview_max_t_out_c": rows["nmpc-oc+preview"]["max_t_out_c"],
         }
         comparison[name] = rows
     out["comparison"] = comparison

@@ -66,3 +66,71 @@ def test_a_non_physical_adapted_model_is_reset_to_the_offline_weights():
 def test_healthy_runs_need_no_model_reset():
     s = run_scenario(SHORT, make_controller("nmpc-oc"), seed=0).signals
     assert (s["ctrl_model_resets"] == 0).all()
+
+
+def test_reference_helpers_read_a_scalar_and_a_preview():
+    from workbench.control.base import reference_ahead, reference_now
+
+    assert reference_now(250.0) == 250.0
+    assert reference_now(np.array([250.0, 270.0])) == 250.0
+    np.testing.assert_array_equal(reference_ahead(250.0, 3), [250.0, 250.0, 250.0])
+    # the preview as far as given, then its last value held
+    np.testing.assert_array_equal(reference_ahead([250.0, 260.0, 270.0], 4), [260.0, 270.0, 270.0, 270.0])
+    np.testing.assert_array_equal(reference_ahead([250.0, 260.0, 270.0, 280.0], 2), [260.0, 270.0])
+    for bad in (float("nan"), [], [250.0, float("inf")]):
+        with pytest.raises(ValueError, match="reference_c must be finite"):
+            reference_now(bad)
+
+
+def test_preview_of_a_coming_step_up_lowers_the_flow_before_the_step():
+    """Told that the set point rises 20 °C within the horizon, the MPC cuts the flow now (less
+    flow, hotter outlet); without the preview it holds r(k) and decides as before."""
+    from workbench.control.base import Observation
+    from workbench.control.mpc import MPCConfig
+
+    obs = Observation(time_s=45000.0, t_out_c=250.0, t_in_c=170.0, irradiance_w_m2=850.0, t_amb_c=25.0, flow_l_s=6.0)
+    plain = make_controller("nmpc-fixed")
+    ahead = make_controller("nmpc-fixed", mpc=MPCConfig(reference_preview=True))
+    assert plain.preview_samples == 0 and ahead.preview_samples == 10 and ahead.name == "nmpc-fixed+preview"
+    step_up = np.r_[np.full(6, 250.0), np.full(5, 270.0)]  # r(k..k+10): the step at k+6
+    flat = np.full(11, 250.0)
+    u_plain = plain.step(obs, 250.0).flow_per_loop_l_s
+    u_flat = make_controller("nmpc-fixed", mpc=MPCConfig(reference_preview=True)).step(obs, flat).flow_per_loop_l_s
+    u_ahead = ahead.step(obs, step_up).flow_per_loop_l_s
+    assert u_flat == pytest.approx(u_plain, abs=1e-9)
+    assert u_ahead < u_plain - 1e-3
+
+
+class _Recording:
+    """Constant flow; records the references it is given."""
+
+    name = "recording"
+
+    def __init__(self, preview_samples: int) -> None:
+        self.preview_samples = preview_samples
+        self.seen: list = []
+
+    def step(self, observation, reference_c):
+        from workbench.control.base import ControlAction
+
+        self.seen.append((observation.time_s, reference_c))
+        return ControlAction(0.6, {})
+
+
+def test_the_runner_passes_the_schedule_ahead_to_a_controller_that_asks():
+    scenario = dataclasses.replace(SHORT, reference=(("12:30", 250.0), ("12:40", 270.0), ("12:50", 240.0)))
+    none, three = _Recording(0), _Recording(3)
+    run_scenario(scenario, none, seed=0)
+    run_scenario(scenario, three, seed=0)
+    assert all(isinstance(r, float) for _, r in none.seen)
+    ts = scenario.sample_time_s
+    for (t, r), (_, r_now) in zip(three.seen, none.seen):
+        expected = scenario.reference_c(t + ts * np.arange(4))  # r(k..k+3), past the run's end too
+        np.testing.assert_array_equal(r, expected)
+        assert r[0] == r_now
+    # the last sample (12:49:45) sees the step to 240 °C scheduled for 12:50, after the run
+    np.testing.assert_array_equal(three.seen[-1][1], [270.0, 240.0, 240.0, 240.0])
+    # the diagnosing supervisor passes the preview through
+    wrapped = _Recording(3)
+    run_scenario(scenario, wrapped, seed=0, diagnosis=True)
+    np.testing.assert_array_equal(np.array([r for _, r in wrapped.seen]), np.array([r for _, r in three.seen]))

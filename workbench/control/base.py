@@ -4,15 +4,26 @@
 controller's output ``u`` is the flow per loop as if all 10 loops were open [l/s]; the
 pump delivers ``10 · u`` in total (DESIGN.md §2), so a disconnected loop raises the flow in
 the others.
+
+``reference_c`` is the set point now, r(k) [°C]. A controller that plans ahead may ask for
+the known future set points with an attribute ``preview_samples = n`` > 0; the runner then
+passes the array [r(k), r(k+1), …, r(k+n)] instead (the scenario's schedule, which an
+operator's set-point programme makes known in advance). :func:`reference_now` and
+:func:`reference_ahead` read either form.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, Sequence, Union
+
+import numpy as np
 
 from workbench.plant.sensors import SIGNALS
+
+#: r(k) [°C], or [r(k), r(k+1), …, r(k+n)] for a controller with ``preview_samples = n``.
+Reference = Union[float, Sequence[float], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -66,9 +77,32 @@ class ControlAction:
             raise ValueError(f"ControlAction.focus must be in [0, 1], got {self.focus!r}")
 
 
+def reference_now(reference_c: Reference) -> float:
+    """r(k) [°C] of a scalar reference or of a preview array; a clear error if not finite."""
+    r = np.asarray(reference_c, dtype=float).reshape(-1)
+    if r.size == 0 or not np.isfinite(r).all():
+        raise ValueError(f"reference_c must be finite (a number or a non-empty array), got {reference_c!r}")
+    return float(r[0])
+
+
+def reference_ahead(reference_c: Reference, n: int) -> np.ndarray:
+    """r(k+1), …, r(k+n) [°C]: the preview as far as given, then its last value held.
+
+    A scalar reference (no preview) gives r(k) held over all n samples.
+    """
+    r = np.asarray(reference_c, dtype=float).reshape(-1)
+    reference_now(r)
+    if n < 1:
+        raise ValueError(f"reference_ahead: n must be a positive integer, got {n!r}")
+    ahead = r[1 : n + 1]
+    if ahead.size < n:
+        ahead = np.concatenate([ahead, np.full(n - ahead.size, r[-1])])
+    return ahead
+
+
 class Controller(Protocol):
-    """What the runner needs of a controller."""
+    """What the runner needs of a controller (optionally also ``preview_samples: int``)."""
 
     name: str
 
-    def step(self, observation: Observation, reference_c: float) -> ControlAction: ...
+    def step(self, observation: Observation, reference_c: Reference) -> ControlAction: ...

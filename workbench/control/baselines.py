@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from workbench.control.base import ControlAction, Observation
+from workbench.control.base import ControlAction, Observation, Reference, reference_now
 from workbench.plant import oil
 from workbench.validation import require_positive
 
@@ -109,10 +109,9 @@ class PIFeedforward:
             raise ValueError(f"PIFeedforward: no finite {name} reading yet (got {value!r})")
         return self._last[name]
 
-    def step(self, observation: Observation, reference_c: float) -> ControlAction:
+    def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
         c = self.config
-        if not math.isfinite(reference_c):
-            raise ValueError(f"reference_c must be finite, got {reference_c!r}")
+        reference_c = reference_now(reference_c)
         has_outlet = math.isfinite(observation.t_out_c)
         y = self._reading("t_out_c", observation.t_out_c)
         irr = self._reading("irradiance_w_m2", observation.irradiance_w_m2)

@@ -65,6 +65,10 @@ class MPCConfig:
     resolve : str
         ``"compiled"`` (CVXPY's compiled parameter map, then Clarabel directly; default) or
         ``"cvxpy"`` (``problem.solve`` every sample); the same solution either way.
+    reference_preview : bool
+        Track the known future set points r(k+1), …, r(k+P) over the horizon, so the
+        controller moves before a scheduled step (off by default: the paper's controller
+        held r(k) over the horizon). Used by the neural MPC controllers.
     """
 
     horizon_p: int = 10
@@ -80,6 +84,7 @@ class MPCConfig:
     slack_linear: float = 1e4
     slack_quadratic: float = 1e3
     resolve: str = "compiled"
+    reference_preview: bool = False
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon_p, int) and self.horizon_p >= 1):

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from workbench.control.base import ControlAction, Observation
+from workbench.control.base import ControlAction, Observation, Reference, reference_ahead, reference_now
 from workbench.control.linearize import LinearModel, linearize
 from workbench.control.mpc import MPC, MPCConfig, prediction_matrices
 from workbench.control.offset import OffsetCompensator, OffsetConfig
@@ -85,6 +85,8 @@ class NeuralMPC:
         self._inputs_prev: np.ndarray | None = None
         self._u_prev = float("nan")
         self._last: dict[str, float] = {}
+        #: future set points the runner passes (MPCConfig.reference_preview): r(k+1..k+P)
+        self.preview_samples = self.config.mpc.horizon_p if self.config.mpc.reference_preview else 0
 
     # Supervisor hooks -------------------------------------------------------------------------
     def freeze(self) -> None:
@@ -118,9 +120,8 @@ class NeuralMPC:
         _, G = prediction_matrices(lin, self.filter.xf.x.numpy(), c.horizon_p, c.control_m)
         return bool(G[-1].sum() < 0)
 
-    def step(self, observation: Observation, reference_c: float) -> ControlAction:
-        if not math.isfinite(reference_c):
-            raise ValueError(f"reference_c must be finite, got {reference_c!r}")
+    def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
+        r_now = reference_now(reference_c)
         y = observation.t_out_c
         c = self.config.mpc
         if self._inputs_prev is None:
@@ -141,7 +142,11 @@ class NeuralMPC:
             self.filter.reset_weights(self._theta_offline)
             self.model_resets += 1
             lin = self._linearize(signals, u0)
-        target = self.offset.step(reference_c, y) if self.offset is not None else reference_c
+        shifted = self.offset.step(r_now, y) if self.offset is not None else r_now
+        target: float | np.ndarray = shifted
+        if self.preview_samples:
+            # the compensator's shift ε applies to the whole previewed schedule: r(k+i) + ε
+            target = shifted + (reference_ahead(reference_c, c.horizon_p) - r_now)
         result = self.mpc.solve(lin, self.filter.xf.x.numpy(), target, self._u_prev)
         self._u_prev = result.u
         self._inputs_prev = self.inputs.values(signals, result.u)
@@ -151,7 +156,7 @@ class NeuralMPC:
             "solver_ms": result.solver_time_s * 1e3,
             "y_pred_next_c": float(result.y_pred[0]),
             "slack_c": result.slack_max,
-            "reference_mpc_c": float(target),
+            "reference_mpc_c": float(shifted),
             "offset_c": self.offset.offset_c if self.offset is not None else 0.0,
             "adapting": float(est.adapting) if est is not None else 0.0,
             "nis": float(est.nis) if est is not None else float("nan"),

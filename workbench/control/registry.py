@@ -44,7 +44,7 @@ def make_controller(name: str, sample_time_s: float = 15.0, checkpoint: str | Pa
         filter_config = preset("paper-5.2" if name == "nmpc-oc" else "paper-5.1", **overrides)
         config = NeuralMPCConfig(adapt=name != "nmpc-fixed", offset=name == "nmpc-oc", filter=filter_config,
                                  mpc=mpc or MPCConfig())
-        return NeuralMPC(checkpoint, config, name=name)
+        return NeuralMPC(checkpoint, config, name=name + ("+preview" if config.mpc.reference_preview else ""))
     raise ValueError(f"unknown controller {name!r}; available: {list(CONTROLLER_NAMES)}")
 
 

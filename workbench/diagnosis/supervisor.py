@@ -60,7 +60,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields, replace
 
-from workbench.control.base import ControlAction, Controller, Observation
+from workbench.control.base import ControlAction, Controller, Observation, Reference
 from workbench.diagnosis.detectors import Cusum, CusumConfig
 from workbench.diagnosis.residuals import RESIDUALS, ResidualGenerator
 
@@ -269,7 +269,12 @@ class Supervisor:
             if fit[2] >= self.config.flow_isolation_samples:
                 self._flow_class = "actuator" if fit[0] <= fit[1] else "sensor:flow_l_s"
 
-    def step(self, observation: Observation, reference_c: float) -> ControlAction:
+    @property
+    def preview_samples(self) -> int:
+        """The wrapped controller's reference preview (the reference is passed through)."""
+        return int(getattr(self.controller, "preview_samples", 0) or 0)
+
+    def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
         c = self.config
         d = self.diagnosis
         d.events = []

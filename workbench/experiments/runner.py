@@ -207,6 +207,10 @@ class _FieldRun:
             raise ValueError(f"scenario {scenario.name!r} has fewer than two samples")
         self.profile = make_profile(scenario.weather, scenario.date, self.times, weather_rng)
         self.reference = scenario.reference_c(self.times)
+        # a controller that plans ahead gets the schedule's next set points, past the end too
+        self.preview_samples = int(getattr(ctrl, "preview_samples", 0) or 0)
+        ahead = self.times[-1] + self.ts * np.arange(1, self.preview_samples + 1)
+        self.reference_ext = scenario.reference_c(np.concatenate([self.times, ahead]))
         self.q0 = initial_flow_l_s(params, pump, self.profile, float(self.reference[0]))
         self.actuator = Pump(pump, initial_l_s=self.q0)
         self.instruments = SensorSuite(sensors, sensor_rng)
@@ -232,7 +236,9 @@ class _FieldRun:
             "flow_l_s": self.flow_delivered,
         }
         readings = schedule.apply_measurement(t, self.instruments.measure(true))
-        action = self.ctrl.step(Observation.from_readings(t, readings), float(self.reference[k]))
+        n = self.preview_samples
+        reference = float(self.reference[k]) if n == 0 else self.reference_ext[k : k + n + 1].copy()
+        action = self.ctrl.step(Observation.from_readings(t, readings), reference)
         command_total = n_loops * action.flow_per_loop_l_s
         pump_out = self.actuator.step(schedule.apply_command(t, command_total), self.ts)
         self.rows.append({

@@ -99,6 +99,8 @@ def test_preview_of_a_coming_step_up_lowers_the_flow_before_the_step():
     u_ahead = ahead.step(obs, step_up).flow_per_loop_l_s
     assert u_flat == pytest.approx(u_plain, abs=1e-9)
     assert u_ahead < u_plain - 1e-3
+    with pytest.raises(ValueError, match="MPCConfig.reference_preview"):
+        MPCConfig(reference_preview="yes")
 
 
 class _Recording:

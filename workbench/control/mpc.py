@@ -94,6 +94,8 @@ class MPCConfig:
         require_positive(self, "q", "r", "s", "slack_linear", "slack_quadratic", "du_max_l_s", allow_zero=True)
         if not self.u_min_l_s < self.u_max_l_s:
             raise ValueError(f"MPCConfig.u_min_l_s ({self.u_min_l_s}) must be below u_max_l_s ({self.u_max_l_s})")
+        if not isinstance(self.reference_preview, bool):
+            raise ValueError(f"MPCConfig.reference_preview must be true or false, got {self.reference_preview!r}")
         if self.resolve not in RESOLVE_MODES:
             raise ValueError(f"MPCConfig.resolve must be one of {list(RESOLVE_MODES)}, got {self.resolve!r}")
         if not self.y_min_c < self.y_max_c:

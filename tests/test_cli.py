@@ -64,6 +64,10 @@ def test_steady_state_both_ways(capsys):
         (["plant", "steady-state", "--irradiance", "nan", "--t-in", "185", "--t-amb", "25", "--t-out", "260"], "--irradiance"),
         (["plant", "steady-state", "--irradiance", "900", "--t-in", "185", "--t-amb", "25", "--flow-l-s", "-3"], "--flow-l-s"),
         (["log", "missing.mcap"], "no such log"),
+        (["train", "--data", "d.csv", "--inputs", "flow", "t_in_c", "--output", "t_out_c", "--level-shift", "-50",
+          "--level-input", "t_amb_c", "--out", "m.pt"], "--level-input ['t_amb_c'] not among the --inputs"),
+        (["train", "--data", "d.csv", "--inputs", "flow", "t_in_c", "--output", "t_out_c", "--level-shift", "-50",
+          "--out", "m.pt"], "needs level_inputs"),
     ],
 )
 def test_bad_input_exit_code_and_message(capsys, tmp_path, argv, message):

@@ -254,6 +254,13 @@ def cmd_train(args: argparse.Namespace) -> int:
     from workbench.model.nssnn import NSSNNConfig
     from workbench.model.train import TrainConfig, train
 
+    names_in = [parse_column_spec(c)[0] for c in args.inputs]
+    unknown = [c for c in args.level_input if c not in names_in]
+    if unknown:
+        raise ValueError(f"--level-input {unknown} not among the --inputs names {names_in}")
+    config = TrainConfig(iterations=args.iterations, window=args.window, stride=max(1, args.window // 4),
+                         lr=args.lr, lbfgs_iterations=args.lbfgs, bound=args.bound, seed=args.seed,
+                         level_shifts_c=tuple(args.level_shift), level_inputs=tuple(names_in.index(c) for c in args.level_input))
     outputs = [args.output]
     segments, summary = load_segments(args.data, args.inputs, outputs, args.time_col, args.ts, args.where)
     val = None
@@ -261,8 +268,6 @@ def cmd_train(args: argparse.Namespace) -> int:
         val, _ = load_segments(args.val_data, args.inputs, outputs, args.time_col, args.ts, args.where)
     model_config = NSSNNConfig(n_inputs=len(args.inputs), n_states=args.states, n_outputs=1,
                                n_hidden=args.hidden, input_in_tanh=args.input_in_tanh)
-    config = TrainConfig(iterations=args.iterations, window=args.window, stride=max(1, args.window // 4),
-                         lr=args.lr, lbfgs_iterations=args.lbfgs, bound=args.bound, seed=args.seed)
     result = train(segments, model_config, config, val_segments=val, progress=not args.no_progress)
     train_metrics = evaluate(result.model, segments)
     val_metrics = evaluate(result.model, val) if val else None
@@ -599,6 +604,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=0.01, help="Adam learning rate")
     p.add_argument("--lbfgs", type=int, default=0, help="L-BFGS polish iterations (default 0)")
     p.add_argument("--bound", choices=["paper", "strict"], default="paper", help="stability bound to enforce")
+    p.add_argument("--level-shift", type=float, nargs="+", default=[], metavar="DELTA_C",
+                   help="level augmentation: also train on copies of the data with the output and the "
+                        "--level-input columns shifted by each DELTA_C [°C] (e.g. -50 -100)")
+    p.add_argument("--level-input", nargs="+", default=[], metavar="NAME",
+                   help="input names shifted with the output by --level-shift (e.g. t_in_c)")
     p.add_argument("--seed", type=int, default=0, help="seed")
     p.add_argument("--out", type=Path, required=True, help="checkpoint file (.pt)")
     _output_options(p)

@@ -8,11 +8,12 @@ Wall time and final free-run RMSE of training
   (focus > 0.5 and mass_flow_kg_s > 0.5), with the three measured inputs (mass flow,
   DNI·cos(incidence)·focus, inlet temperature) and with the same signals carrying the
   loop's physics (:mod:`workbench.model.trough_inputs`: the incidence-angle modifier and
-  the steady-state rise term irradiance/(flow·c_p)). The PSA cases are trained from five
-  seeds: the held-out figure depends strongly on the seed (two days do not pin down how
-  the model extrapolates to the held-out day's lower temperatures and flows), so each
-  seed's figure and their median are reported; seed 0 is the one the adaptation
-  benchmark uses.
+  the steady-state rise term irradiance/(flow·c_p)), and these once more with the level
+  augmentation (copies of the windows 50 and 100 °C colder, ``TrainConfig.level_shifts_c``).
+  The PSA cases are trained from five seeds: the held-out figure depends on the seed (two
+  days do not pin down how the model extrapolates to the held-out day's lower
+  temperatures and flows), so each seed's figure and their median are reported; seed 0 is
+  the one the adaptation benchmark uses.
 Prints one JSON object.
 """
 
@@ -33,7 +34,9 @@ from workbench.model.data import load_segments  # noqa: E402
 from workbench.model.evaluate import evaluate  # noqa: E402
 from workbench.model.nssnn import NSSNNConfig  # noqa: E402
 from workbench.model.train import TrainConfig, train  # noqa: E402
-from workbench.model.trough_inputs import PSA_INPUTS, PSA_OPERATING, PSA_PHYSICS_INPUTS  # noqa: E402
+from workbench.model.trough_inputs import (  # noqa: E402
+    PSA_INPUTS, PSA_LEVEL_SHIFTS_C, PSA_OPERATING, PSA_PHYSICS_INPUTS, PSA_PHYSICS_LEVEL_INPUTS,
+)
 
 PSA = ROOT.parent / "shared" / "data" / "psa_trough_loop_2016"
 SEEDS = (0, 1, 2, 3, 4)
@@ -67,10 +70,14 @@ def main() -> None:
         train_files = [PSA / "2016_06_30.csv", PSA / "2016_07_04.csv"]
         test_files = [PSA / "2016_07_01.csv"]
         cfg = TrainConfig(iterations=1000, window=240, stride=60, eval_every=50, patience=6)
-        for name, inputs in (("psa real, 3 inputs", list(PSA_INPUTS)),
-                             ("psa real, 3 signals with the loop's physics (IAM, rise term)", list(PSA_PHYSICS_INPUTS))):
+        levelled = replace(cfg, level_shifts_c=PSA_LEVEL_SHIFTS_C, level_inputs=PSA_PHYSICS_LEVEL_INPUTS)
+        for name, inputs, config in (
+            ("psa real, 3 inputs", list(PSA_INPUTS), cfg),
+            ("psa real, 3 signals with the loop's physics (IAM, rise term)", list(PSA_PHYSICS_INPUTS), cfg),
+            ("psa real, the loop's physics + level augmentation (-50, -100 C)", list(PSA_PHYSICS_INPUTS), levelled),
+        ):
             runs = [case(name, train_files, test_files, inputs, "t_out_c", PSA_OPERATING,
-                         NSSNNConfig(n_inputs=len(inputs), n_states=2), replace(cfg, seed=seed)) for seed in SEEDS]
+                         NSSNNConfig(n_inputs=len(inputs), n_states=2), replace(config, seed=seed)) for seed in SEEDS]
             cases.append({**runs[0], "seeds": list(SEEDS),
                           "heldout_free_run_rmse_per_seed": [r["heldout_free_run_rmse"] for r in runs],
                           "heldout_free_run_rmse_median": float(np.median([r["heldout_free_run_rmse"] for r in runs])),

@@ -81,3 +81,56 @@ def test_bad_checkpoints_rejected(tmp_path):
         load_checkpoint(tmp_path / "shape.pt")
     with pytest.raises(FileNotFoundError):
         load_checkpoint(tmp_path / "missing.pt")
+
+
+def test_level_augmentation_shifts_the_outputs_and_the_level_inputs_only():
+    from workbench.model.train import level_augmented
+
+    rng = np.random.default_rng(0)
+    u, y = rng.normal(size=(3, 5, 3)), rng.normal(size=(3, 5, 1))
+    ua, ya = level_augmented(u, y, (-50.0, -100.0), (2,))
+    assert ua.shape == (9, 5, 3) and ya.shape == (9, 5, 1)
+    np.testing.assert_array_equal(ua[:3], u)
+    np.testing.assert_array_equal(ya[:3], y)
+    for j, d in enumerate((-50.0, -100.0), start=1):
+        np.testing.assert_array_equal(ua[3 * j:3 * j + 3, :, :2], u[:, :, :2])
+        np.testing.assert_allclose(ua[3 * j:3 * j + 3, :, 2], u[:, :, 2] + d, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ya[3 * j:3 * j + 3], y + d, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="level_inputs"):
+        level_augmented(u, y, (-50.0,), (3,))
+    with pytest.raises(ValueError, match="needs level_inputs"):
+        TrainConfig(level_shifts_c=(-50.0,))
+    with pytest.raises(ValueError, match="level_shifts_c must be finite"):
+        TrainConfig(level_shifts_c=(float("nan"),), level_inputs=(0,))
+
+
+def _loop_segments(t_in_range: tuple[float, float], n: int, length: int, seed: int) -> list[Segment]:
+    """A level-invariant first-order loop: T_out(k+1) = a T_out(k) + (1 − a)(T_in(k) + g r(k)),
+    r a heating input; T_in a slow random walk within ``t_in_range`` [°C]."""
+    rng = np.random.default_rng(seed)
+    a, g = 0.8, 40.0
+    segs = []
+    for i in range(n):
+        r = np.repeat(rng.uniform(0.5, 1.5, length // 20 + 1), 20)[:length]
+        t_in = np.clip(np.cumsum(rng.normal(0, 1.0, length)) + rng.uniform(*t_in_range), *t_in_range)
+        t_out = np.empty(length)
+        t_out[0] = t_in[0] + g * r[0]
+        for k in range(length - 1):
+            t_out[k + 1] = a * t_out[k] + (1 - a) * (t_in[k] + g * r[k])
+        segs.append(Segment(f"loop{i}", np.arange(length) * 15.0, np.c_[r, t_in], t_out[:, None]))
+    return segs
+
+
+def test_level_augmentation_makes_the_model_extrapolate_to_a_colder_level():
+    """Trained at inlet temperatures of 200–250 °C with copies shifted by −50 and −100 °C, the
+    model tracks the loop at 100–150 °C. Shifting the wrong input (the heating one) teaches a
+    false invariance and fails there: the copies are what carries the level."""
+    train_segs = _loop_segments((200.0, 250.0), 4, 240, seed=0)
+    cold = _loop_segments((100.0, 150.0), 2, 240, seed=1)
+    config = NSSNNConfig(n_inputs=2, n_states=2)
+    base = dict(iterations=300, window=80, stride=40, lr=0.02, eval_every=25, seed=0, level_shifts_c=(-50.0, -100.0))
+    levelled = train(train_segs, config, TrainConfig(**base, level_inputs=(1,))).model
+    wrong = train(train_segs, config, TrainConfig(**base, level_inputs=(0,))).model
+    err_levelled = evaluate(levelled, cold)["free_run_rmse"]
+    err_wrong = evaluate(wrong, cold)["free_run_rmse"]
+    assert err_levelled < 1.0 < 5.0 < err_wrong  # [°C], against a 40 °C rise

@@ -7,6 +7,13 @@ model runs free over the whole window. The loss is the mean squared free-run out
 (:mod:`workbench.model.stability`) after every optimiser step; early stopping on the
 validation free-run RMSE (:func:`workbench.model.evaluate.evaluate`), restoring the best
 weights. Seeded and reproducible on the CPU.
+
+Optional level augmentation (``TrainConfig.level_shifts_c``): copies of every training
+window with the outputs and the level inputs (e.g. the inlet temperature) shifted by a
+common δ [°C]. A loop's temperature rise does not depend on the temperature level once the
+inputs carry the level's physics (the rise term's c_p(T_in)); the copies teach the model
+that, so it extrapolates to days colder than those it was trained on instead of bending its
+tanh branch to the training days' level.
 """
 
 from __future__ import annotations
@@ -52,6 +59,11 @@ class TrainConfig:
     margin : float
         Projection target 1 − margin.
     seed : int
+    level_shifts_c : tuple of float
+        Level augmentation: for each δ [°C], a copy of every training window with the
+        outputs and the ``level_inputs`` shifted by δ (empty = none; see the module's notes).
+    level_inputs : tuple of int
+        Indices of the inputs shifted with the outputs (temperatures, e.g. the inlet's).
     """
 
     window: int = 120
@@ -64,6 +76,8 @@ class TrainConfig:
     bound: Bound = "paper"
     margin: float = 0.01
     seed: int = 0
+    level_shifts_c: tuple[float, ...] = ()
+    level_inputs: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("window", "stride", "iterations", "eval_every", "patience"):
@@ -74,6 +88,16 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.lr must be positive, got {self.lr!r}")
         if self.bound not in ("paper", "strict"):
             raise ValueError(f"TrainConfig.bound must be 'paper' or 'strict', got {self.bound!r}")
+        shifts, levels = tuple(self.level_shifts_c), tuple(self.level_inputs)
+        if not all(isinstance(d, (int, float)) and math.isfinite(d) for d in shifts):
+            raise ValueError(f"TrainConfig.level_shifts_c must be finite numbers [°C], got {self.level_shifts_c!r}")
+        if not all(isinstance(i, int) and i >= 0 for i in levels):
+            raise ValueError(f"TrainConfig.level_inputs must be input indices (integers >= 0), got {self.level_inputs!r}")
+        if shifts and not levels:
+            raise ValueError("TrainConfig.level_shifts_c needs level_inputs: the inputs that are temperatures "
+                             "(e.g. the inlet's), shifted with the outputs")
+        object.__setattr__(self, "level_shifts_c", tuple(float(d) for d in shifts))
+        object.__setattr__(self, "level_inputs", levels)
 
 
 @dataclass
@@ -111,6 +135,23 @@ def fit_scaling(model: NSSNN, segments: Sequence[Segment]) -> None:
     model.set_scaling(torch.tensor(u.mean(0)), torch.tensor(u_std), torch.tensor(y.mean(0)), torch.tensor(y_std))
 
 
+def level_augmented(u: np.ndarray, y: np.ndarray, shifts_c: Sequence[float],
+                    level_inputs: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """The windows ``u`` (N, T, Nu) and ``y`` (N, T, Ny) followed by one copy per shift δ
+    [°C] with ``y`` and the inputs ``level_inputs`` shifted by δ (the others unchanged)."""
+    n_inputs = u.shape[-1]
+    bad = [i for i in level_inputs if not 0 <= i < n_inputs]
+    if bad:
+        raise ValueError(f"TrainConfig.level_inputs {bad} out of range for {n_inputs} inputs")
+    us, ys = [u], [y]
+    for d in shifts_c:
+        shifted = u.copy()
+        shifted[..., list(level_inputs)] += d
+        us.append(shifted)
+        ys.append(y + d)
+    return np.concatenate(us), np.concatenate(ys)
+
+
 def train(
     segments: Sequence[Segment],
     model_config: NSSNNConfig,
@@ -134,6 +175,8 @@ def train(
     val = list(val_segments) if val_segments else list(segments)
     window = min(config.window, min(len(s) for s in segments))
     u_np, y_np = windows(segments, window, config.stride)
+    if config.level_shifts_c:
+        u_np, y_np = level_augmented(u_np, y_np, config.level_shifts_c, config.level_inputs)
     dtype = model.theta.dtype
     u = model.scale_u(torch.as_tensor(u_np, dtype=dtype))
     y = model.scale_y(torch.as_tensor(y_np, dtype=dtype))

@@ -41,5 +41,12 @@ PSA_INPUTS = ("mass_flow_kg_s", EFFECTIVE_IRRADIANCE, "t_in_c")
 #: The same three signals with the loop's physics: flow, K(θ)-corrected irradiance, the rise
 #: term and the inlet temperature.
 PSA_PHYSICS_INPUTS = ("mass_flow_kg_s", IAM_IRRADIANCE, RISE_TERM, "t_in_c")
+#: Level augmentation for training on the PSA logs (``TrainConfig.level_shifts_c``): copies
+#: of the windows with the inlet and outlet temperatures 50 and 100 °C lower. The training
+#: days' inlet runs at 230–300 °C; the model should also serve colder operation (1 July's
+#: inlet: 150–220 °C).
+PSA_LEVEL_SHIFTS_C = (-50.0, -100.0)
+#: The input shifted with the outlet: the inlet temperature of :data:`PSA_PHYSICS_INPUTS`.
+PSA_PHYSICS_LEVEL_INPUTS = (PSA_PHYSICS_INPUTS.index("t_in_c"),)
 #: Operating segments of the logs (DESIGN.md §8).
 PSA_OPERATING = "focus > 0.5 and mass_flow_kg_s > 0.5"

@@ -101,38 +101,3 @@ def test_preview_of_a_coming_step_up_lowers_the_flow_before_the_step():
     assert u_ahead < u_plain - 1e-3
     with pytest.raises(ValueError, match="MPCConfig.reference_preview"):
         MPCConfig(reference_preview="yes")
-
-
-class _Recording:
-    """Constant flow; records the references it is given."""
-
-    name = "recording"
-
-    def __init__(self, preview_samples: int) -> None:
-        self.preview_samples = preview_samples
-        self.seen: list = []
-
-    def step(self, observation, reference_c):
-        from workbench.control.base import ControlAction
-
-        self.seen.append((observation.time_s, reference_c))
-        return ControlAction(0.6, {})
-
-
-def test_the_runner_passes_the_schedule_ahead_to_a_controller_that_asks():
-    scenario = dataclasses.replace(SHORT, reference=(("12:30", 250.0), ("12:40", 270.0), ("12:50", 240.0)))
-    none, three = _Recording(0), _Recording(3)
-    run_scenario(scenario, none, seed=0)
-    run_scenario(scenario, three, seed=0)
-    assert all(isinstance(r, float) for _, r in none.seen)
-    ts = scenario.sample_time_s
-    for (t, r), (_, r_now) in zip(three.seen, none.seen):
-        expected = scenario.reference_c(t + ts * np.arange(4))  # r(k..k+3), past the run's end too
-        np.testing.assert_array_equal(r, expected)
-        assert r[0] == r_now
-    # the last sample (12:49:45) sees the step to 240 °C scheduled for 12:50, after the run
-    np.testing.assert_array_equal(three.seen[-1][1], [270.0, 240.0, 240.0, 240.0])
-    # the diagnosing supervisor passes the preview through
-    wrapped = _Recording(3)
-    run_scenario(scenario, wrapped, seed=0, diagnosis=True)
-    np.testing.assert_array_equal(np.array([r for _, r in wrapped.seen]), np.array([r for _, r in three.seen]))

@@ -206,11 +206,11 @@ class _FieldRun:
         if len(self.times) < 2:
             raise ValueError(f"scenario {scenario.name!r} has fewer than two samples")
         self.profile = make_profile(scenario.weather, scenario.date, self.times, weather_rng)
-        self.reference = scenario.reference_c(self.times)
         # a controller that plans ahead gets the schedule's next set points, past the end too
         self.preview_samples = int(getattr(ctrl, "preview_samples", 0) or 0)
         ahead = self.times[-1] + self.ts * np.arange(1, self.preview_samples + 1)
         self.reference_ext = scenario.reference_c(np.concatenate([self.times, ahead]))
+        self.reference = self.reference_ext[: len(self.times)]
         self.q0 = initial_flow_l_s(params, pump, self.profile, float(self.reference[0]))
         self.actuator = Pump(pump, initial_l_s=self.q0)
         self.instruments = SensorSuite(sensors, sensor_rng)

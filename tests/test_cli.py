@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from workbench.cli import main
+from workbench.model.checkpoint import load_checkpoint
 
 
 def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
@@ -68,6 +69,10 @@ def test_steady_state_both_ways(capsys):
           "--level-input", "t_amb_c", "--out", "m.pt"], "--level-input ['t_amb_c'] not among the --inputs"),
         (["train", "--data", "d.csv", "--inputs", "flow", "t_in_c", "--output", "t_out_c", "--level-shift", "-50",
           "--out", "m.pt"], "needs level_inputs"),
+        (["train", "--data", "d.csv", "--inputs", "flow", "--output", "t_out_c", "--linear-warmup", "-5",
+          "--out", "m.pt"], "linear_warmup must be an integer >= 0, got -5"),
+        (["train", "--data", "d.csv", "--inputs", "flow", "--output", "t_out_c", "--nonlinear-lr", "0",
+          "--out", "m.pt"], "nonlinear_lr must be positive or None, got 0.0"),
     ],
 )
 def test_bad_input_exit_code_and_message(capsys, tmp_path, argv, message):
@@ -92,9 +97,12 @@ def test_make_dataset_train_evaluate(capsys, tmp_path):
     assert {"day_000.mcap", "day_000.parquet"} <= set(manifest["files"])
     ckpt = tmp_path / "m.pt"
     code, out, _ = run_cli(capsys, "train", "--data", str(ds / "day_000.parquet"), "--inputs", "flow_cmd_l_s",
-                           "irradiance_w_m2", "t_in_c", "--output", "t_out_c", "--iterations", "20", "--out", str(ckpt),
-                           "--json", "--no-progress")
+                           "irradiance_w_m2", "t_in_c", "--output", "t_out_c", "--iterations", "20", "--linear-warmup", "10",
+                           "--nonlinear-lr", "0.005", "--out", str(ckpt), "--json", "--no-progress")
     assert code == 0 and ckpt.exists()
+    train_info = load_checkpoint(ckpt).info["train"]
+    assert train_info["config"]["linear_warmup"] == 10 and train_info["config"]["nonlinear_lr"] == 0.005
+    assert train_info["history"][0]["iteration"] == 0  # the linear model's validation
     trained = json.loads(out)
     assert trained["n_weights"] == 2 * 2 + 2 * 3 + 2 + 4 + 4
     code, out, _ = run_cli(capsys, "evaluate", "--checkpoint", str(ckpt), "--data", str(ds / "day_000.mcap"), "--json")

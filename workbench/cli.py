@@ -260,7 +260,8 @@ def cmd_train(args: argparse.Namespace) -> int:
         raise ValueError(f"--level-input {unknown} not among the --inputs names {names_in}")
     config = TrainConfig(iterations=args.iterations, window=args.window, stride=max(1, args.window // 4),
                          lr=args.lr, lbfgs_iterations=args.lbfgs, bound=args.bound, seed=args.seed,
-                         level_shifts_c=tuple(args.level_shift), level_inputs=tuple(names_in.index(c) for c in args.level_input))
+                         level_shifts_c=tuple(args.level_shift), level_inputs=tuple(names_in.index(c) for c in args.level_input),
+                         linear_warmup=args.linear_warmup, nonlinear_lr=args.nonlinear_lr)
     outputs = [args.output]
     segments, summary = load_segments(args.data, args.inputs, outputs, args.time_col, args.ts, args.where)
     val = None
@@ -609,6 +610,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "--level-input columns shifted by each DELTA_C [°C] (e.g. -50 -100)")
     p.add_argument("--level-input", nargs="+", default=[], metavar="NAME",
                    help="input names shifted with the output by --level-shift (e.g. t_in_c)")
+    p.add_argument("--linear-warmup", type=int, default=0, metavar="N",
+                   help="first fit the linear part alone (W_D held at 0) for N Adam iterations (default 0: none)")
+    p.add_argument("--nonlinear-lr", type=float, metavar="LR",
+                   help="Adam learning rate of the full model after --linear-warmup (default: --lr)")
     p.add_argument("--seed", type=int, default=0, help="seed")
     p.add_argument("--out", type=Path, required=True, help="checkpoint file (.pt)")
     _output_options(p)

@@ -9,7 +9,9 @@ Wall time and final free-run RMSE of training
   DNI·cos(incidence)·focus, inlet temperature) and with the same signals carrying the
   loop's physics (:mod:`workbench.model.trough_inputs`: the incidence-angle modifier and
   the steady-state rise term irradiance/(flow·c_p)), and these once more with the level
-  augmentation (copies of the windows 50 and 100 °C colder, ``TrainConfig.level_shifts_c``).
+  augmentation (copies of the windows 50 and 100 °C colder, ``TrainConfig.level_shifts_c``),
+  and these once more after a linear warm-up (1,500 Adam iterations on the linear part,
+  ``TrainConfig.linear_warmup``, then the full model at a learning rate of 1e-3).
   The PSA cases are trained from five seeds: the held-out figure depends on the seed (two
   days do not pin down how the model extrapolates to the held-out day's lower
   temperatures and flows), so each seed's figure and their median are reported; seed 0 is
@@ -54,6 +56,7 @@ def case(name, train_files, test_files, inputs, output, where, model, config) ->
         "wall_time_s": wall, "best_iteration": result.best_iteration,
         "train_free_run_rmse": result.best_val_rmse, "heldout_free_run_rmse": score["free_run_rmse"],
         "heldout_free_run_mae": score["free_run_mae"], "heldout_samples": score["n_samples"],
+        "linear_warmup_val_rmse": result.history[0]["val_free_run_rmse"] if config.linear_warmup else None,
     }
 
 
@@ -71,15 +74,18 @@ def main() -> None:
         test_files = [PSA / "2016_07_01.csv"]
         cfg = TrainConfig(iterations=1000, window=240, stride=60, eval_every=50, patience=6)
         levelled = replace(cfg, level_shifts_c=PSA_LEVEL_SHIFTS_C, level_inputs=PSA_PHYSICS_LEVEL_INPUTS)
+        warmed = replace(levelled, linear_warmup=1500, nonlinear_lr=1e-3)
         for name, inputs, config in (
             ("psa real, 3 inputs", list(PSA_INPUTS), cfg),
             ("psa real, 3 signals with the loop's physics (IAM, rise term)", list(PSA_PHYSICS_INPUTS), cfg),
             ("psa real, the loop's physics + level augmentation (-50, -100 C)", list(PSA_PHYSICS_INPUTS), levelled),
+            ("psa real, the loop's physics + level augmentation + linear warm-up", list(PSA_PHYSICS_INPUTS), warmed),
         ):
             runs = [case(name, train_files, test_files, inputs, "t_out_c", PSA_OPERATING,
                          NSSNNConfig(n_inputs=len(inputs), n_states=2), replace(config, seed=seed)) for seed in SEEDS]
             cases.append({**runs[0], "seeds": list(SEEDS),
                           "heldout_free_run_rmse_per_seed": [r["heldout_free_run_rmse"] for r in runs],
+                          "train_free_run_rmse_per_seed": [r["train_free_run_rmse"] for r in runs],
                           "heldout_free_run_rmse_median": float(np.median([r["heldout_free_run_rmse"] for r in runs])),
                           "wall_time_s_median": float(np.median([r["wall_time_s"] for r in runs]))})
     print(json.dumps({"benchmark": "train", "cases": cases}, indent=2))

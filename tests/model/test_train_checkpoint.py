@@ -134,3 +134,27 @@ def test_level_augmentation_makes_the_model_extrapolate_to_a_colder_level():
     err_levelled = evaluate(levelled, cold)["free_run_rmse"]
     err_wrong = evaluate(wrong, cold)["free_run_rmse"]
     assert err_levelled < 1.0 < 5.0 < err_wrong  # [°C], against a 40 °C rise
+
+
+def test_linear_warmup_fits_the_linear_part_and_keeps_it_when_the_full_model_validates_worse():
+    """On a linear loop the warm-up alone (W_D held at 0) tracks within 0.5 °C of a 40 °C
+    rise; a full phase at a learning rate far too high only validates worse, so the result is
+    the linear model itself: W_D exactly 0, best iteration 0, its validation error."""
+    segs = _loop_segments((200.0, 250.0), 4, 240, seed=0)
+    config = NSSNNConfig(n_inputs=2, n_states=2)
+    result = train(segs, config, TrainConfig(iterations=6, window=80, stride=40, lr=0.02, eval_every=1, patience=3,
+                                             linear_warmup=300, nonlinear_lr=2.0, seed=0))
+    assert result.history[0]["iteration"] == 0
+    linear_rmse = result.history[0]["val_free_run_rmse"]
+    assert linear_rmse < 0.5
+    assert all(h["val_free_run_rmse"] > linear_rmse for h in result.history[1:])
+    assert result.best_iteration == 0 and result.best_val_rmse == linear_rmse
+    assert torch.count_nonzero(result.model.W_D) == 0
+    assert evaluate(result.model, segs)["free_run_rmse"] == pytest.approx(linear_rmse, rel=1e-12)
+
+
+def test_linear_warmup_settings_are_validated():
+    with pytest.raises(ValueError, match="linear_warmup must be an integer >= 0, got -1"):
+        TrainConfig(linear_warmup=-1)
+    with pytest.raises(ValueError, match="nonlinear_lr must be positive or None, got nan"):
+        TrainConfig(nonlinear_lr=float("nan"))

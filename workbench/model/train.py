@@ -14,6 +14,15 @@ common δ [°C]. A loop's temperature rise does not depend on the temperature le
 inputs carry the level's physics (the rise term's c_p(T_in)); the copies teach the model
 that, so it extrapolates to days colder than those it was trained on instead of bending its
 tanh branch to the training days' level.
+
+Optional linear warm-up (``TrainConfig.linear_warmup``): Adam steps that fit only the
+model's linear part (W_A, W_B, W_C and the windows' initial states, with W_D held at 0 so
+the tanh branch is off) before the full model is trained from there, at
+``TrainConfig.nonlinear_lr``. Nonlinear state-space identification is initialised from the
+best linear approximation in the same way (Paduart et al., "Identification of nonlinear
+systems using polynomial nonlinear state space models", Automatica 46, 2010); the full
+phase then only adds what the linear model misses, and its early stopping starts from the
+linear model, which it keeps if the full phase never validates better.
 """
 
 from __future__ import annotations
@@ -64,6 +73,11 @@ class TrainConfig:
         outputs and the ``level_inputs`` shifted by δ (empty = none; see the module's notes).
     level_inputs : tuple of int
         Indices of the inputs shifted with the outputs (temperatures, e.g. the inlet's).
+    linear_warmup : int
+        Adam steps at ``lr`` fitting the linear part only (W_D held at 0) before the full
+        training (0 = none; see the module's notes).
+    nonlinear_lr : float or None
+        Adam learning rate of the full training after a linear warm-up (None = ``lr``).
     """
 
     window: int = 120
@@ -78,6 +92,8 @@ class TrainConfig:
     seed: int = 0
     level_shifts_c: tuple[float, ...] = ()
     level_inputs: tuple[int, ...] = ()
+    linear_warmup: int = 0
+    nonlinear_lr: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("window", "stride", "iterations", "eval_every", "patience"):
@@ -86,6 +102,11 @@ class TrainConfig:
                 raise ValueError(f"TrainConfig.{name} must be a positive integer, got {v!r}")
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"TrainConfig.lr must be positive, got {self.lr!r}")
+        if not isinstance(self.linear_warmup, int) or self.linear_warmup < 0:
+            raise ValueError(f"TrainConfig.linear_warmup must be an integer >= 0, got {self.linear_warmup!r}")
+        if self.nonlinear_lr is not None and not (
+                isinstance(self.nonlinear_lr, (int, float)) and math.isfinite(self.nonlinear_lr) and self.nonlinear_lr > 0):
+            raise ValueError(f"TrainConfig.nonlinear_lr must be positive or None, got {self.nonlinear_lr!r}")
         if self.bound not in ("paper", "strict"):
             raise ValueError(f"TrainConfig.bound must be 'paper' or 'strict', got {self.bound!r}")
         shifts, levels = tuple(self.level_shifts_c), tuple(self.level_inputs)
@@ -152,6 +173,43 @@ def level_augmented(u: np.ndarray, y: np.ndarray, shifts_c: Sequence[float],
     return np.concatenate(us), np.concatenate(ys)
 
 
+def _check_finite(loss: torch.Tensor, iteration: int) -> None:
+    if not torch.isfinite(loss):
+        raise FloatingPointError(f"training loss became {loss.item()} at iteration {iteration}")
+
+
+def _fit_linear_part(model: NSSNN, x0: torch.Tensor, loss_fn, config: TrainConfig, progress: bool) -> None:
+    """``config.linear_warmup`` Adam steps on W_A, W_B, W_C and ``x0`` with W_D held at 0."""
+    weights = model.weights()
+    with torch.no_grad():
+        weights["W_D"].zero_()
+    keep = torch.ones_like(model.theta)
+    keep[_weight_slice(model.config, "W_D")] = 0.0
+    hook = model.theta.register_hook(lambda grad: grad * keep)
+    opt = torch.optim.Adam([model.theta, x0], lr=config.lr)
+    try:
+        for it in tqdm(range(1, config.linear_warmup + 1), desc="linear warm-up", unit="it",
+                       disable=not progress, leave=False):
+            opt.zero_grad()
+            loss = loss_fn()
+            _check_finite(loss, it)
+            loss.backward()
+            opt.step()
+            project(model, config.bound, config.margin)
+    finally:
+        hook.remove()
+
+
+def _weight_slice(config: NSSNNConfig, name: str) -> slice:
+    """Where the matrix ``name`` sits in the flat weight vector θ."""
+    start = 0
+    for key, (rows, cols) in config.shapes().items():
+        if key == name:
+            return slice(start, start + rows * cols)
+        start += rows * cols
+    raise KeyError(name)
+
+
 def train(
     segments: Sequence[Segment],
     model_config: NSSNNConfig,
@@ -188,14 +246,22 @@ def train(
 
     result = TrainResult(model=model, config=config)
     best_state = copy.deepcopy(model.state_dict())
-    opt = torch.optim.Adam([model.theta, x0], lr=config.lr)
+    lr = config.lr
+    if config.linear_warmup > 0:
+        _fit_linear_part(model, x0, loss_fn, config, progress)
+        lr = config.nonlinear_lr or config.lr
+        with torch.no_grad():
+            loss = loss_fn()
+        result.best_val_rmse = evaluate(model, val)["free_run_rmse"]
+        result.history.append({"iteration": 0, "train_loss": float(loss.item()), "val_free_run_rmse": result.best_val_rmse})
+        best_state = copy.deepcopy(model.state_dict())
+    opt = torch.optim.Adam([model.theta, x0], lr=lr)
     stale = 0
     bar = tqdm(range(1, config.iterations + 1), desc="train", unit="it", disable=not progress, leave=False)
     for it in bar:
         opt.zero_grad()
         loss = loss_fn()
-        if not torch.isfinite(loss):
-            raise FloatingPointError(f"training loss became {loss.item()} at iteration {it}")
+        _check_finite(loss, it)
         loss.backward()
         opt.step()
         project(model, config.bound, config.margin)

@@ -73,6 +73,8 @@ def test_steady_state_both_ways(capsys):
           "--out", "m.pt"], "linear_warmup must be an integer >= 0, got -5"),
         (["train", "--data", "d.csv", "--inputs", "flow", "--output", "t_out_c", "--nonlinear-lr", "0",
           "--out", "m.pt"], "nonlinear_lr must be positive or None, got 0.0"),
+        (["adapt", "--checkpoint", "c.pt", "--data", "d.csv", "--settle", "-3"],
+         "settle_samples must be an integer >= 0, got -3"),
     ],
 )
 def test_bad_input_exit_code_and_message(capsys, tmp_path, argv, message):
@@ -138,6 +140,7 @@ def test_adapt_replays_and_writes_outputs(capsys, tmp_path):
     assert code == 0
     report = json.loads(stdout)
     assert report["config"]["mu"] == 0.9987 and report["config"]["p_ww0"] == 1e-4
+    assert report["config"]["settle_samples"] == 20  # the unscored warm-up
     for mode in ("adapted", "frozen"):
         assert report[mode]["one_step_rmse"] > 0 and report[mode]["n_horizon_samples"] == 199 - 20 - 5 + 1
     assert sorted(p.name for p in out.iterdir()) == ["figure.png", "log.mcap", "metrics.json", "replay.parquet"]

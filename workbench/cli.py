@@ -325,9 +325,11 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     from workbench.estimation.replay import replay
     from workbench.model.checkpoint import load_checkpoint
     from workbench.model.data import load_segments
+    from workbench.model.evaluate import WARMUP_SAMPLES
 
+    config = preset(args.preset, mu=args.mu, p_ww0=args.pww, p_xx0=args.pxx, r_output=args.r_output, q_x=args.q_x,
+                    settle_samples=WARMUP_SAMPLES if args.settle is None else args.settle)
     ckpt = load_checkpoint(args.checkpoint)
-    config = preset(args.preset, mu=args.mu, p_ww0=args.pww, p_xx0=args.pxx, r_output=args.r_output, q_x=args.q_x)
     time_col = args.time_col or ckpt.info.get("time_col", "time_s")
     segments, _ = load_segments(args.data, ckpt.inputs, ckpt.outputs, time_col, ckpt.sample_time_s, args.where)
     result = replay(ckpt.model, segments, config, horizon=args.horizon, progress=not args.no_progress)
@@ -648,6 +650,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pxx", type=float, help="initial state covariance Pxx(0) = PXX·I")
     p.add_argument("--r-output", type=float, help="measurement noise variance [output unit²]")
     p.add_argument("--q-x", type=float, help="state process noise variance (scaled units)")
+    p.add_argument("--settle", type=int, metavar="N",
+                   help="hold the weights for the first N samples of each segment while the state filter "
+                        "settles (default: the unscored warm-up, 20 samples; 0 = adapt from the first sample)")
     p.add_argument("--date", default="2000-01-01", help="date of the log for MCAP timestamps (default 2000-01-01)")
     p.add_argument("--out", type=Path, help="write log.mcap, replay.parquet, figure.png, metrics.json here")
     _output_options(p)

@@ -113,3 +113,42 @@ def test_paper_presets():
         preset("paper-6")
     with pytest.raises(ValueError, match="mu"):
         DualUKFConfig(mu=1.5)
+
+
+def test_settle_holds_the_weights_while_the_state_filter_settles(teacher_data):
+    teacher, u, ys = teacher_data
+    f = DualUKF(perturbed_student(teacher), DualUKFConfig(**{**config().__dict__, "settle_samples": 5}))
+    for start in (0, 200):  # initialise() restarts the hold
+        f.initialise(torch.tensor(ys[start]))
+        theta = f.theta.clone()
+        xs = []
+        for k in range(start + 1, start + 5):  # samples 2..5 after the initialising one
+            e = f.step(torch.tensor(ys[k]), torch.tensor(u[k - 1]))
+            assert not e.adapting
+            xs.append(e.x)
+        assert torch.equal(f.theta, theta) and not torch.equal(xs[0], xs[-1])
+        e = f.step(torch.tensor(ys[start + 5]), torch.tensor(u[start + 4]))
+        assert e.adapting and not torch.equal(f.theta, theta)
+        for k in range(start + 6, start + 200):
+            f.step(torch.tensor(ys[k]), torch.tensor(u[k - 1]))
+    with pytest.raises(ValueError, match="settle_samples must be an integer >= 0, got -1"):
+        DualUKFConfig(settle_samples=-1)
+
+
+def test_settling_keeps_a_right_model_from_learning_its_initial_state_error(teacher_data):
+    """The teacher's own weights, the filter started 1.0 off the first output (100 × the
+    noise): adapting from the first sample, the weights absorb part of that error and the
+    model's input–output map moves away from the truth; held while the state settles, they
+    move about half as far (measured: 0.0067 against 0.0033)."""
+    teacher, u, ys = teacher_data
+    ref = free_run(teacher, u)
+    errors = {}
+    for settle in (0, 20):
+        student = NSSNN(CFG, seed=5)
+        student.load_flat_weights(teacher.flat_weights())
+        f = DualUKF(student, DualUKFConfig(**{**config().__dict__, "settle_samples": settle}))
+        f.initialise(torch.tensor(ys[0]) + 1.0)
+        for k in range(1, 300):
+            f.step(torch.tensor(ys[k]), torch.tensor(u[k - 1]))
+        errors[settle] = np.sqrt(np.mean((free_run(student, u) - ref) ** 2))
+    assert errors[20] < 0.7 * errors[0]

@@ -12,7 +12,9 @@ Order per sample: time updates of both, then the weight measurement update, then
 measurement update (the state filter uses the weights of k−1, so its innovation is the
 model's honest one-step prediction error). All in the model's scaled units; R is given in
 the output's physical unit squared. ``freeze()`` stops the weight filter (a fault must not be
-learned into the model); the state filter keeps running.
+learned into the model); the state filter keeps running. ``DualUKFConfig.settle_samples``
+holds the weights the same way for the first samples after ``initialise()``, while the
+state estimate settles from its start.
 """
 
 from __future__ import annotations
@@ -57,6 +59,12 @@ class DualUKFConfig:
         Normalised innovation squared above which a sample is flagged (χ²₁ 99.9 %: 10.83).
     reject_gated : bool
         Skip the state update of a flagged sample (robust filtering; off by default).
+    settle_samples : int
+        Weights held for the first ``settle_samples`` samples after :meth:`DualUKF.initialise`
+        (the initialising one included) while the state filter settles from P_xx(0)
+        (0 = adapt from the first sample, as eqs. 8–11 read). Until the state estimate has
+        settled, the innovations are mostly its initial error; a weight filter that adapts on
+        them learns that error instead of the plant's.
     bound : {'paper', 'strict'}
         Stability bound enforced on the weights after each update.
     margin : float
@@ -74,6 +82,7 @@ class DualUKFConfig:
     kappa: float = 0.0
     gate: float = 10.83
     reject_gated: bool = False
+    settle_samples: int = 0
     bound: Bound = "paper"
     margin: float = 0.01
 
@@ -83,6 +92,8 @@ class DualUKFConfig:
             raise ValueError(f"DualUKFConfig.p_ww_max must be positive, got {self.p_ww_max!r}")
         if not 0 < self.mu <= 1:
             raise ValueError(f"DualUKFConfig.mu must be in (0, 1], got {self.mu!r}")
+        if not isinstance(self.settle_samples, int) or self.settle_samples < 0:
+            raise ValueError(f"DualUKFConfig.settle_samples must be an integer >= 0, got {self.settle_samples!r}")
 
 
 PRESETS: dict[str, DualUKFConfig] = {
@@ -91,7 +102,7 @@ PRESETS: dict[str, DualUKFConfig] = {
 }
 
 
-def preset(name: str, **overrides: float) -> DualUKFConfig:
+def preset(name: str, **overrides: float | int | None) -> DualUKFConfig:
     """A preset by name ('paper-5.1', 'paper-5.2') with optional field overrides."""
     if name not in PRESETS:
         raise ValueError(f"unknown dual-UKF preset {name!r}; available: {sorted(PRESETS)}")
@@ -143,6 +154,7 @@ class DualUKF:
         self.frozen = False
         self.steps = 0
         self.projections = 0
+        self._since_initialise = 1  # samples seen since initialise(), the initialising one included
         y_var = (model.y_std.detach() ** 2)
         R = torch.diag(torch.full((mc.n_outputs,), c.r_output, dtype=dtype) / y_var)
 
@@ -209,6 +221,7 @@ class DualUKF:
         m = self.model
         ys = m.scale_y(torch.as_tensor(y, dtype=m.theta.dtype).reshape(-1))
         self.xf.x = (torch.linalg.pinv(m.W_C.detach()) @ ys).reshape(-1)
+        self._since_initialise = 1
 
     def _forget(self, P: Tensor) -> Tensor:
         """P/μ with its eigenvalues capped at p_ww_max."""
@@ -248,7 +261,9 @@ class DualUKF:
         # time updates
         self.xf.predict(u=u_s, theta=theta_prev)
         y_pred_s = output_flat(self.xf.x, theta_prev, m.config)
-        adapting = not self.frozen and not missing
+        settling = self._since_initialise < self.config.settle_samples
+        self._since_initialise += 1
+        adapting = not self.frozen and not missing and not settling
         if adapting:
             self.wf.P = self._forget(self.wf.P)
             self.wf.update(y_s, redraw=True, x=x_prev, u=u_s)

@@ -157,4 +157,6 @@ def test_linear_warmup_settings_are_validated():
     with pytest.raises(ValueError, match="linear_warmup must be an integer >= 0, got -1"):
         TrainConfig(linear_warmup=-1)
     with pytest.raises(ValueError, match="nonlinear_lr must be positive or None, got nan"):
-        TrainConfig(nonlinear_lr=float("nan"))
+        TrainConfig(linear_warmup=10, nonlinear_lr=float("nan"))
+    with pytest.raises(ValueError, match="nonlinear_lr needs linear_warmup > 0"):
+        TrainConfig(nonlinear_lr=1e-3)

@@ -107,6 +107,8 @@ class TrainConfig:
         if self.nonlinear_lr is not None and not (
                 isinstance(self.nonlinear_lr, (int, float)) and math.isfinite(self.nonlinear_lr) and self.nonlinear_lr > 0):
             raise ValueError(f"TrainConfig.nonlinear_lr must be positive or None, got {self.nonlinear_lr!r}")
+        if self.nonlinear_lr is not None and self.linear_warmup == 0:
+            raise ValueError("TrainConfig.nonlinear_lr needs linear_warmup > 0: it is the learning rate after the warm-up")
         if self.bound not in ("paper", "strict"):
             raise ValueError(f"TrainConfig.bound must be 'paper' or 'strict', got {self.bound!r}")
         shifts, levels = tuple(self.level_shifts_c), tuple(self.level_inputs)
@@ -128,7 +130,8 @@ class TrainResult:
     Attributes
     ----------
     model : NSSNN, with the best validation weights.
-    history : list of dict(iteration, train_loss, val_free_run_rmse)
+    history : list of dict(iteration, train_loss, val_free_run_rmse); iteration 0 is the
+        model after the linear warm-up, when there is one.
     best_val_rmse : float, output unit.
     best_iteration : int
     wall_time_s : float

@@ -10,7 +10,9 @@
    future set points over the horizon) on paper-5.2 and cloudy-day, same day and seed: the
    metrics and the targets (nmpc-oc IAE ≤ 0.6 × pi-ff, settled MAE ≤ 0.5 °C, outlet ≤ 305 °C);
    beside them, the share of pi-ff's IAE accrued while the flow sat at a pump limit and the
-   IAE ratio over the other samples.
+   IAE ratio over the other samples; and nmpc-oc, with and without the preview, on the model
+   trained after a linear warm-up (``@warm``: checkpoints/acurex-physics-warm.pt instead of
+   the default acurex-physics.pt).
 Prints one JSON object.
 """
 
@@ -29,7 +31,8 @@ from workbench.control.registry import make_controller  # noqa: E402
 from workbench.experiments.runner import run_scenario  # noqa: E402
 from workbench.experiments.scenarios import SCENARIOS  # noqa: E402
 
-CONTROLLERS = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-oc+preview")
+CONTROLLERS = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-oc+preview", "nmpc-oc@warm", "nmpc-oc+preview@warm")
+CHECKPOINTS = {"": None, "warm": Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics-warm.pt"}
 KEYS = ("iae_c_h", "iae_at_flow_limit_c_h", "rmse_c", "settled_mae_c", "max_t_out_c", "time_above_305_s", "energy_mwh", "flow_total_variation_l_s")
 
 
@@ -65,8 +68,10 @@ def main() -> None:
     for name in ("paper-5.2", "cloudy-day"):
         rows = {}
         for ctrl in CONTROLLERS:
-            base, _, extra = ctrl.partition("+")
-            controller = make_controller(base, mpc=MPCConfig(reference_preview=extra == "preview"))
+            label, _, model = ctrl.partition("@")
+            base, _, extra = label.partition("+")
+            controller = make_controller(base, checkpoint=CHECKPOINTS[model],
+                                         mpc=MPCConfig(reference_preview=extra == "preview"))
             if name == "paper-5.2" and ctrl == "nmpc-oc":
                 solve = controller.mpc.solve
 
@@ -97,6 +102,11 @@ def main() -> None:
             "nmpc_oc_preview_iae_over_pi_ff": rows["nmpc-oc+preview"]["iae_c_h"] / rows["pi-ff"]["iae_c_h"],
             "nmpc_oc_preview_settled_mae_c": rows["nmpc-oc+preview"]["settled_mae_c"],
             "nmpc_oc_preview_max_t_out_c": rows["nmpc-oc+preview"]["max_t_out_c"],
+            # on the model trained after a linear warm-up
+            "nmpc_oc_warm_iae_over_pi_ff": rows["nmpc-oc@warm"]["iae_c_h"] / rows["pi-ff"]["iae_c_h"],
+            "nmpc_oc_preview_warm_iae_over_pi_ff": rows["nmpc-oc+preview@warm"]["iae_c_h"] / rows["pi-ff"]["iae_c_h"],
+            "nmpc_oc_preview_warm_settled_mae_c": rows["nmpc-oc+preview@warm"]["settled_mae_c"],
+            "nmpc_oc_preview_warm_max_t_out_c": rows["nmpc-oc+preview@warm"]["max_t_out_c"],
         }
         comparison[name] = rows
     out["comparison"] = comparison

@@ -176,9 +176,16 @@ def level_augmented(u: np.ndarray, y: np.ndarray, shifts_c: Sequence[float],
     return np.concatenate(us), np.concatenate(ys)
 
 
-def _check_finite(loss: torch.Tensor, iteration: int) -> None:
+def _adam_step(opt: torch.optim.Optimizer, loss_fn, model: NSSNN, config: TrainConfig, iteration: int) -> torch.Tensor:
+    """One optimiser step on the loss, then the stability projection; returns the loss."""
+    opt.zero_grad()
+    loss = loss_fn()
     if not torch.isfinite(loss):
         raise FloatingPointError(f"training loss became {loss.item()} at iteration {iteration}")
+    loss.backward()
+    opt.step()
+    project(model, config.bound, config.margin)
+    return loss
 
 
 def _fit_linear_part(model: NSSNN, x0: torch.Tensor, loss_fn, config: TrainConfig, progress: bool) -> None:
@@ -193,12 +200,7 @@ def _fit_linear_part(model: NSSNN, x0: torch.Tensor, loss_fn, config: TrainConfi
     try:
         for it in tqdm(range(1, config.linear_warmup + 1), desc="linear warm-up", unit="it",
                        disable=not progress, leave=False):
-            opt.zero_grad()
-            loss = loss_fn()
-            _check_finite(loss, it)
-            loss.backward()
-            opt.step()
-            project(model, config.bound, config.margin)
+            _adam_step(opt, loss_fn, model, config, it)
     finally:
         hook.remove()
 
@@ -262,12 +264,7 @@ def train(
     stale = 0
     bar = tqdm(range(1, config.iterations + 1), desc="train", unit="it", disable=not progress, leave=False)
     for it in bar:
-        opt.zero_grad()
-        loss = loss_fn()
-        _check_finite(loss, it)
-        loss.backward()
-        opt.step()
-        project(model, config.bound, config.margin)
+        loss = _adam_step(opt, loss_fn, model, config, it)
         if it % config.eval_every == 0 or it == config.iterations:
             rmse = evaluate(model, val)["free_run_rmse"]
             result.history.append({"iteration": it, "train_loss": float(loss.item()), "val_free_run_rmse": rmse})

@@ -11,7 +11,10 @@ Wall time and final free-run RMSE of training
   the steady-state rise term irradiance/(flow·c_p)), and these once more with the level
   augmentation (copies of the windows 50 and 100 °C colder, ``TrainConfig.level_shifts_c``),
   and these once more after a linear warm-up (1,500 Adam iterations on the linear part,
-  ``TrainConfig.linear_warmup``, then the full model at a learning rate of 1e-3).
+  ``TrainConfig.linear_warmup``, then the full model at a learning rate of 1e-3); last, the
+  same recipe trained on the earlier day only, 30 June, with early stopping on the later,
+  4 July (a day the model does not fit, so the validation sees what the fit does not carry
+  over; without it the validation is the training days themselves).
   The PSA cases are trained from five seeds: the held-out figure depends on the seed (two
   days do not pin down how the model extrapolates to the held-out day's lower
   temperatures and flows), so each seed's figure and their median are reported; seed 0 is
@@ -44,19 +47,25 @@ PSA = ROOT.parent / "shared" / "data" / "psa_trough_loop_2016"
 SEEDS = (0, 1, 2, 3, 4)
 
 
-def case(name, train_files, test_files, inputs, output, where, model, config) -> dict:
+def case(name, train_files, test_files, inputs, output, where, model, config, val_files=None) -> dict:
     tr, summary = load_segments(train_files, inputs, [output], where=where)
     te, _ = load_segments(test_files, inputs, [output], where=where)
+    va = load_segments(val_files, inputs, [output], where=where)[0] if val_files else None
     t0 = time.perf_counter()
-    result = train(tr, model, config)
+    result = train(tr, model, config, val_segments=va)
     wall = time.perf_counter() - t0
     score = evaluate(result.model, te)
     return {
         "case": name, "inputs": inputs, "model": model.to_dict(), "train_samples": summary.samples_kept,
         "wall_time_s": wall, "best_iteration": result.best_iteration,
-        "train_free_run_rmse": result.best_val_rmse, "heldout_free_run_rmse": score["free_run_rmse"],
+        # free-run RMSE on the training days (without val_files, that is the early stopping's
+        # validation) and on the validation days
+        "train_free_run_rmse": result.best_val_rmse if not val_files else evaluate(result.model, tr)["free_run_rmse"],
+        "val_free_run_rmse": result.best_val_rmse if val_files else None,
+        "heldout_free_run_rmse": score["free_run_rmse"],
         "heldout_free_run_mae": score["free_run_mae"], "heldout_samples": score["n_samples"],
         "linear_warmup_val_rmse": result.history[0]["val_free_run_rmse"] if config.linear_warmup else None,
+        "train_files": [f.name for f in train_files], "val_files": [f.name for f in val_files] if val_files else None,
     }
 
 
@@ -75,17 +84,24 @@ def main() -> None:
         cfg = TrainConfig(iterations=1000, window=240, stride=60, eval_every=50, patience=6)
         levelled = replace(cfg, level_shifts_c=PSA_LEVEL_SHIFTS_C, level_inputs=PSA_PHYSICS_LEVEL_INPUTS)
         warmed = replace(levelled, linear_warmup=1500, nonlinear_lr=1e-3)
-        for name, inputs, config in (
-            ("psa real, 3 inputs", list(PSA_INPUTS), cfg),
-            ("psa real, 3 signals with the loop's physics (IAM, rise term)", list(PSA_PHYSICS_INPUTS), cfg),
-            ("psa real, the loop's physics + level augmentation (-50, -100 C)", list(PSA_PHYSICS_INPUTS), levelled),
-            ("psa real, the loop's physics + level augmentation + linear warm-up", list(PSA_PHYSICS_INPUTS), warmed),
+        for name, inputs, config, fit_files, val_files in (
+            ("psa real, 3 inputs", list(PSA_INPUTS), cfg, train_files, None),
+            ("psa real, 3 signals with the loop's physics (IAM, rise term)", list(PSA_PHYSICS_INPUTS), cfg,
+             train_files, None),
+            ("psa real, the loop's physics + level augmentation (-50, -100 C)", list(PSA_PHYSICS_INPUTS), levelled,
+             train_files, None),
+            ("psa real, the loop's physics + level augmentation + linear warm-up", list(PSA_PHYSICS_INPUTS), warmed,
+             train_files, None),
+            ("psa real, the same, trained on 30 June, early stopping on 4 July", list(PSA_PHYSICS_INPUTS), warmed,
+             train_files[:1], train_files[1:]),
         ):
-            runs = [case(name, train_files, test_files, inputs, "t_out_c", PSA_OPERATING,
-                         NSSNNConfig(n_inputs=len(inputs), n_states=2), replace(config, seed=seed)) for seed in SEEDS]
+            runs = [case(name, fit_files, test_files, inputs, "t_out_c", PSA_OPERATING,
+                         NSSNNConfig(n_inputs=len(inputs), n_states=2), replace(config, seed=seed), val_files)
+                    for seed in SEEDS]
             cases.append({**runs[0], "seeds": list(SEEDS),
                           "heldout_free_run_rmse_per_seed": [r["heldout_free_run_rmse"] for r in runs],
                           "train_free_run_rmse_per_seed": [r["train_free_run_rmse"] for r in runs],
+                          "val_free_run_rmse_per_seed": [r["val_free_run_rmse"] for r in runs],
                           "heldout_free_run_rmse_median": float(np.median([r["heldout_free_run_rmse"] for r in runs])),
                           "wall_time_s_median": float(np.median([r["wall_time_s"] for r in runs]))})
     print(json.dumps({"benchmark": "train", "cases": cases}, indent=2))

@@ -3,7 +3,8 @@
 A model is trained on two real PSA trough-loop days (30 June and 4 July 2016; inputs: flow,
 irradiance and inlet temperature carrying the loop's physics,
 :data:`~workbench.model.trough_inputs.PSA_PHYSICS_INPUTS`; the training benchmark's best
-recipe: level augmentation and linear warm-up) from seeds 0, 1 and 2, and the held-out
+recipe: level augmentation and linear warm-up, fitted on 30 June with early stopping on
+4 July) from seeds 0, 1 and 2, and the held-out
 1 July is replayed at 15 s over operating segments through the dual UKF, adapted and frozen;
 reported: one-step and 10-step (150 s) prediction RMSE from the filtered state with the
 logged future inputs, for each filter setting with the weights adapting from the first
@@ -62,13 +63,14 @@ def main() -> None:
     if not PSA.exists():
         print(json.dumps({"benchmark": "adapt", "skipped": f"{PSA} is absent"}))
         return
-    tr, _ = load_segments([PSA / "2016_06_30.csv", PSA / "2016_07_04.csv"], INPUTS, ["t_out_c"], where=WHERE)
+    tr, _ = load_segments([PSA / "2016_06_30.csv"], INPUTS, ["t_out_c"], where=WHERE)
+    va, _ = load_segments([PSA / "2016_07_04.csv"], INPUTS, ["t_out_c"], where=WHERE)
     te, _ = load_segments([PSA / "2016_07_01.csv"], INPUTS, ["t_out_c"], where=WHERE)
     result = {"benchmark": "adapt", "horizon_samples": 10, "persistence_horizon_rmse": persistence_rmse(te, 10),
               "seeds": {}}
     for seed in SEEDS:
         t0 = time.perf_counter()
-        model = train(tr, NSSNNConfig(n_inputs=4, n_states=2), replace(TRAIN, seed=seed)).model
+        model = train(tr, NSSNNConfig(n_inputs=4, n_states=2), replace(TRAIN, seed=seed), val_segments=va).model
         runs = {"train_wall_s": time.perf_counter() - t0, "settings": {}}
         for name, cfg in SETTINGS.items():
             for settle in SETTLE_SAMPLES:

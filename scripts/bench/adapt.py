@@ -7,9 +7,9 @@ recipe: level augmentation and linear warm-up, fitted on 30 June with early stop
 4 July) from seeds 0, 1 and 2, and the held-out
 1 July is replayed at 15 s over operating segments through the dual UKF, adapted and frozen;
 reported: one-step and 10-step (150 s) prediction RMSE from the filtered state with the
-logged future inputs, for each filter setting with the weights adapting from the first
-sample of each segment and held for its first 20 (``DualUKFConfig.settle_samples``, the
-default of ``workbench adapt``). Target: adapted horizon RMSE ≤ 1.0 °C and below the frozen
+logged future inputs, for each filter setting twice: with the weights adapting from the
+first sample of each segment, and held for its first 20 (``DualUKFConfig.settle_samples``,
+the default of ``workbench adapt``). Target: adapted horizon RMSE ≤ 1.0 °C and below the frozen
 model's.
 Reference points (issue text): persistence ≈ 7.3 °C, a fitted lumped energy balance ≈ 2.2 °C.
 Skipped (reported as such) when ../shared/data is absent. Prints one JSON object.
@@ -43,7 +43,8 @@ WHERE = PSA_OPERATING
 SETTINGS = {
     "paper-5.1 (Pww 5e-3)": DualUKFConfig(p_ww0=5e-3, mu=0.9986, r_output=1.0, q_x=1e-2),
     "workbench (Pww 1e-4)": DualUKFConfig(p_ww0=1e-4, mu=0.9986, r_output=1.0, q_x=1e-2),
-    # replaying the two training days, Pww 1e-4 ran away (10-step RMSE above 8 °C) in 7 of
+    # with the model of an earlier recipe (both days fitted, no augmentation), replaying the two
+    # training days, Pww 1e-4 ran away (10-step RMSE above 8 °C) in 7 of
     # 12 settings of q_x, mu and R tried; Pww 1e-5 stayed within 1.13-1.21 °C in all 12
     "workbench (Pww 1e-5)": DualUKFConfig(p_ww0=1e-5, mu=0.9986, r_output=1.0, q_x=1e-2),
 }

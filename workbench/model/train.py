@@ -39,7 +39,7 @@ from tqdm import tqdm
 
 from workbench.model.data import Segment, windows
 from workbench.model.evaluate import evaluate, initial_state_guess
-from workbench.model.nssnn import NSSNN, NSSNNConfig
+from workbench.model.nssnn import NSSNN, NSSNNConfig, unflatten
 from workbench.model.stability import Bound, project
 
 
@@ -190,11 +190,10 @@ def _adam_step(opt: torch.optim.Optimizer, loss_fn, model: NSSNN, config: TrainC
 
 def _fit_linear_part(model: NSSNN, x0: torch.Tensor, loss_fn, config: TrainConfig, progress: bool) -> None:
     """``config.linear_warmup`` Adam steps on W_A, W_B, W_C and ``x0`` with W_D held at 0."""
-    weights = model.weights()
     with torch.no_grad():
-        weights["W_D"].zero_()
-    keep = torch.ones_like(model.theta)
-    keep[_weight_slice(model.config, "W_D")] = 0.0
+        model.weights()["W_D"].zero_()
+        keep = torch.ones_like(model.theta)
+        unflatten(keep, model.config)["W_D"].zero_()  # a view of keep, as weights() is of θ
     hook = model.theta.register_hook(lambda grad: grad * keep)
     opt = torch.optim.Adam([model.theta, x0], lr=config.lr)
     try:
@@ -203,16 +202,6 @@ def _fit_linear_part(model: NSSNN, x0: torch.Tensor, loss_fn, config: TrainConfi
             _adam_step(opt, loss_fn, model, config, it)
     finally:
         hook.remove()
-
-
-def _weight_slice(config: NSSNNConfig, name: str) -> slice:
-    """Where the matrix ``name`` sits in the flat weight vector θ."""
-    start = 0
-    for key, (rows, cols) in config.shapes().items():
-        if key == name:
-            return slice(start, start + rows * cols)
-        start += rows * cols
-    raise KeyError(name)
 
 
 def train(

@@ -77,6 +77,7 @@ def test_steady_state_both_ways(capsys):
           "--out", "m.pt"], "nonlinear_lr needs linear_warmup > 0"),
         (["adapt", "--checkpoint", "c.pt", "--data", "d.csv", "--settle", "-3"],
          "settle_samples must be an integer >= 0, got -3"),
+        (["run", "paper-5.3", "--controller", "oracle", "--no-progress"], "the oracle needs a fault-free scenario"),
     ],
 )
 def test_bad_input_exit_code_and_message(capsys, tmp_path, argv, message):
@@ -171,6 +172,17 @@ def test_compare_writes_table(capsys, tmp_path):
     assert code == 0
     assert [r["controller"] for r in json.loads(out)["controllers"]] == ["pi-ff", "nmpc-fixed+preview"]
     assert (tmp_path / "cmp-preview" / "nmpc-fixed-preview" / "log.mcap").exists()
+
+
+def test_run_oracle_bound(capsys, tmp_path):
+    """The performance bound runs like a controller and keeps its name in the report."""
+    code, out, _ = run_cli(capsys, "run", "paper-5.2", "--controller", "oracle-no-forecast", "--end", "12:02",
+                           "--out", str(tmp_path / "o"), "--json", "--no-progress")
+    assert code == 0
+    report = json.loads(out)
+    assert report["controller"] == "oracle-no-forecast" and report["metrics"]["n_samples"] == 8
+    signals = pd.read_parquet(tmp_path / "o" / "signals.parquet")
+    assert signals["ctrl_oracle_twin_t_out_c"].to_numpy() == pytest.approx(signals["t_out_true_c"].to_numpy(), abs=1e-9)
 
 
 def test_faultset_classifier_commands(capsys, tmp_path):

@@ -78,7 +78,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         changes["reference"] = ((args.start, scenario.reference[0][1]),) + scenario.reference[1:]
     if changes:
         scenario = replace(scenario, **changes)
-    ctrl = _controller(args, args.controller or scenario.controller, scenario.sample_time_s)
+    ctrl = _controller(args, args.controller or scenario.controller, scenario)
     controller = _label(args.controller or scenario.controller, ctrl)
     result = run_scenario(scenario, ctrl, seed=args.seed, progress=not args.no_progress,
                           diagnosis=args.diagnosis == "on")
@@ -97,14 +97,25 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _label(name: str, ctrl: Any) -> str:
-    """The controller's name in reports: ``NAME+preview`` when it previews the reference."""
-    return f"{name}+preview" if getattr(ctrl, "preview_samples", 0) else name
+    """The controller's name in reports: ``NAME+preview`` when an NMPC previews the reference."""
+    return f"{name}+preview" if getattr(ctrl, "preview_samples", 0) and name not in ORACLES else name
 
 
-def _controller(args: argparse.Namespace, name: str, sample_time_s: float):
-    """A controller from its name and the NMPC options of ``run``/``compare``."""
+#: The performance bounds ``run`` and ``compare`` accept beside the controllers: the oracle
+#: with the day's disturbance forecast, and without it (workbench/experiments/oracle.py).
+ORACLES = {"oracle": True, "oracle-no-forecast": False}
+
+
+def _controller(args: argparse.Namespace, name: str, scenario: Any):
+    """A controller from its name and the NMPC options of ``run``/``compare`` (or an oracle of
+    the scenario and seed)."""
     from workbench.control.registry import make_controller
 
+    sample_time_s = scenario.sample_time_s
+    if name in ORACLES:
+        from workbench.experiments.oracle import OracleConfig, OracleController
+
+        return OracleController(scenario, args.seed, config=OracleConfig(forecast=ORACLES[name]))
     overrides = {"p_ww0": args.pww, "mu": args.mu}
     overrides = {k: v for k, v in overrides.items() if v is not None}
     if name == "pi-ff":
@@ -140,7 +151,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"compare-{scenario.name}"
     rows = []
     for name in args.controllers:
-        ctrl = _controller(args, name, scenario.sample_time_s)
+        ctrl = _controller(args, name, scenario)
         label = _label(name, ctrl)
         result = run_scenario(scenario, ctrl, seed=args.seed, progress=not args.no_progress)
         write_run(result, out / label.replace("+", "-"))
@@ -526,7 +537,8 @@ def build_parser() -> argparse.ArgumentParser:
         "signals.parquet, figure.png, metrics.json and config.json into the output directory.",
     )
     p.add_argument("scenario", help="scenario name (see `workbench scenarios`) or a scenario .json file")
-    p.add_argument("--controller", help="controller name (default: the scenario's)")
+    p.add_argument("--controller", help="controller name: pi-ff, nmpc-fixed, nmpc, nmpc-oc, or the bounds oracle and "
+                   "oracle-no-forecast (default: the scenario's)")
     p.add_argument("--out", help="output directory (default runs/SCENARIO-CONTROLLER)")
     p.add_argument("--seed", type=int, default=0, help="seed of clouds and measurement noise (default 0)")
     p.add_argument("--profile", type=Path, help="logged disturbance profile (CSV/parquet with time_s) to drive the plant")
@@ -544,7 +556,9 @@ def build_parser() -> argparse.ArgumentParser:
         "(comparison.md, comparison.json) of the metrics, solve-time statistics and flagged solves.",
     )
     p.add_argument("scenario", help="scenario name or .json file")
-    p.add_argument("--controllers", nargs="+", default=["pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc"], help="controllers")
+    p.add_argument("--controllers", nargs="+", default=["pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc"],
+                   help="controllers (pi-ff, nmpc-fixed, nmpc, nmpc-oc), and the performance bounds oracle and "
+                   "oracle-no-forecast (a controller that knows the plant exactly; slow: minutes per day)")
     p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
     p.add_argument("--out", help="output directory (default runs/compare-SCENARIO)")
     _nmpc_options(p)

@@ -84,6 +84,21 @@ def initial_flow_l_s(params: AcurexParameters, pump: PumpConfig, profile: Distur
     return min(max(q, pump.min_total_l_s), pump.max_total_l_s)
 
 
+def _run_rngs(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """The weather's and the instruments' random generators of a run with ``seed``."""
+    rng = np.random.default_rng(seed)
+    weather_rng, sensor_rng = (np.random.default_rng(s) for s in rng.integers(0, 2**63 - 1, size=2))
+    return weather_rng, sensor_rng
+
+
+def scenario_profile(scenario: Scenario, seed: int) -> DisturbanceProfile:
+    """The true disturbances at the samples of a run of ``scenario`` with ``seed``: the same
+    clouds, inlet and ambient temperatures as :func:`run_scenario` gives the plant (before
+    any process fault)."""
+    weather_rng, _ = _run_rngs(seed)
+    return make_profile(scenario.weather, scenario.date, scenario.times_s(), weather_rng)
+
+
 def run_scenario(
     scenario: Scenario,
     controller: str | Controller | None = None,
@@ -200,8 +215,7 @@ class _FieldRun:
 
             ctrl = Supervisor(ctrl)
         self.ctrl = ctrl
-        rng = np.random.default_rng(seed)
-        weather_rng, sensor_rng = (np.random.default_rng(s) for s in rng.integers(0, 2**63 - 1, size=2))
+        weather_rng, sensor_rng = _run_rngs(seed)
         self.times = scenario.times_s()
         if len(self.times) < 2:
             raise ValueError(f"scenario {scenario.name!r} has fewer than two samples")

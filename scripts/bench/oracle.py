@@ -1,0 +1,75 @@
+"""Benchmark: what is reachable on the MPC targets' days (issue 5 item 7).
+
+On paper-5.2 and cloudy-day (seed 0, as scripts/bench/mpc.py), beside pi-ff and the best
+neural MPC of that benchmark (nmpc-oc with the reference preview on
+checkpoints/acurex-physics-warm.pt), runs the oracle of workbench/experiments/oracle.py:
+a controller that knows the plant exactly, with the day's disturbance forecast (``oracle``)
+and without it (``oracle-no-forecast``). Reported per run: the metrics of the MPC targets
+(IAE, its part at a pump limit, settled MAE, maximum outlet), the IAE over pi-ff's, and the
+oracle's median wall time per sample. The four oracle runs go two at a time, one per core.
+Prints one JSON object.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from workbench.control.mpc import MPCConfig  # noqa: E402
+from workbench.control.registry import make_controller  # noqa: E402
+from workbench.experiments.oracle import OracleConfig, OracleController  # noqa: E402
+from workbench.experiments.runner import run_scenario  # noqa: E402
+from workbench.experiments.scenarios import SCENARIOS  # noqa: E402
+
+SCENARIO_NAMES = ("paper-5.2", "cloudy-day")
+SEED = 0
+WARM = ROOT / "checkpoints" / "acurex-physics-warm.pt"
+KEYS = ("iae_c_h", "iae_at_flow_limit_c_h", "settled_mae_c", "rmse_c", "max_t_out_c", "time_above_305_s",
+        "flow_total_variation_l_s")
+
+
+def _metrics(result) -> dict:
+    return {k: result.metrics[k] for k in KEYS}
+
+
+def oracle_run(job: tuple[str, bool]) -> dict:
+    name, forecast = job
+    scenario = SCENARIOS[name]
+    t0 = time.perf_counter()
+    result = run_scenario(scenario, OracleController(scenario, SEED, config=OracleConfig(forecast=forecast)), seed=SEED)
+    s = result.signals
+    return {
+        **_metrics(result),
+        "wall_s": time.perf_counter() - t0,
+        "sample_ms_median": float(np.median(s["sample_wall_ms"])),
+        "twin_max_error_c": float((s["ctrl_oracle_twin_t_out_c"] - s["t_out_true_c"]).abs().max()),
+    }
+
+
+def main() -> None:
+    jobs = [(name, forecast) for name in SCENARIO_NAMES for forecast in (True, False)]
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        oracles = dict(zip(jobs, pool.map(oracle_run, jobs)))
+    result: dict = {"benchmark": "oracle", "seed": SEED, "config": OracleConfig().__dict__, "scenarios": {}}
+    for name in SCENARIO_NAMES:
+        scenario = SCENARIOS[name]
+        pi = _metrics(run_scenario(scenario, "pi-ff", seed=SEED))
+        nmpc = make_controller("nmpc-oc", scenario.sample_time_s, checkpoint=WARM, mpc=MPCConfig(reference_preview=True))
+        runs = {"pi-ff": pi, "nmpc-oc+preview@warm": _metrics(run_scenario(scenario, nmpc, seed=SEED)),
+                "oracle": oracles[(name, True)], "oracle-no-forecast": oracles[(name, False)]}
+        for row in runs.values():
+            row["iae_over_pi_ff"] = row["iae_c_h"] / pi["iae_c_h"]
+        result["scenarios"][name] = runs
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()

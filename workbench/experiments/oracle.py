@@ -15,12 +15,15 @@ runner's step signature, but it knows what no real controller does:
 Each sample it searches, over a coarse grid and then by pattern search, flow plans of two
 moves (a total flow held for ``first_move_samples``, then a second one to the horizon's end),
 simulates every plan on the twin's state with the true plant, and applies the first move of
-the plan of least Σ|r − T_out| over the horizon — the IAE the metrics report. Receding
-horizon and a two-move plan make this a reachable performance, an upper bound of the best
-one; with ``forecast=False`` it is the best a causal controller with a perfect model could
-do within the plan's class.
+the plan of least Σ|r − T_out| over the horizon — the IAE the metrics report. Its IAE is
+reached, so the best possible IAE on that day is at most this; it is not proven optimal (the
+plans have two moves and recede), but a controller that does better would have to beat an
+exact model with perfect foresight. With ``forecast=False`` it is what a causal controller
+with a perfect model reaches within the same plans.
 
-Only fault-free scenarios: the twin does not model faults.
+Only fault-free scenarios (the twin does not model faults), and the runner's plant and pump
+parameters: pass the same ``params`` and ``pump`` as to the runner. The logged
+``ctrl_oracle_twin_t_out_c`` shows that the twin is on the plant's trajectory.
 """
 
 from __future__ import annotations
@@ -43,8 +46,11 @@ class OracleConfig:
     Attributes
     ----------
     horizon_samples : int
-        Length of each simulated plan [samples] (default 32: 8 min at Ts = 15 s, longer than
-        the loop's residence time at mid flow).
+        Length of each simulated plan [samples] (default 24: 6 min at Ts = 15 s, longer than
+        the loop's residence time at mid flow). On paper-5.2 from 12:00 to 13:30 (seed 0) the
+        oracle's IAE was 9.80 °C·h with 24 samples, 9.96 with 32, 10.68 with 16, and 10.02 and
+        10.38 with 24 and 40 samples and a first move of 8. The search is converged there:
+        a coarse grid of 8, or 7 refinement rounds, changed it by less than 0.3 %.
     first_move_samples : int
         Samples the plan's first flow is held before its second [samples].
     grid : int
@@ -58,7 +64,7 @@ class OracleConfig:
         current sample held over the horizon (what a controller without forecasts knows).
     """
 
-    horizon_samples: int = 32
+    horizon_samples: int = 24
     first_move_samples: int = 4
     grid: int = 6
     refine_rounds: int = 5

@@ -5,8 +5,9 @@ neural MPC of that benchmark (nmpc-oc with the reference preview on
 checkpoints/acurex-physics-warm.pt), runs the oracle of workbench/experiments/oracle.py:
 a controller that knows the plant exactly, with the day's disturbance forecast (``oracle``)
 and without it (``oracle-no-forecast``). Reported per run: the metrics of the MPC targets
-(IAE, its part at a pump limit, settled MAE, maximum outlet), the IAE over pi-ff's, and the
-oracle's median wall time per sample. The four oracle runs go two at a time, one per core.
+(IAE, its part at a pump limit, settled MAE, maximum outlet), the IAE over pi-ff's, the IAE
+split by where it accrued (:func:`iae_split`), and the oracle's median wall time per sample.
+The four oracle runs go two at a time, one per core.
 Prints one JSON object.
 """
 
@@ -36,8 +37,29 @@ KEYS = ("iae_c_h", "iae_at_flow_limit_c_h", "settled_mae_c", "rmse_c", "max_t_ou
         "flow_total_variation_l_s")
 
 
+def iae_split(signals, scenario) -> dict:
+    """The IAE [°C·h] accrued under clouds, after reference steps, and elsewhere.
+
+    Cloud samples: irradiance below 90 % of its largest value within ±15 min, and the 10 min
+    after such a sample (the heated oil still has to pass). Step samples: the 10 min after a
+    reference step that are not cloud samples. The rest: elsewhere.
+    """
+    t = signals["time_s"].to_numpy()
+    error = (signals["reference_c"] - signals["t_out_true_c"]).abs().to_numpy()
+    irr = signals["irradiance_true_w_m2"]
+    dimmed = (irr < 0.9 * irr.rolling(120, min_periods=1, center=True).max()).astype(float)
+    cloud = dimmed.rolling(40, min_periods=1).max().to_numpy() > 0
+    after_step = np.zeros(len(t), dtype=bool)
+    for change in scenario.reference_step_times_s():
+        after_step |= (t >= change) & (t < change + 600.0)
+    after_step &= ~cloud
+    h = scenario.sample_time_s / 3600.0
+    return {"iae_clouds_c_h": float(error[cloud].sum() * h), "iae_after_steps_c_h": float(error[after_step].sum() * h),
+            "iae_elsewhere_c_h": float(error[~cloud & ~after_step].sum() * h)}
+
+
 def _metrics(result) -> dict:
-    return {k: result.metrics[k] for k in KEYS}
+    return {**{k: result.metrics[k] for k in KEYS}, **iae_split(result.signals, result.scenario)}
 
 
 def oracle_run(job: tuple[str, bool]) -> dict:

@@ -543,7 +543,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of clouds and measurement noise (default 0)")
     p.add_argument("--profile", type=Path, help="logged disturbance profile (CSV/parquet with time_s) to drive the plant")
     p.add_argument("--start", help="override the start, local 'HH:MM'")
-    p.add_argument("--end", help="override the end, local 'HH:MM'")
+    p.add_argument("--end", help="override the end, local 'HH:MM' (clouds are drawn over the run's span: "
+                   "another start or end gives other clouds)")
     p.add_argument("--diagnosis", choices=["off", "on"], default="off",
                    help="fault diagnosis and accommodation around the controller (default off)")
     _nmpc_options(p)

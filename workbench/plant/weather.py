@@ -120,6 +120,8 @@ def clear_sky_index(time_s: np.ndarray, cloudiness: str, rng: np.random.Generato
     Clouds pass as a Poisson process; each passage has an exponentially distributed
     duration, a uniformly drawn blocked fraction and linear edges of a few seconds to a
     minute — the fast transients that make ACUREX control hard. Overlapping clouds multiply.
+    The passages are drawn over the span of ``time_s``: the same seed over another span
+    (a run shortened with ``--end``, say) gives other clouds, not a part of the same ones.
     """
     preset = CLOUD_PRESETS[cloudiness]
     k = np.ones_like(np.asarray(time_s, dtype=float))

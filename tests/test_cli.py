@@ -164,7 +164,8 @@ def test_compare_writes_table(capsys, tmp_path):
     rows = json.loads(out)["controllers"]
     assert [r["controller"] for r in rows] == ["pi-ff", "nmpc-fixed"]
     assert rows[1]["flagged_solves"] == 0 and rows[1]["solve_ms_median"] > 0
-    assert "| nmpc-fixed |" in (tmp_path / "cmp" / "comparison.md").read_text()
+    table = (tmp_path / "cmp" / "comparison.md").read_text()
+    assert "| nmpc-fixed |" in table and "iae_at_flow_limit_c_h" in table
     assert (tmp_path / "cmp" / "nmpc-fixed" / "log.mcap").exists()
     # with --preview the neural MPC is labelled as such; pi-ff does not preview
     code, out, _ = run_cli(capsys, "compare", str(short), "--controllers", "pi-ff", "nmpc-fixed", "--preview",

@@ -156,8 +156,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
         result = run_scenario(scenario, ctrl, seed=args.seed, progress=not args.no_progress)
         write_run(result, out / label.replace("+", "-"))
         rows.append({"controller": label, **result.metrics, **solve_stats(result.signals)})
-    keys = ["iae_c_h", "rmse_c", "settled_mae_c", "max_t_out_c", "time_above_305_s", "energy_mwh",
-            "flow_total_variation_l_s", "solve_ms_median", "solve_ms_p95", "solver_ms_median", "flagged_solves"]
+    keys = ["iae_c_h", "iae_at_flow_limit_c_h", "rmse_c", "settled_mae_c", "max_t_out_c", "time_above_305_s",
+            "energy_mwh", "flow_total_variation_l_s", "solve_ms_median", "solve_ms_p95", "solver_ms_median",
+            "flagged_solves"]
     lines = [f"# {scenario.name} ({scenario.date}), seed {args.seed}", "",
              "| controller | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
     for row in rows:

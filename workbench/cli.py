@@ -97,8 +97,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _label(name: str, ctrl: Any) -> str:
-    """The controller's name in reports: ``NAME+preview`` when an NMPC previews the reference."""
-    return f"{name}+preview" if getattr(ctrl, "preview_samples", 0) and name not in ORACLES else name
+    """The controller's name in reports: its own (``NAME+preview`` for an NMPC that previews
+    the reference), else the name it was asked for."""
+    return str(getattr(ctrl, "name", name))
 
 
 #: The performance bounds ``run`` and ``compare`` accept beside the controllers: the oracle

@@ -32,7 +32,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from workbench.control.base import ControlAction, Observation, Reference, reference_ahead, reference_now
+from workbench.control.base import ControlAction, Observation, Reference, reference_ahead
+from workbench.experiments.runner import initial_flow_l_s, scenario_profile
 from workbench.experiments.scenarios import Scenario
 from workbench.plant.acurex import AcurexField, AcurexParameters
 from workbench.plant.actuators import Pump, PumpConfig
@@ -104,8 +105,6 @@ class OracleController:
 
     def __init__(self, scenario: Scenario, seed: int, params: AcurexParameters | None = None,
                  pump: PumpConfig | None = None, config: OracleConfig | None = None) -> None:
-        from workbench.experiments.runner import initial_flow_l_s, scenario_profile
-
         if scenario.faults:
             raise ValueError(f"the oracle needs a fault-free scenario; {scenario.name!r} has faults")
         self.config = config or OracleConfig()
@@ -196,8 +195,7 @@ class OracleController:
                 "it must see every sample of its scenario, in order"
             )
         twin_t_out_c = float(self.twin.t_fluid_c[0, 0, -1])
-        reference_now(reference_c)
-        ahead = reference_ahead(reference_c, self.config.horizon_samples)
+        ahead = reference_ahead(reference_c, self.config.horizon_samples)  # checks r(k) as well
         command_total, cost = self._best_plan(k, ahead)
         delivered = self.twin_pump.step(command_total, self.ts).flow_total_l_s
         p = self.profile

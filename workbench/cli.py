@@ -271,6 +271,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     unknown = [c for c in args.level_input if c not in names_in]
     if unknown:
         raise ValueError(f"--level-input {unknown} not among the --inputs names {names_in}")
+    if args.volume_step is not None and args.volume_step not in names_in:
+        raise ValueError(f"--volume-step {args.volume_step!r} not among the --inputs names {names_in}")
     config = TrainConfig(iterations=args.iterations, window=args.window, stride=max(1, args.window // 4),
                          lr=args.lr, lbfgs_iterations=args.lbfgs, bound=args.bound, seed=args.seed,
                          level_shifts_c=tuple(args.level_shift), level_inputs=tuple(names_in.index(c) for c in args.level_input),
@@ -281,7 +283,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.val_data:
         val, _ = load_segments(args.val_data, args.inputs, outputs, args.time_col, args.ts, args.where)
     model_config = NSSNNConfig(n_inputs=len(args.inputs), n_states=args.states, n_outputs=1,
-                               n_hidden=args.hidden, input_in_tanh=args.input_in_tanh)
+                               n_hidden=args.hidden, input_in_tanh=args.input_in_tanh,
+                               volume_input=None if args.volume_step is None else names_in.index(args.volume_step))
     result = train(segments, model_config, config, val_segments=val, progress=not args.no_progress)
     train_metrics = evaluate(result.model, segments)
     val_metrics = evaluate(result.model, val) if val else None
@@ -619,6 +622,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--states", type=int, default=2, help="hyperstate dimension (paper: 2)")
     p.add_argument("--hidden", type=int, help="tanh width (default: = states, the paper)")
     p.add_argument("--input-in-tanh", action="store_true", help="inputs also inside the tanh (not in the paper)")
+    p.add_argument("--volume-step", metavar="FLOW_COL", default=None,
+                   help="the input (by name) whose pumped volume sets each sample's step: the state advances by "
+                        "the fraction flow/max training flow of eq. (7)'s step (not in the paper; "
+                        "workbench.model.nssnn)")
     p.add_argument("--iterations", type=int, default=600, help="Adam iterations at most (default 600)")
     p.add_argument("--window", type=int, default=120, help="multiple-shooting window [samples] (default 120)")
     p.add_argument("--lr", type=float, default=0.01, help="Adam learning rate")

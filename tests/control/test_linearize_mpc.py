@@ -13,13 +13,16 @@ from workbench.control.offset import OffsetCompensator, OffsetConfig
 from workbench.model.nssnn import NSSNN, NSSNNConfig, step_flat
 
 
-def model(tanh_u: bool) -> NSSNN:
-    m = NSSNN(NSSNNConfig(n_inputs=3, n_states=3, n_hidden=4, input_in_tanh=tanh_u), seed=7)
+def model(tanh_u: bool | str) -> NSSNN:
+    """The test model; ``tanh_u="volume"``: a volume step on the flow (input 0, F_ref = 1 l/s)."""
+    volume = tanh_u == "volume"
+    m = NSSNN(NSSNNConfig(n_inputs=3, n_states=3, n_hidden=4, input_in_tanh=tanh_u is True,
+                          volume_input=0 if volume else None, volume_scale=(0.6, 0.2)), seed=7)
     m.set_scaling(torch.tensor([0.6, 800.0, 170.0]), torch.tensor([0.2, 100.0, 15.0]), torch.tensor([250.0]), torch.tensor([20.0]))
     return m
 
 
-@pytest.mark.parametrize("tanh_u", [False, True])
+@pytest.mark.parametrize("tanh_u", [False, True, "volume"])
 def test_jacobians_match_finite_differences(tanh_u):
     m = model(tanh_u)
     x0 = torch.tensor([0.3, -0.2, 0.5], dtype=torch.float64)
@@ -34,7 +37,7 @@ def test_jacobians_match_finite_differences(tanh_u):
         assert torch.allclose(gamma[:, j], (f(x0, u0 + dx) - f(x0, u0 - dx)) / (2 * h), atol=1e-8)
 
 
-@pytest.mark.parametrize("tanh_u", [False, True])
+@pytest.mark.parametrize("tanh_u", [False, True, "volume"])
 def test_affine_model_is_exact_at_the_point_and_in_physical_units(tanh_u):
     m = model(tanh_u)
     x0 = torch.tensor([0.3, -0.2, 0.5], dtype=torch.float64)

@@ -5,7 +5,8 @@ import torch
 from workbench.model.nssnn import NSSNN, NSSNNConfig, output_flat, step_flat, unflatten
 from workbench.model.stability import is_stable, model_bound, project, project_flat, stability_bound
 
-CONFIGS = [NSSNNConfig(), NSSNNConfig(n_inputs=3, n_states=4, n_hidden=6, input_in_tanh=True)]
+CONFIGS = [NSSNNConfig(), NSSNNConfig(n_inputs=3, n_states=4, n_hidden=6, input_in_tanh=True),
+           NSSNNConfig(n_inputs=3, n_states=2, volume_input=1, volume_scale=(0.6, 0.3))]
 
 
 @pytest.mark.parametrize("config", CONFIGS)
@@ -126,9 +127,56 @@ def test_strict_bound_is_a_contraction_and_free_response_stays_bounded():
     assert is_stable(m)
 
 
+def test_volume_step_is_eq7_at_the_reference_flow_and_holds_the_state_at_zero_flow():
+    volume = NSSNNConfig(n_inputs=2, n_states=3, volume_input=0)
+    plain = NSSNNConfig(n_inputs=2, n_states=3)
+    theta = NSSNN(plain, seed=4).flat_weights()
+    x = torch.randn(6, 3, dtype=torch.float64)
+    u = torch.randn(6, 2, dtype=torch.float64)
+    for fraction in (1.0, 0.0, 0.25, 1.7, -0.3):  # the last two beyond the clamp to [0, 1]
+        u_v = u.clone()
+        u_v[:, 0] = fraction
+        f = step_flat(x, u_v, theta, plain)
+        s = min(max(fraction, 0.0), 1.0)
+        expected = f if s == 1.0 else x if s == 0.0 else x + s * (f - x)
+        assert torch.allclose(step_flat(x, u_v, theta, volume), expected, rtol=0, atol=1e-15)
+    # its fixed point is eq. (7)'s, at any positive flow
+    m_plain, m_volume = NSSNN(plain, seed=4), NSSNN(volume, seed=4)
+    project(m_plain, "strict", margin=0.2)
+    m_volume.load_flat_weights(m_plain.flat_weights())
+    u_eq = torch.tensor([0.4, -0.7], dtype=torch.float64)
+    with torch.no_grad():
+        assert torch.allclose(m_volume.equilibrium(u_eq, iterations=2000), m_plain.equilibrium(u_eq), atol=1e-10)
+
+
+def test_volume_step_of_a_contraction_is_a_contraction():
+    config = NSSNNConfig(n_inputs=2, n_states=3, n_hidden=4, volume_input=1)
+    gen = torch.Generator().manual_seed(3)
+    for seed in range(5):
+        m = NSSNN(config, seed=seed)
+        with torch.no_grad():
+            m.theta.mul_(4.0)
+        project(m, "strict", margin=0.05)
+        c = model_bound(m, "strict")
+        x1, x2 = torch.randn(2, 200, config.n_states, dtype=torch.float64, generator=gen) * 10
+        u = torch.randn(200, config.n_inputs, dtype=torch.float64, generator=gen)
+        u[:, 1] = torch.rand(200, dtype=torch.float64, generator=gen) * 1.4 - 0.2  # flows past both clamps
+        s = u[:, 1].clamp(0, 1)
+        with torch.no_grad():
+            d_out = (m.step(x1, u) - m.step(x2, u)).norm(dim=-1)
+        # ‖x1 + s(f1 − x1) − x2 − s(f2 − x2)‖ ≤ (1 − s + s·c)‖x1 − x2‖
+        assert torch.all(d_out <= (1 - s + s * c) * (x1 - x2).norm(dim=-1) + 1e-12)
+
+
 def test_bad_configs_rejected():
     with pytest.raises(ValueError, match="n_states"):
         NSSNNConfig(n_states=0)
+    with pytest.raises(ValueError, match="volume_input"):
+        NSSNNConfig(n_inputs=2, volume_input=2)
+    with pytest.raises(ValueError, match="volume_input"):
+        NSSNNConfig(volume_input=True)
+    with pytest.raises(ValueError, match="volume_scale"):
+        NSSNNConfig(volume_input=0, volume_scale=(0.5, 0.0))
     with pytest.raises(ValueError, match="weights"):
         unflatten(torch.zeros(5, dtype=torch.float64), NSSNNConfig())
     with pytest.raises(ValueError, match="kind"):

@@ -1,3 +1,5 @@
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
@@ -47,6 +49,43 @@ def test_training_recovers_a_known_nssnn():
     assert torch.equal(again.model.theta, again2.model.theta)
 
 
+def test_training_recovers_a_known_volume_step_nssnn():
+    """Data of a volume-step teacher (flow 0.5–2.5 l/s, reference flow 2.5 l/s): a volume-step
+    model learns it; fit_scaling takes the training data's largest flow as the reference."""
+    config = NSSNNConfig(n_inputs=2, n_states=2, volume_input=0)
+    teacher = NSSNN(config, seed=11)
+    with torch.no_grad():
+        teacher.W_A.copy_(torch.tensor([[0.7, 0.1], [-0.05, 0.6]]))
+        teacher.W_B.mul_(3.0)
+        teacher.W_E.mul_(3.0)
+    rng = np.random.default_rng(0)
+
+    def segments(n: int) -> list[Segment]:
+        segs = []
+        for i in range(n):
+            flow = np.repeat(rng.uniform(0.5, 2.5, 21), 15)[:300]
+            other = np.repeat(rng.uniform(-1.5, 1.5, 21), 15)[:300]
+            u_scaled = torch.as_tensor(np.stack([flow / 2.5, other], axis=1))[None]
+            with torch.no_grad():
+                y = teacher(torch.as_tensor(rng.normal(0, 0.5, (1, 2))), u_scaled)[0].numpy()
+            segs.append(Segment(f"teacher{i}", np.arange(300) * 15.0, np.stack([flow, other], axis=1), y))
+        return segs
+
+    train_segs, test_segs = segments(4), segments(2)
+    result = train(train_segs, config, TrainConfig(iterations=300, window=100, stride=50, lr=0.02, eval_every=25, seed=3))
+    flow = np.concatenate([s.inputs[:, 0] for s in train_segs])
+    assert result.model.config.volume_scale == pytest.approx((flow.mean() / flow.max(), flow.std() / flow.max()), rel=1e-12)
+    y_std = np.concatenate([s.outputs for s in test_segs]).std()
+    rmse = evaluate(result.model, test_segs)["free_run_rmse"]
+    # eq. (7)'s fixed step, trained the same way, cannot follow the flow-dependent dynamics
+    fixed = train(train_segs, replace(config, volume_input=None),
+                  TrainConfig(iterations=300, window=100, stride=50, lr=0.02, eval_every=25, seed=3))
+    rmse_fixed = evaluate(fixed.model, test_segs)["free_run_rmse"]
+    # measured: 0.11 and 0.21 of the output's standard deviation
+    assert rmse < 0.15 * y_std and rmse < 0.7 * rmse_fixed
+    assert model_bound(result.model) < 1.0
+
+
 def test_checkpoint_round_trip(tmp_path):
     m = NSSNN(NSSNNConfig(n_inputs=3, n_states=3, n_hidden=5, input_in_tanh=True), seed=2)
     m.set_scaling(torch.tensor([1.0, 2, 3]), torch.tensor([0.5, 1, 2]), torch.tensor([250.0]), torch.tensor([20.0]))
@@ -60,6 +99,10 @@ def test_checkpoint_round_trip(tmp_path):
     assert (back.inputs, back.outputs, back.units, back.data_hash, back.info) == (ck.inputs, ck.outputs, ck.units, "abc", ck.info)
     with pytest.raises(ValueError, match="expected"):
         load_checkpoint(path, expect_config=NSSNNConfig())
+    # a volume-step model keeps its volume input and its flow scaling
+    v = NSSNN(NSSNNConfig(n_inputs=2, volume_input=1, volume_scale=(0.58, 0.11)), seed=2)
+    back = load_checkpoint(save_checkpoint(Checkpoint(v, ["t_in_c", "mass_flow_kg_s"], ["t_out_c"], 15.0), tmp_path / "v.pt"))
+    assert back.model.config == v.config and back.model.config.volume_scale == (0.58, 0.11)
 
 
 def test_bad_checkpoints_rejected(tmp_path):

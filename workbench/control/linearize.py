@@ -12,7 +12,8 @@ The MPC decides one input (the flow, :attr:`LinearModel` ``B``) in *physical* un
 other model inputs (measured disturbances) are held at their current values and folded
 into the offset. Physical scaling is absorbed: B = Γ[:, j]/σ_u[j], Ξ = σ_y·W_C, ξ = μ_y.
 Inputs that are functions of the flow (irradiance/flow, a physics feature) enter B by the
-chain rule.
+chain rule. A volume-step model (``NSSNNConfig.volume_input``) has its own Φ and Γ
+(:func:`jacobians`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from workbench.model.nssnn import NSSNN, step_flat
+from workbench.model.nssnn import NSSNN, step_flat, volume_fraction
 
 
 @dataclass(frozen=True)
@@ -49,7 +50,12 @@ class LinearModel:
 
 
 def jacobians(model: NSSNN, x0: torch.Tensor, u0_scaled: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Φ = ∂f/∂x and Γ = ∂f/∂u (scaled units) in closed form at (x0, u0)."""
+    """Φ = ∂f/∂x and Γ = ∂f/∂u (scaled units) in closed form at (x0, u0).
+
+    For a volume step x⁺ = x + s(u)(f(x, u) − x) (``NSSNNConfig.volume_input`` j):
+    Φ = (1 − s)I + sΦ_f and Γ = sΓ_f + (f − x) ∂s/∂u, with ∂s/∂u_j = c1 (``volume_scale``)
+    inside the clamp 0 < s < 1 and 0 outside it.
+    """
     w = {k: v.detach() for k, v in model.weights().items()}
     z = w["W_E"] @ x0
     if model.config.input_in_tanh:
@@ -59,6 +65,14 @@ def jacobians(model: NSSNN, x0: torch.Tensor, u0_scaled: torch.Tensor) -> tuple[
     gamma = w["W_B"].clone()
     if model.config.input_in_tanh:
         gamma = gamma + (w["W_D"] * slope) @ w["W_F"]
+    j = model.config.volume_input
+    if j is not None:
+        s = float(volume_fraction(u0_scaled, model.config))
+        f0 = w["W_D"] @ torch.tanh(z) + w["W_A"] @ x0 + w["W_B"] @ u0_scaled
+        phi = (1.0 - s) * torch.eye(len(x0), dtype=phi.dtype) + s * phi
+        gamma = s * gamma
+        if 0.0 < s < 1.0:
+            gamma[:, j] += model.config.volume_scale[1] * (f0 - x0)
     return phi, gamma
 
 

@@ -6,14 +6,22 @@
 in scaled units: u = (u_phys − u_mean)/u_std and y_phys = y·y_std + y_mean, with the scaling
 stored in the model. The paper's configuration is one input (flow), two states, one output
 (outlet temperature), hidden width equal to the state dimension and no input inside the
-tanh: 16 weights. Both generalisations (``n_hidden``, ``input_in_tanh``) are off by default.
+tanh: 16 weights. The generalisations (``n_hidden``, ``input_in_tanh``, ``volume_input``) are
+off by default.
 
-The same map is available as a pure function ``f(x, u, θ)`` of a flat weight vector θ
-(:func:`step_flat`), batched over leading dimensions of x, u and θ at once — what the
-sigma points of the unscented Kalman filter need. The module stores θ itself (the weight
-matrices are views of it) and its ``step`` *is* ``step_flat`` at θ, so the two agree bit
-for bit; on a copy of θ in other memory the BLAS kernel may round differently (≤ 2 ulp). Flat layout: W_A, W_B, W_C, W_D, W_E
-[, W_F], each row-major.
+Volume step (``volume_input``, not in the paper): a field of collectors is a transport
+process whose clock is the pumped volume, not time — at half the flow the oil needs twice
+the samples to cross the loop. With ``volume_input = j`` (a flow F) the hyperstate advances
+each sample by the fraction s(k) = clamp(F(k)/F_ref, 0, 1) of a nominal step,
+
+    x(k+1) = x(k) + s(k) · (f(x(k), u(k)) − x(k)),     f the map of eq. (7),
+
+so s is the sample's pumped volume over F_ref·Ts: a variable sample time proportional to
+the volume. F_ref is the training data's largest flow (:func:`workbench.model.train.fit_scaling`
+sets ``volume_scale`` from it and the input scaling). At s = 1 the step is eq. (7). For s in
+[0, 1] it is a convex combination of x and f(x), so a contraction f
+(:mod:`workbench.model.stability`) stays one, and the fixed points of f are those of the
+volume step.
 """
 
 from __future__ import annotations
@@ -42,6 +50,12 @@ class NSSNNConfig:
     input_in_tanh : bool
         Add W_F u(k) inside the tanh (not in the paper): lets the model represent the
         bilinear flow × temperature physics.
+    volume_input : int or None
+        Index of the flow input whose pumped volume sets each sample's step (module
+        docstring; not in the paper); None = eq. (7)'s fixed step.
+    volume_scale : (float, float)
+        (c0, c1): the step fraction s = clamp(c0 + c1·u_j, 0, 1) from the *scaled* volume
+        input u_j; c0 = μ_j/F_ref and c1 = σ_j/F_ref give s = F/F_ref (set by ``fit_scaling``).
     """
 
     n_inputs: int = 1
@@ -49,6 +63,8 @@ class NSSNNConfig:
     n_outputs: int = 1
     n_hidden: int | None = None
     input_in_tanh: bool = False
+    volume_input: int | None = None
+    volume_scale: tuple[float, float] = (0.0, 1.0)
 
     def __post_init__(self) -> None:
         for name in ("n_inputs", "n_states", "n_outputs"):
@@ -57,6 +73,13 @@ class NSSNNConfig:
                 raise ValueError(f"NSSNNConfig.{name} must be a positive integer, got {v!r}")
         if self.n_hidden is not None and (not isinstance(self.n_hidden, int) or self.n_hidden < 1):
             raise ValueError(f"NSSNNConfig.n_hidden must be a positive integer or None, got {self.n_hidden!r}")
+        v = self.volume_input
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < self.n_inputs):
+            raise ValueError(f"NSSNNConfig.volume_input must be None or an input index in [0, {self.n_inputs - 1}], got {v!r}")
+        scale = tuple(float(c) for c in self.volume_scale)
+        if len(scale) != 2 or not all(math.isfinite(c) for c in scale) or scale[1] <= 0:
+            raise ValueError(f"NSSNNConfig.volume_scale must be two finite numbers (c0, c1 > 0), got {self.volume_scale!r}")
+        object.__setattr__(self, "volume_scale", scale)
 
     @property
     def hidden(self) -> int:
@@ -94,15 +117,27 @@ def _mv(m: Tensor, v: Tensor) -> Tensor:
     return (m @ v.unsqueeze(-1)).squeeze(-1)
 
 
-def _step(w: dict[str, Tensor], x: Tensor, u: Tensor, input_in_tanh: bool) -> Tensor:
+def volume_fraction(u: Tensor, config: NSSNNConfig) -> Tensor:
+    """s(k) = clamp(c0 + c1·u_j, 0, 1) (..., 1): the step fraction of a volume step
+    (``volume_input`` j, ``volume_scale`` (c0, c1)) from the scaled inputs u (..., Nu)."""
+    j = config.volume_input
+    c0, c1 = config.volume_scale
+    return (c0 + c1 * u[..., j : j + 1]).clamp(0.0, 1.0)
+
+
+def _step(w: dict[str, Tensor], x: Tensor, u: Tensor, config: NSSNNConfig) -> Tensor:
     pre = _mv(w["W_E"], x)
-    if input_in_tanh:
+    if config.input_in_tanh:
         pre = pre + _mv(w["W_F"], u)
-    return _mv(w["W_D"], torch.tanh(pre)) + _mv(w["W_A"], x) + _mv(w["W_B"], u)
+    f = _mv(w["W_D"], torch.tanh(pre)) + _mv(w["W_A"], x) + _mv(w["W_B"], u)
+    if config.volume_input is None:
+        return f
+    return x + volume_fraction(u, config) * (f - x)
 
 
 def step_flat(x: Tensor, u: Tensor, theta: Tensor, config: NSSNNConfig) -> Tensor:
-    """f(x, u, θ): the next hyperstate, batched over the broadcast leading dimensions.
+    """f(x, u, θ): the next hyperstate (eq. 7, or its volume step), batched over the
+    broadcast leading dimensions.
 
     Parameters
     ----------
@@ -110,7 +145,7 @@ def step_flat(x: Tensor, u: Tensor, theta: Tensor, config: NSSNNConfig) -> Tenso
     u : (..., Nu) scaled inputs.
     theta : (..., n_weights) flat weights.
     """
-    return _step(unflatten(theta, config), x, u, config.input_in_tanh)
+    return _step(unflatten(theta, config), x, u, config)
 
 
 def output_flat(x: Tensor, theta: Tensor, config: NSSNNConfig) -> Tensor:
@@ -213,11 +248,10 @@ class NSSNN(nn.Module):
         (B, T + 1, Nn). Differentiable: backprop through it is BPTT.
         """
         w = self.weights()
-        tanh_u = self.config.input_in_tanh
         xs = [x0]
         x = x0
         for k in range(u.shape[1]):
-            x = _step(w, x, u[:, k], tanh_u)
+            x = _step(w, x, u[:, k], self.config)
             xs.append(x)
         states = torch.stack(xs, dim=1)
         return _mv(w["W_C"], states[:, :-1]), states

@@ -30,7 +30,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
@@ -151,12 +151,23 @@ class TrainResult:
 
 
 def fit_scaling(model: NSSNN, segments: Sequence[Segment]) -> None:
-    """Set the model's scaling to the mean and standard deviation of the training data."""
+    """Set the model's scaling to the mean and standard deviation of the training data.
+
+    For a volume-step model (``NSSNNConfig.volume_input`` j) also the reference flow F_ref,
+    the training data's largest flow: the model's config gets ``volume_scale`` =
+    (μ_j/F_ref, σ_j/F_ref), so that its step fraction is F/F_ref.
+    """
     u = np.concatenate([s.inputs for s in segments])
     y = np.concatenate([s.outputs for s in segments])
     u_std = np.where(u.std(0) > 1e-12, u.std(0), 1.0)
     y_std = np.where(y.std(0) > 1e-12, y.std(0), 1.0)
     model.set_scaling(torch.tensor(u.mean(0)), torch.tensor(u_std), torch.tensor(y.mean(0)), torch.tensor(y_std))
+    j = model.config.volume_input
+    if j is not None:
+        flow_ref = float(u[:, j].max())
+        if not flow_ref > 0:
+            raise ValueError(f"volume input {j}: the training data's largest flow must be positive, got {flow_ref}")
+        model.config = replace(model.config, volume_scale=(float(u[:, j].mean()) / flow_ref, float(u_std[j]) / flow_ref))
 
 
 def level_augmented(u: np.ndarray, y: np.ndarray, shifts_c: Sequence[float],

@@ -1,18 +1,24 @@
 """Benchmark: online adaptation on real data (issue 4 item 6).
 
-A model is trained on two real PSA trough-loop days (30 June and 4 July 2016; inputs: flow,
+Models are trained on two real PSA trough-loop days (30 June and 4 July 2016; inputs: flow,
 irradiance and inlet temperature carrying the loop's physics,
 :data:`~workbench.model.trough_inputs.PSA_PHYSICS_INPUTS`; the training benchmark's best
 recipe: level augmentation and linear warm-up, fitted on 30 June with early stopping on
-4 July) from seeds 0, 1 and 2, and the held-out
-1 July is replayed at 15 s over operating segments through the dual UKF, adapted and frozen;
-reported: one-step and 10-step (150 s) prediction RMSE from the filtered state with the
-logged future inputs, for each filter setting twice: with the weights adapting from the
-first sample of each segment, and held for its first 20 (``DualUKFConfig.settle_samples``,
-the default of ``workbench adapt``). Target: adapted horizon RMSE ≤ 1.0 °C and below the frozen
-model's.
+4 July) from seeds 0, 1 and 2, with two model structures: eq. (7)'s fixed step, and the
+volume step (``NSSNNConfig.volume_input`` = the mass flow: the state advances by the
+sample's pumped volume, :mod:`workbench.model.nssnn`). Each model replays, through the dual
+UKF, adapted and frozen, at 15 s over operating segments, the validation day 4 July and the
+held-out 1 July; reported: one-step and 10-step (150 s) prediction RMSE from the filtered
+state with the logged future inputs, for each filter setting (weights held for the first
+20 samples of each segment, ``DualUKFConfig.settle_samples``, the default of
+``workbench adapt``).
+
+The filter setting of each structure is chosen on the validation day: the one with the
+least median (over the seeds) adapted 10-step RMSE on 4 July. Its held-out figures are the
+result. Target: adapted horizon RMSE ≤ 1.0 °C and below the frozen model's.
 Reference points (issue text): persistence ≈ 7.3 °C, a fitted lumped energy balance ≈ 2.2 °C.
-Skipped (reported as such) when ../shared/data is absent. Prints one JSON object.
+The (structure, seed) jobs run on a pool of two processes. Skipped (reported as such) when
+../shared/data is absent. Prints one JSON object.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from __future__ import annotations
 import json
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
@@ -30,6 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 from workbench.estimation.dual_ukf import DualUKFConfig  # noqa: E402
 from workbench.estimation.replay import replay  # noqa: E402
+from workbench.experiments.pool import one_torch_thread  # noqa: E402
 from workbench.model.data import load_segments  # noqa: E402
 from workbench.model.nssnn import NSSNNConfig  # noqa: E402
 from workbench.model.train import TrainConfig, train  # noqa: E402
@@ -40,15 +48,19 @@ from workbench.model.trough_inputs import (  # noqa: E402
 PSA = ROOT.parent / "shared" / "data" / "psa_trough_loop_2016"
 INPUTS = list(PSA_PHYSICS_INPUTS)
 WHERE = PSA_OPERATING
-SETTINGS = {
-    "paper-5.1 (Pww 5e-3)": DualUKFConfig(p_ww0=5e-3, mu=0.9986, r_output=1.0, q_x=1e-2),
-    "workbench (Pww 1e-4)": DualUKFConfig(p_ww0=1e-4, mu=0.9986, r_output=1.0, q_x=1e-2),
-    # with the model of an earlier recipe (both days fitted, no augmentation), replaying the two
-    # training days, Pww 1e-4 ran away (10-step RMSE above 8 °C) in 7 of
-    # 12 settings of q_x, mu and R tried; Pww 1e-5 stayed within 1.13-1.21 °C in all 12
-    "workbench (Pww 1e-5)": DualUKFConfig(p_ww0=1e-5, mu=0.9986, r_output=1.0, q_x=1e-2),
+STRUCTURES = {
+    "fixed step (eq. 7)": NSSNNConfig(n_inputs=len(INPUTS), n_states=2),
+    "volume step": NSSNNConfig(n_inputs=len(INPUTS), n_states=2, volume_input=INPUTS.index("mass_flow_kg_s")),
 }
-SETTLE_SAMPLES = (0, 20)
+SETTINGS = {
+    "paper-5.1 (Pww 5e-3)": DualUKFConfig(p_ww0=5e-3, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20),
+    # with the model of an earlier recipe (both days fitted, no augmentation), replaying the two
+    # training days, Pww 1e-4 ran away (10-step RMSE above 8 °C) in 7 of 12 settings of q_x, mu
+    # and R tried; Pww 1e-5 stayed within 1.13-1.21 °C in all 12
+    "Pww 1e-5": DualUKFConfig(p_ww0=1e-5, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20),
+    "Pww 1e-6": DualUKFConfig(p_ww0=1e-6, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20),
+    "Pww 1e-7": DualUKFConfig(p_ww0=1e-7, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20),
+}
 SEEDS = (0, 1, 2)
 TRAIN = TrainConfig(iterations=1000, window=240, stride=60, eval_every=50, patience=6,
                     level_shifts_c=PSA_LEVEL_SHIFTS_C, level_inputs=PSA_PHYSICS_LEVEL_INPUTS,
@@ -60,25 +72,51 @@ def persistence_rmse(segments, horizon: int) -> float:
     return float(np.sqrt(np.mean(e**2)))
 
 
+def days():
+    return [load_segments([PSA / f"2016_{d}.csv"], INPUTS, ["t_out_c"], where=WHERE)[0] for d in ("06_30", "07_04", "07_01")]
+
+
+def job(structure: str, seed: int) -> dict:
+    """Train one model and replay the validation and held-out days with every setting."""
+    tr, va, te = days()
+    t0 = time.perf_counter()
+    model = train(tr, STRUCTURES[structure], replace(TRAIN, seed=seed), val_segments=va).model
+    out = {"train_wall_s": time.perf_counter() - t0, "settings": {}}
+    for name, cfg in SETTINGS.items():
+        t0 = time.perf_counter()
+        val = replay(model, va, cfg, horizon=10).metrics
+        test = replay(model, te, cfg, horizon=10).metrics
+        out["settings"][name] = {"validation": val, "heldout": test, "wall_s": time.perf_counter() - t0}
+    return out
+
+
 def main() -> None:
     if not PSA.exists():
         print(json.dumps({"benchmark": "adapt", "skipped": f"{PSA} is absent"}))
         return
-    tr, _ = load_segments([PSA / "2016_06_30.csv"], INPUTS, ["t_out_c"], where=WHERE)
-    va, _ = load_segments([PSA / "2016_07_04.csv"], INPUTS, ["t_out_c"], where=WHERE)
-    te, _ = load_segments([PSA / "2016_07_01.csv"], INPUTS, ["t_out_c"], where=WHERE)
+    te = days()[2]
     result = {"benchmark": "adapt", "horizon_samples": 10, "persistence_horizon_rmse": persistence_rmse(te, 10),
-              "seeds": {}}
-    for seed in SEEDS:
-        t0 = time.perf_counter()
-        model = train(tr, NSSNNConfig(n_inputs=4, n_states=2), replace(TRAIN, seed=seed), val_segments=va).model
-        runs = {"train_wall_s": time.perf_counter() - t0, "settings": {}}
-        for name, cfg in SETTINGS.items():
-            for settle in SETTLE_SAMPLES:
-                t0 = time.perf_counter()
-                r = replay(model, te, replace(cfg, settle_samples=settle), horizon=10)
-                runs["settings"][f"{name}, settle {settle}"] = {**r.metrics, "wall_s": time.perf_counter() - t0}
-        result["seeds"][str(seed)] = runs
+              "structures": {}}
+    keys = [(st, seed) for st in STRUCTURES for seed in SEEDS]
+    with ProcessPoolExecutor(2, initializer=one_torch_thread) as pool:
+        runs = dict(zip(keys, pool.map(job, *zip(*keys))))
+    for st in STRUCTURES:
+        per_seed = {str(seed): runs[(st, seed)] for seed in SEEDS}
+
+        def median_val(name: str) -> float:
+            return float(np.median([r["settings"][name]["validation"]["adapted"]["horizon_rmse"] for r in per_seed.values()]))
+
+        chosen = min(SETTINGS, key=median_val)
+        adapted = [r["settings"][chosen]["heldout"]["adapted"]["horizon_rmse"] for r in per_seed.values()]
+        frozen = [r["settings"][chosen]["heldout"]["frozen"]["horizon_rmse"] for r in per_seed.values()]
+        result["structures"][st] = {
+            "seeds": per_seed,
+            "validation_median_adapted_horizon_rmse": {name: median_val(name) for name in SETTINGS},
+            "chosen_setting": chosen,
+            "heldout_adapted_horizon_rmse": adapted, "heldout_frozen_horizon_rmse": frozen,
+            "heldout_adapted_horizon_rmse_median": float(np.median(adapted)),
+            "target_met_all_seeds": all(a <= 1.0 and a < f for a, f in zip(adapted, frozen)),
+        }
     print(json.dumps(result, indent=2))
 
 

@@ -75,6 +75,8 @@ def test_steady_state_both_ways(capsys):
           "--nonlinear-lr", "0", "--out", "m.pt"], "nonlinear_lr must be positive or None, got 0.0"),
         (["train", "--data", "d.csv", "--inputs", "flow", "--output", "t_out_c", "--nonlinear-lr", "1e-3",
           "--out", "m.pt"], "nonlinear_lr needs linear_warmup > 0"),
+        (["train", "--data", "d.csv", "--inputs", "flow", "t_in_c", "--output", "t_out_c", "--volume-step", "flow_l_s",
+          "--out", "m.pt"], "--volume-step 'flow_l_s' not among the --inputs names ['flow', 't_in_c']"),
         (["adapt", "--checkpoint", "c.pt", "--data", "d.csv", "--settle", "-3"],
          "settle_samples must be an integer >= 0, got -3"),
         (["run", "paper-5.3", "--controller", "oracle", "--no-progress"], "the oracle needs a fault-free scenario"),
@@ -116,6 +118,14 @@ def test_make_dataset_train_evaluate(capsys, tmp_path):
     assert ev["unit"] == "°C" and ev["n_samples"] > 1000
     # the MCAP log and the table of the same day give the same free-run error
     assert ev["free_run_rmse"] == pytest.approx(trained["train_free_run_rmse"], rel=1e-6)
+    # a volume-step model: its checkpoint and report hold the fitted step scale
+    code, out, _ = run_cli(capsys, "train", "--data", str(ds / "day_000.parquet"), "--inputs", "irradiance_w_m2",
+                           "flow_cmd_l_s", "--output", "t_out_c", "--iterations", "5", "--volume-step", "flow_cmd_l_s",
+                           "--out", str(tmp_path / "v.pt"), "--json", "--no-progress")
+    assert code == 0
+    config = load_checkpoint(tmp_path / "v.pt").model.config
+    assert config.volume_input == 1 and list(config.volume_scale) == json.loads(out)["model"]["volume_scale"]
+    assert 0 < config.volume_scale[0] < 1 and config.volume_scale != (0.0, 1.0)
 
 
 def test_train_and_evaluate_bad_input(capsys, tmp_path):

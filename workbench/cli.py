@@ -300,7 +300,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     )
     save_checkpoint(ckpt, args.out)
     report = {
-        "out": str(args.out), "model": model_config.to_dict(), "n_weights": model_config.n_weights,
+        "out": str(args.out), "model": result.model.config.to_dict(), "n_weights": model_config.n_weights,
         "segments": summary.segments_kept, "samples": summary.samples_kept,
         "train_free_run_rmse": train_metrics["free_run_rmse"],
         "val_free_run_rmse": val_metrics["free_run_rmse"] if val_metrics else None,

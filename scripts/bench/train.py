@@ -14,7 +14,9 @@ Wall time and final free-run RMSE of training
   ``TrainConfig.linear_warmup``, then the full model at a learning rate of 1e-3); last, the
   same recipe trained on the earlier day only, 30 June, with early stopping on the later,
   4 July (a day the model does not fit, so the validation sees what the fit does not carry
-  over; without it the validation is the training days themselves).
+  over; without it the validation is the training days themselves); and that recipe with
+  the volume step (``NSSNNConfig.volume_input`` = the mass flow: each sample advances the
+  state by its pumped volume, :mod:`workbench.model.nssnn`).
   The PSA cases are trained from five seeds: the held-out figure depends on the seed (two
   days do not pin down how the model extrapolates to the held-out day's lower
   temperatures and flows), so each seed's figure and their median are reported; seed 0 is
@@ -45,6 +47,7 @@ from workbench.model.trough_inputs import (  # noqa: E402
 
 PSA = ROOT.parent / "shared" / "data" / "psa_trough_loop_2016"
 SEEDS = (0, 1, 2, 3, 4)
+VOLUME_CASE = "psa real, the same with the volume step (the state advances by the pumped volume)"
 
 
 def case(name, train_files, test_files, inputs, output, where, model, config, val_files=None) -> dict:
@@ -94,9 +97,12 @@ def main() -> None:
              train_files, None),
             ("psa real, the same, trained on 30 June, early stopping on 4 July", list(PSA_PHYSICS_INPUTS), warmed,
              train_files[:1], train_files[1:]),
+            (VOLUME_CASE, list(PSA_PHYSICS_INPUTS), warmed, train_files[:1], train_files[1:]),
         ):
+            volume = inputs.index("mass_flow_kg_s") if name == VOLUME_CASE else None
             runs = [case(name, fit_files, test_files, inputs, "t_out_c", PSA_OPERATING,
-                         NSSNNConfig(n_inputs=len(inputs), n_states=2), replace(config, seed=seed), val_files)
+                         NSSNNConfig(n_inputs=len(inputs), n_states=2, volume_input=volume), replace(config, seed=seed),
+                         val_files)
                     for seed in SEEDS]
             cases.append({**runs[0], "seeds": list(SEEDS),
                           "heldout_free_run_rmse_per_seed": [r["heldout_free_run_rmse"] for r in runs],

@@ -19,9 +19,9 @@ each sample by the fraction s(k) = clamp(F(k)/F_ref, 0, 1) of a nominal step,
 so s is the sample's pumped volume over F_ref·Ts: a variable sample time proportional to
 the volume. F_ref is the training data's largest flow (:func:`workbench.model.train.fit_scaling`
 sets ``volume_scale`` from it and the input scaling). At s = 1 the step is eq. (7). For s in
-[0, 1] it is a convex combination of x and f(x), so a contraction f
-(:mod:`workbench.model.stability`) stays one, and the fixed points of f are those of the
-volume step.
+[0, 1] it is a convex combination of x and f(x), so what the stability bounds
+(:mod:`workbench.model.stability`) guarantee for f holds for it: a bounded free response,
+and a contraction under the strict bound. The fixed points of f are those of the volume step.
 """
 
 from __future__ import annotations

@@ -96,14 +96,19 @@ def test_flat_projection_equals_module_projection():
         assert torch.allclose(projected[i], m.flat_weights(), rtol=1e-14, atol=1e-14)
 
 
+def strict_projected(config: NSSNNConfig, seed: int) -> tuple[NSSNN, float]:
+    """A model with large random weights projected into the strict bound, and its bound."""
+    m = NSSNN(config, seed=seed)
+    with torch.no_grad():
+        m.theta.mul_(4.0)
+    project(m, "strict", margin=0.05)
+    return m, model_bound(m, "strict")
+
+
 def test_strict_bound_is_a_contraction_and_free_response_stays_bounded():
     config = CONFIGS[1]
     for seed in range(10):
-        m = NSSNN(config, seed=seed)
-        with torch.no_grad():
-            m.theta.mul_(4.0)
-        project(m, "strict", margin=0.05)
-        c = model_bound(m, "strict")
+        m, c = strict_projected(config, seed)
         # contraction: ‖f(x1) − f(x2)‖ ≤ c‖x1 − x2‖ for any states and the same input
         x1, x2 = torch.randn(2, 100, config.n_states, dtype=torch.float64) * 10
         u = torch.randn(100, config.n_inputs, dtype=torch.float64)
@@ -131,8 +136,9 @@ def test_volume_step_is_eq7_at_the_reference_flow_and_holds_the_state_at_zero_fl
     volume = NSSNNConfig(n_inputs=2, n_states=3, volume_input=0)
     plain = NSSNNConfig(n_inputs=2, n_states=3)
     theta = NSSNN(plain, seed=4).flat_weights()
-    x = torch.randn(6, 3, dtype=torch.float64)
-    u = torch.randn(6, 2, dtype=torch.float64)
+    gen = torch.Generator().manual_seed(0)
+    x = torch.randn(6, 3, dtype=torch.float64, generator=gen)
+    u = torch.randn(6, 2, dtype=torch.float64, generator=gen)
     for fraction in (1.0, 0.0, 0.25, 1.7, -0.3):  # the last two beyond the clamp to [0, 1]
         u_v = u.clone()
         u_v[:, 0] = fraction
@@ -153,11 +159,7 @@ def test_volume_step_of_a_contraction_is_a_contraction():
     config = NSSNNConfig(n_inputs=2, n_states=3, n_hidden=4, volume_input=1)
     gen = torch.Generator().manual_seed(3)
     for seed in range(5):
-        m = NSSNN(config, seed=seed)
-        with torch.no_grad():
-            m.theta.mul_(4.0)
-        project(m, "strict", margin=0.05)
-        c = model_bound(m, "strict")
+        m, c = strict_projected(config, seed)
         x1, x2 = torch.randn(2, 200, config.n_states, dtype=torch.float64, generator=gen) * 10
         u = torch.randn(200, config.n_inputs, dtype=torch.float64, generator=gen)
         u[:, 1] = torch.rand(200, dtype=torch.float64, generator=gen) * 1.4 - 0.2  # flows past both clamps

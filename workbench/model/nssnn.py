@@ -22,6 +22,13 @@ sets ``volume_scale`` from it and the input scaling). At s = 1 the step is eq. (
 [0, 1] it is a convex combination of x and f(x), so what the stability bounds
 (:mod:`workbench.model.stability`) guarantee for f holds for it: a bounded free response,
 and a contraction under the strict bound. The fixed points of f are those of the volume step.
+
+The same map is available as a pure function ``f(x, u, θ)`` of a flat weight vector θ
+(:func:`step_flat`), batched over leading dimensions of x, u and θ at once — what the
+sigma points of the unscented Kalman filter need. The module stores θ itself (the weight
+matrices are views of it) and its ``step`` *is* ``step_flat`` at θ, so the two agree bit
+for bit; on a copy of θ in other memory the BLAS kernel may round differently (≤ 2 ulp).
+Flat layout: W_A, W_B, W_C, W_D, W_E [, W_F], each row-major.
 """
 
 from __future__ import annotations
@@ -260,7 +267,11 @@ class NSSNN(nn.Module):
         return self.simulate(x0, u)[0]
 
     def equilibrium(self, u: Tensor, iterations: int = 200) -> Tensor:
-        """Fixed point x = f(x, u) for scaled u (..., Nu), by iteration (a contraction)."""
+        """Fixed point x = f(x, u) for scaled u (..., Nu), by iteration (a contraction).
+
+        A volume step has the same fixed point; at a small step fraction s it needs about
+        1/s times the iterations.
+        """
         x = torch.zeros(*u.shape[:-1], self.config.n_states, dtype=u.dtype)
         for _ in range(iterations):
             x = self.step(x, u)

@@ -161,12 +161,13 @@ def fit_scaling(model: NSSNN, segments: Sequence[Segment]) -> None:
     y = np.concatenate([s.outputs for s in segments])
     u_std = np.where(u.std(0) > 1e-12, u.std(0), 1.0)
     y_std = np.where(y.std(0) > 1e-12, y.std(0), 1.0)
-    model.set_scaling(torch.tensor(u.mean(0)), torch.tensor(u_std), torch.tensor(y.mean(0)), torch.tensor(y_std))
     j = model.config.volume_input
     if j is not None:
         flow_ref = float(u[:, j].max())
         if not flow_ref > 0:
             raise ValueError(f"volume input {j}: the training data's largest flow must be positive, got {flow_ref}")
+    model.set_scaling(torch.tensor(u.mean(0)), torch.tensor(u_std), torch.tensor(y.mean(0)), torch.tensor(y_std))
+    if j is not None:
         model.config = replace(model.config, volume_scale=(float(u[:, j].mean()) / flow_ref, float(u_std[j]) / flow_ref))
 
 

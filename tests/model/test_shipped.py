@@ -22,7 +22,8 @@ def test_dataset_files_match_manifest():
     assert manifest["days"] == 6 and manifest["seed"] == 2002
 
 
-@pytest.mark.parametrize("name", ["acurex-paper.pt", "acurex-disturbances.pt", "acurex-physics.pt", "acurex-physics-warm.pt"])
+@pytest.mark.parametrize("name", ["acurex-paper.pt", "acurex-disturbances.pt", "acurex-physics.pt", "acurex-physics-warm.pt",
+                                  "acurex-physics-volume.pt"])
 def test_shipped_checkpoints_reproduce_their_recorded_validation(name):
     ckpt = load_checkpoint(ROOT / "checkpoints" / name)
     assert is_stable(ckpt.model)

@@ -12,7 +12,8 @@
    beside them, the share of pi-ff's IAE accrued while the flow sat at a pump limit and the
    IAE ratio over the other samples; and nmpc-oc, with and without the preview, on the model
    trained after a linear warm-up (``@warm``: checkpoints/acurex-physics-warm.pt instead of
-   the default acurex-physics.pt).
+   the default acurex-physics.pt) and on that model with the volume step (``@volume``:
+   checkpoints/acurex-physics-volume.pt).
 Prints one JSON object.
 """
 
@@ -31,8 +32,10 @@ from workbench.control.registry import make_controller  # noqa: E402
 from workbench.experiments.runner import run_scenario  # noqa: E402
 from workbench.experiments.scenarios import SCENARIOS  # noqa: E402
 
-CONTROLLERS = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-oc+preview", "nmpc-oc@warm", "nmpc-oc+preview@warm")
-CHECKPOINTS = {"": None, "warm": Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics-warm.pt"}
+CHECKPOINTS = {"": None, "warm": Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics-warm.pt",
+               "volume": Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics-volume.pt"}
+CONTROLLERS = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-oc+preview",
+               *(f"nmpc-oc{extra}@{tag}" for tag in CHECKPOINTS if tag for extra in ("", "+preview")))
 KEYS = ("iae_c_h", "iae_at_flow_limit_c_h", "rmse_c", "settled_mae_c", "max_t_out_c", "time_above_305_s", "energy_mwh", "flow_total_variation_l_s")
 
 
@@ -102,12 +105,15 @@ def main() -> None:
             "nmpc_oc_preview_iae_over_pi_ff": rows["nmpc-oc+preview"]["iae_c_h"] / rows["pi-ff"]["iae_c_h"],
             "nmpc_oc_preview_settled_mae_c": rows["nmpc-oc+preview"]["settled_mae_c"],
             "nmpc_oc_preview_max_t_out_c": rows["nmpc-oc+preview"]["max_t_out_c"],
-            # on the model trained after a linear warm-up
-            "nmpc_oc_warm_iae_over_pi_ff": rows["nmpc-oc@warm"]["iae_c_h"] / rows["pi-ff"]["iae_c_h"],
-            "nmpc_oc_preview_warm_iae_over_pi_ff": rows["nmpc-oc+preview@warm"]["iae_c_h"] / rows["pi-ff"]["iae_c_h"],
-            "nmpc_oc_preview_warm_settled_mae_c": rows["nmpc-oc+preview@warm"]["settled_mae_c"],
-            "nmpc_oc_preview_warm_max_t_out_c": rows["nmpc-oc+preview@warm"]["max_t_out_c"],
         }
+        # on the other shipped models: trained after a linear warm-up, and that with the volume step
+        for tag in (t for t in CHECKPOINTS if t):
+            rows["targets"] |= {
+                f"nmpc_oc_{tag}_iae_over_pi_ff": rows[f"nmpc-oc@{tag}"]["iae_c_h"] / rows["pi-ff"]["iae_c_h"],
+                f"nmpc_oc_preview_{tag}_iae_over_pi_ff": rows[f"nmpc-oc+preview@{tag}"]["iae_c_h"] / rows["pi-ff"]["iae_c_h"],
+                f"nmpc_oc_preview_{tag}_settled_mae_c": rows[f"nmpc-oc+preview@{tag}"]["settled_mae_c"],
+                f"nmpc_oc_preview_{tag}_max_t_out_c": rows[f"nmpc-oc+preview@{tag}"]["max_t_out_c"],
+            }
         comparison[name] = rows
     out["comparison"] = comparison
     oc = comparison["paper-5.2"]["nmpc-oc"]

@@ -18,7 +18,7 @@ chain rule. A volume-step model (``NSSNNConfig.volume_input``) has its own Φ an
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import torch
@@ -68,7 +68,7 @@ def jacobians(model: NSSNN, x0: torch.Tensor, u0_scaled: torch.Tensor) -> tuple[
     j = model.config.volume_input
     if j is not None:
         s = float(volume_fraction(u0_scaled, model.config))
-        f0 = w["W_D"] @ torch.tanh(z) + w["W_A"] @ x0 + w["W_B"] @ u0_scaled
+        f0 = step_flat(x0, u0_scaled, model.theta.detach(), replace(model.config, volume_input=None))  # eq. (7)'s f
         phi = (1.0 - s) * torch.eye(len(x0), dtype=phi.dtype) + s * phi
         gamma = s * gamma
         if 0.0 < s < 1.0:

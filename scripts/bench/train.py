@@ -16,7 +16,9 @@ Wall time and final free-run RMSE of training
   4 July (a day the model does not fit, so the validation sees what the fit does not carry
   over; without it the validation is the training days themselves); and that recipe with
   the volume step (``NSSNNConfig.volume_input`` = the mass flow: each sample advances the
-  state by its pumped volume, :mod:`workbench.model.nssnn`).
+  state by its pumped volume, :mod:`workbench.model.nssnn`); and that once more with only the
+  three inputs of the issue and their rise term (no incidence-angle modifier,
+  ``PSA_RISE_INPUTS``), so with functions of those three signals only.
   The PSA cases are trained from five seeds: the held-out figure depends on the seed (two
   days do not pin down how the model extrapolates to the held-out day's lower
   temperatures and flows), so each seed's figure and their median are reported; seed 0 is
@@ -42,12 +44,13 @@ from workbench.model.evaluate import evaluate  # noqa: E402
 from workbench.model.nssnn import NSSNNConfig  # noqa: E402
 from workbench.model.train import TrainConfig, train  # noqa: E402
 from workbench.model.trough_inputs import (  # noqa: E402
-    PSA_INPUTS, PSA_LEVEL_SHIFTS_C, PSA_OPERATING, PSA_PHYSICS_INPUTS, PSA_PHYSICS_LEVEL_INPUTS,
+    PSA_INPUTS, PSA_LEVEL_SHIFTS_C, PSA_OPERATING, PSA_PHYSICS_INPUTS, PSA_PHYSICS_LEVEL_INPUTS, PSA_RISE_INPUTS,
 )
 
 PSA = ROOT.parent / "shared" / "data" / "psa_trough_loop_2016"
 SEEDS = (0, 1, 2, 3, 4)
 VOLUME_CASE = "psa real, the same with the volume step (the state advances by the pumped volume)"
+RISE_CASE = "psa real, the volume-step recipe on the three inputs and their rise term only (no K(theta))"
 
 
 def case(name, train_files, test_files, inputs, output, where, model, config, val_files=None) -> dict:
@@ -98,8 +101,10 @@ def main() -> None:
             ("psa real, the same, trained on 30 June, early stopping on 4 July", list(PSA_PHYSICS_INPUTS), warmed,
              train_files[:1], train_files[1:]),
             (VOLUME_CASE, list(PSA_PHYSICS_INPUTS), warmed, train_files[:1], train_files[1:]),
+            (RISE_CASE, list(PSA_RISE_INPUTS), replace(warmed, level_inputs=(PSA_RISE_INPUTS.index("t_in_c"),)),
+             train_files[:1], train_files[1:]),
         ):
-            volume = inputs.index("mass_flow_kg_s") if name == VOLUME_CASE else None
+            volume = inputs.index("mass_flow_kg_s") if name in (VOLUME_CASE, RISE_CASE) else None
             runs = [case(name, fit_files, test_files, inputs, "t_out_c", PSA_OPERATING,
                          NSSNNConfig(n_inputs=len(inputs), n_states=2, volume_input=volume), replace(config, seed=seed),
                          val_files)

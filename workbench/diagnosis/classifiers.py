@@ -100,6 +100,7 @@ class RecurrentClassifier(nn.Module):
 
 
 KINDS = ("fuzzy", "neural", "recurrent")
+LR_SCHEDULES = ("constant", "cosine")
 
 
 @dataclass(frozen=True)
@@ -112,7 +113,10 @@ class ClassifierConfig:
     epochs : int, passes over the training set.
     batch_size : int, rows per step (fuzzy, neural).
     cases_per_batch : int, whole cases per step (recurrent).
-    lr : float
+    lr : float, Adam's learning rate (at the start, with a schedule).
+    lr_schedule : {'constant', 'cosine'}
+        'cosine' anneals the learning rate from ``lr`` to 0 over the epochs (Loshchilov and
+        Hutter, "SGDR", ICLR 2017, without restarts).
     seed : int
     """
 
@@ -123,11 +127,16 @@ class ClassifierConfig:
     batch_size: int = 512
     cases_per_batch: int = 32
     lr: float = 3e-3
+    lr_schedule: str = "constant"
     seed: int = 0
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"ClassifierConfig.kind must be one of {KINDS}, got {self.kind!r}")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"ClassifierConfig.lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
+        if not self.lr > 0:
+            raise ValueError(f"ClassifierConfig.lr must be > 0, got {self.lr!r}")
         for name in ("n_rules", "hidden", "epochs", "batch_size", "cases_per_batch"):
             if getattr(self, name) < 1:
                 raise ValueError(f"ClassifierConfig.{name} must be >= 1, got {getattr(self, name)!r}")
@@ -253,18 +262,23 @@ def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], clas
     # square-root class balancing: rare faults count more without flooding "none" with alarms
     weights = torch.where(counts > 0, (counts.sum() / (len(classes) * counts.clamp(min=1))).sqrt(), torch.zeros_like(counts))
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
+    schedule = (torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=config.epochs) if config.lr_schedule == "cosine"
+                else None)
     t0 = time.perf_counter()
     if config.kind == "recurrent":
-        history = _fit_sequences(model, opt, xt, yt, _case_rows(case_ids, len(xt)), weights, config, gen, progress)
+        history = _fit_sequences(model, opt, xt, yt, _case_rows(case_ids, len(xt)), weights, config, gen, progress,
+                                 schedule)
     else:
-        history = _fit_rows(model, opt, xt, yt, weights, config, gen, progress)
+        history = _fit_rows(model, opt, xt, yt, weights, config, gen, progress, schedule)
     info = {"loss_history": history, "wall_time_s": time.perf_counter() - t0, "n_samples": int(len(x))}
     return Classifier(model.eval(), config, list(features), list(classes), mean, std, info, weights)
 
 
 def _fit_rows(model: nn.Module, opt: torch.optim.Optimizer, xt: Tensor, yt: Tensor, weights: Tensor,
-              config: ClassifierConfig, gen: torch.Generator, progress: bool) -> list[float]:
-    """Epochs of shuffled row batches (fuzzy, neural); the class-weighted cross-entropy."""
+              config: ClassifierConfig, gen: torch.Generator, progress: bool,
+              schedule: torch.optim.lr_scheduler.LRScheduler | None = None) -> list[float]:
+    """Epochs of shuffled row batches (fuzzy, neural); the class-weighted cross-entropy.
+    ``schedule``, if given, is stepped once per epoch."""
     loss_fn = nn.CrossEntropyLoss(weight=weights)
     history = []
     for _ in tqdm(range(config.epochs), desc=f"train {config.kind}", disable=not progress, leave=False):
@@ -278,13 +292,17 @@ def _fit_rows(model: nn.Module, opt: torch.optim.Optimizer, xt: Tensor, yt: Tens
             opt.step()
             total += float(loss.detach()) * len(b)
         history.append(total / len(xt))
+        if schedule is not None:
+            schedule.step()
     return history
 
 
 def _fit_sequences(model: nn.Module, opt: torch.optim.Optimizer, xt: Tensor, yt: Tensor, groups: list[np.ndarray],
-                   weights: Tensor, config: ClassifierConfig, gen: torch.Generator, progress: bool) -> list[float]:
+                   weights: Tensor, config: ClassifierConfig, gen: torch.Generator, progress: bool,
+                   schedule: torch.optim.lr_scheduler.LRScheduler | None = None) -> list[float]:
     """Epochs of whole-case batches for the recurrent classifier; the class-weighted mean
-    cross-entropy over the real (unpadded) rows; gradients clipped to norm 1."""
+    cross-entropy over the real (unpadded) rows; gradients clipped to norm 1; ``schedule``,
+    if given, stepped once per epoch."""
     seq, mask = _pad([xt[g] for g in groups])
     labels, _ = _pad([yt[g].unsqueeze(-1) for g in groups])
     labels = labels.squeeze(-1)
@@ -305,6 +323,8 @@ def _fit_sequences(model: nn.Module, opt: torch.optim.Optimizer, xt: Tensor, yt:
             total += float(loss.detach()) * int(m.sum())
             rows += int(m.sum())
         history.append(total / rows)
+        if schedule is not None:
+            schedule.step()
     return history
 
 

@@ -17,7 +17,9 @@ extrapolate from a few days when the inputs carry that physics:
   over 40–300 °C (T in °C, the inlet temperature here). What matters is its rise of about
   12 % between 150 and 300 °C, which any thermal oil shares, more than the exact oil;
 * :data:`PSA_PHYSICS_INPUTS` — flow, K(θ)-corrected irradiance, the steady-state rise
-  term K(θ)·DNI·cos θ·focus / (ṁ·c_p(T_in)) and the inlet temperature.
+  term K(θ)·DNI·cos θ·focus / (ṁ·c_p(T_in)) and the inlet temperature;
+* :data:`PSA_RISE_INPUTS` — the three inputs of :data:`PSA_INPUTS` and their rise term
+  DNI·cos θ·focus / (ṁ·c_p(T_in)), without K(θ): functions of those three signals only.
 
 The coefficients are literature values, not fitted to the logs.
 """
@@ -36,8 +38,12 @@ IAM_IRRADIANCE = f"irr_iam_w_m2=dni_w_m2*cos(incidence_rad)*focus*{IAM_EUROTROUG
 #: Steady-state temperature-rise term η(θ)I/(ṁ c_p) up to the constant aperture and
 #: efficiency [W/m² per (kg/s · kJ/(kg K))].
 RISE_TERM = f"rise_term=dni_w_m2*cos(incidence_rad)*focus*{IAM_EUROTROUGH}/(mass_flow_kg_s*{SYLTHERM800_CP})"
+#: Steady-state rise term of the effective irradiance, without the incidence-angle modifier.
+EFFECTIVE_RISE_TERM = f"rise_term_eff=dni_w_m2*cos(incidence_rad)*focus/(mass_flow_kg_s*{SYLTHERM800_CP})"
 #: The three inputs of issue 3 item 8: mass flow, effective irradiance, inlet temperature.
 PSA_INPUTS = ("mass_flow_kg_s", EFFECTIVE_IRRADIANCE, "t_in_c")
+#: The same three inputs and their rise term (no K(θ)).
+PSA_RISE_INPUTS = ("mass_flow_kg_s", EFFECTIVE_IRRADIANCE, EFFECTIVE_RISE_TERM, "t_in_c")
 #: The same three signals with the loop's physics: flow, K(θ)-corrected irradiance, the rise
 #: term and the inlet temperature.
 PSA_PHYSICS_INPUTS = ("mass_flow_kg_s", IAM_IRRADIANCE, RISE_TERM, "t_in_c")

@@ -115,6 +115,20 @@ def test_decision_divides_the_class_weights_out(tmp_path):
     assert clf.predict(x).tolist() == [0]
 
 
+def test_cosine_schedule_anneals_to_zero(small_sets, tmp_path):
+    _, x, y = load(small_sets / "train")
+    for schedule, final in (("constant", 3e-3), ("cosine", 0.0)):
+        config = ClassifierConfig(kind="neural", hidden=8, epochs=3, lr=3e-3, lr_schedule=schedule)
+        clf = train_classifier(x[:2000], y[:2000], FEATURES, CLASSES, config)
+        # cosine annealing over the epochs: lr·(1 + cos(π·epoch/epochs))/2, 0 after the last
+        assert clf.info["lr_final"] == pytest.approx(final, abs=1e-12)
+        assert load_classifier(save_classifier(clf, tmp_path / f"{schedule}.pt")).config.lr_schedule == schedule
+    with pytest.raises(ValueError, match="lr_schedule"):
+        ClassifierConfig(lr_schedule="step")
+    with pytest.raises(ValueError, match="lr"):
+        ClassifierConfig(lr=0.0)
+
+
 def test_bad_classifier_files(tmp_path):
     (tmp_path / "x.pt").write_bytes(b"junk")
     with pytest.raises(ValueError, match="not a readable classifier"):

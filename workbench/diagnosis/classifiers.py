@@ -270,7 +270,8 @@ def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], clas
                                  schedule)
     else:
         history = _fit_rows(model, opt, xt, yt, weights, config, gen, progress, schedule)
-    info = {"loss_history": history, "wall_time_s": time.perf_counter() - t0, "n_samples": int(len(x))}
+    info = {"loss_history": history, "wall_time_s": time.perf_counter() - t0, "n_samples": int(len(x)),
+            "lr_final": float(opt.param_groups[0]["lr"])}
     return Classifier(model.eval(), config, list(features), list(classes), mean, std, info, weights)
 
 

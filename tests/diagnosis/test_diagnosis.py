@@ -226,10 +226,7 @@ def test_a_lost_outlet_reading_is_replaced_by_the_model_estimate(kind):
 def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, withdrawn):
     """Reconnecting loops 4 and 6 flushes stagnant oil: a sudden outlet rise the step test
     took for a sensor offset (random day 8 of the parameter-fault trial). The observer fed
-    with the raw reading fits the physics; the subtracted bias is withdrawn. The controller
-    runs on the model the case was found with (acurex-physics.pt): the false step depends on
-    how the controller moved the flow before it."""
-    from workbench.diagnosis.residuals import DEFAULT_CHECKPOINT as PHYSICS
+    with the raw reading fits the physics; the subtracted bias is withdrawn."""
     from workbench.diagnosis.supervisor import SupervisorConfig
     from workbench.faults.library import LoopDisconnection
 
@@ -239,7 +236,7 @@ def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, w
         reference=(("12:00", 254.5), ("12:50", 263.0), ("13:40", 250.0), ("14:30", 273.0)),
         weather=dataclasses.replace(base.weather, t_in_start_c=175.97),
         faults=(LoopDisconnection(loops=(4, 6), start_s=46800.0, duration_s=3000.0),))
-    ctrl = Supervisor(make_controller("nmpc-oc", checkpoint=PHYSICS), config=SupervisorConfig(verify_samples=verify_samples))
+    ctrl = Supervisor(make_controller("nmpc-oc"), config=SupervisorConfig(verify_samples=verify_samples))
     s = run_scenario(scenario, ctrl, seed=261037649).signals
     classes = s["ctrl_diag_class"].map(lambda v: CLASSES[int(v)])
     assert (classes == "sensor_offset:t_out_c").any()  # the false step happens

@@ -27,11 +27,8 @@ from workbench.model.checkpoint import Checkpoint, load_checkpoint
 from workbench.model.features import InputMap
 
 #: Default model: the shipped checkpoint with measured disturbances and the irradiance/flow
-#: feature as inputs, trained after a linear warm-up and with the volume step (the state
-#: advances by the pumped volume): the best closed-loop model of the shipped ones on
-#: paper-5.1, paper-5.2 and the cloudy day (checkpoints/README.md). The residual generator
-#: of the diagnosis keeps its own model (:data:`workbench.diagnosis.residuals.DEFAULT_CHECKPOINT`).
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics-volume.pt"
+#: feature as inputs (the best closed-loop model of the shipped ones on paper-5.2).
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics.pt"
 
 #: The manipulated signal (flow per loop [l/s]) and the measured signals the controller can
 #: give the model; checkpoint inputs are these names or expressions of them.

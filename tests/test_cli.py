@@ -211,8 +211,16 @@ def test_faultset_classifier_commands(capsys, tmp_path):
     assert code == 0 and json.loads(out)["samples"] == 5 * 360
     rec = tmp_path / "recurrent.pt"
     code, out, _ = run_cli(capsys, "train-classifier", "--data", str(fs), str(tmp_path / "fs2"), "--kind", "recurrent",
-                           "--epochs", "1", "--out", str(rec), "--json", "--no-progress")
+                           "--epochs", "1", "--hidden", "8", "--lr-schedule", "cosine", "--out", str(rec), "--json",
+                           "--no-progress")
     assert code == 0 and json.loads(out)["samples"] == 5 * 360
+    from workbench.diagnosis.classifiers import load_classifier
+
+    stored = load_classifier(rec)
+    assert (stored.config.hidden, stored.config.lr_schedule, stored.info["lr_final"]) == (8, "cosine", 0.0)
+    code, _, err = run_cli(capsys, "train-classifier", "--data", str(fs), "--kind", "neural", "--hidden", "0",
+                           "--out", str(tmp_path / "bad.pt"))
+    assert code == 2 and "hidden" in err and not (tmp_path / "bad.pt").exists()
     code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(rec), "--data", str(fs), "--json")
     assert code == 0 and 0 <= json.loads(out)["macro_f1"] <= 1
     png = tmp_path / "cm.png"

@@ -400,13 +400,14 @@ def cmd_train_classifier(args: argparse.Namespace) -> int:
     from workbench.diagnosis.classifiers import ClassifierConfig, save_classifier, train_classifier
     from workbench.diagnosis.faultset import load_faultset
 
+    config = ClassifierConfig(kind=args.kind, epochs=args.epochs, hidden=args.hidden, lr=args.lr,
+                              lr_schedule=args.lr_schedule, seed=args.seed)
     sets = [load_faultset(d) for d in args.data]
     x, y = np.concatenate([fs.x for fs in sets]), np.concatenate([fs.y for fs in sets])
     # case numbers restart in every set: shift each set's past the previous ones
     offsets = np.cumsum([0] + [int(fs.table["case_id"].max()) + 1 for fs in sets[:-1]])
     case_ids = np.concatenate([fs.table["case_id"].to_numpy() + off for fs, off in zip(sets, offsets)])
     features, classes = sets[0].features, sets[0].classes
-    config = ClassifierConfig(kind=args.kind, epochs=args.epochs, seed=args.seed)
     clf = train_classifier(x, y, features, classes, config, progress=not args.no_progress, case_ids=case_ids)
     clf.info["data"] = [{"path": str(d), "content_hash": fs.content_hash} for d, fs in zip(args.data, sets)]
     save_classifier(clf, args.out)
@@ -700,6 +701,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kind", choices=["fuzzy", "neural", "recurrent"], required=True,
                    help="classifier kind: fuzzy (Takagi-Sugeno rules), neural (per-sample MLP), recurrent (GRU over each case)")
     p.add_argument("--epochs", type=int, default=40, help="training epochs (default 40)")
+    p.add_argument("--hidden", type=int, default=64, help="width of the neural and recurrent models (default 64)")
+    p.add_argument("--lr", type=float, default=3e-3, help="Adam learning rate (default 3e-3)")
+    p.add_argument("--lr-schedule", choices=["constant", "cosine"], default="constant",
+                   help="constant learning rate (default) or cosine annealing to 0 over the epochs")
     p.add_argument("--seed", type=int, default=0, help="seed")
     p.add_argument("--out", type=Path, required=True, help="classifier file (.pt)")
     _output_options(p)

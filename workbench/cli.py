@@ -514,7 +514,7 @@ def _output_options(p: argparse.ArgumentParser, progress: bool = True) -> None:
 
 def _nmpc_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint", type=Path, help="model checkpoint of the NMPC controllers "
-                   "(default checkpoints/acurex-physics.pt)")
+                   "(default checkpoints/acurex-physics-warm.pt)")
     p.add_argument("--pww", type=float, help="initial weight covariance of the adaptive NMPC (default 1e-6)")
     p.add_argument("--mu", type=float, help="forgetting factor of the adaptive NMPC (default: the paper's)")
     p.add_argument("--horizon-p", type=int, default=10, help="NMPC prediction horizon P [samples] (paper: 10)")

@@ -10,10 +10,11 @@
    future set points over the horizon) on paper-5.2 and cloudy-day, same day and seed: the
    metrics and the targets (nmpc-oc IAE ≤ 0.6 × pi-ff, settled MAE ≤ 0.5 °C, outlet ≤ 305 °C);
    beside them, the share of pi-ff's IAE accrued while the flow sat at a pump limit and the
-   IAE ratio over the other samples; and nmpc-oc, with and without the preview, on the model
-   trained after a linear warm-up (``@warm``: checkpoints/acurex-physics-warm.pt instead of
-   the default acurex-physics.pt) and on that model with the volume step (``@volume``:
-   checkpoints/acurex-physics-volume.pt).
+   IAE ratio over the other samples; and nmpc-oc, with and without the preview, on the other
+   shipped models with the same inputs: the one trained from a random start (``@physics``:
+   checkpoints/acurex-physics.pt, the default before the warm-up model) and the warm-up
+   model with the volume step (``@volume``: checkpoints/acurex-physics-volume.pt). The
+   default is acurex-physics-warm.pt.
 Prints one JSON object.
 """
 
@@ -32,7 +33,7 @@ from workbench.control.registry import make_controller  # noqa: E402
 from workbench.experiments.runner import run_scenario  # noqa: E402
 from workbench.experiments.scenarios import SCENARIOS  # noqa: E402
 
-CHECKPOINTS = {"": None, "warm": Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics-warm.pt",
+CHECKPOINTS = {"": None, "physics": Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics.pt",
                "volume": Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics-volume.pt"}
 CONTROLLERS = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-oc+preview",
                *(f"nmpc-oc{extra}@{tag}" for tag in CHECKPOINTS if tag for extra in ("", "+preview")))
@@ -106,7 +107,7 @@ def main() -> None:
             "nmpc_oc_preview_settled_mae_c": rows["nmpc-oc+preview"]["settled_mae_c"],
             "nmpc_oc_preview_max_t_out_c": rows["nmpc-oc+preview"]["max_t_out_c"],
         }
-        # on the other shipped models: trained after a linear warm-up, and that with the volume step
+        # on the other shipped models: from a random start, and the warm-up model with the volume step
         for tag in (t for t in CHECKPOINTS if t):
             rows["targets"] |= {
                 f"nmpc_oc_{tag}_iae_over_pi_ff": rows[f"nmpc-oc@{tag}"]["iae_c_h"] / rows["pi-ff"]["iae_c_h"],

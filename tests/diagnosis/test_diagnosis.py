@@ -201,8 +201,9 @@ def test_pump_and_flow_meter_faults_are_told_apart_and_a_pump_bias_is_accommodat
 
 @pytest.mark.parametrize("kind", ["sensor_stuck", "sensor_missing"])
 def test_a_lost_outlet_reading_is_replaced_by_the_model_estimate(kind):
-    """A stuck or missing outlet reading leaves the controller blind; the supervisor isolates
-    it and hands the controller the model's estimate instead."""
+    """A stuck outlet reading misleads the controller; the supervisor isolates a stuck or a
+    missing one and the neural MPC controls on its own model's estimate instead. (A missing
+    reading the neural MPC already bridges by itself, so there diagnosis must do no worse.)"""
     from workbench.faults.library import SensorDropout, SensorStuck
 
     onset = clock_s("12:55")
@@ -219,14 +220,35 @@ def test_a_lost_outlet_reading_is_replaced_by_the_model_estimate(kind):
             assert (classes == f"{kind}:t_out_c").all()
             used = s["ctrl_diag_t_out_used_c"][window]
             assert used.notna().all() and (used.diff().iloc[1:] != 0).all()  # a live estimate, not the stuck value
-    assert errors[True] < errors[False]
+    if kind == "sensor_stuck":
+        assert errors[True] < errors[False]
+    else:
+        assert errors[True] <= errors[False] + 1e-9
+
+
+def test_a_controller_without_a_model_gets_the_residual_model_estimate():
+    """pi-ff has no model of its own: for a lost outlet reading the supervisor hands it the
+    residual model's estimate."""
+    from workbench.faults.library import SensorDropout
+
+    onset = clock_s("12:55")
+    fault = SensorDropout(signal="t_out_c", start_s=onset, duration_s=600.0)
+    scenario = dataclasses.replace(SCENARIOS["paper-5.2"], start="12:30", end="13:15", faults=(fault,))
+    s = run_scenario(scenario, "pi-ff", seed=2, diagnosis=True).signals
+    window = (s["time_s"] >= onset + 60) & (s["time_s"] < fault.end_s)
+    used = s["ctrl_diag_t_out_used_c"][window]
+    assert used.notna().all() and (used.diff().iloc[1:] != 0).all()
+    assert np.isfinite(s["flow_cmd_l_s"]).all()
 
 
 @pytest.mark.parametrize("verify_samples, withdrawn", [(40, True), (10**6, False)])
 def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, withdrawn):
     """Reconnecting loops 4 and 6 flushes stagnant oil: a sudden outlet rise the step test
     took for a sensor offset (random day 8 of the parameter-fault trial). The observer fed
-    with the raw reading fits the physics; the subtracted bias is withdrawn."""
+    with the raw reading fits the physics; the subtracted bias is withdrawn. The controller
+    runs on the model the case was found with (acurex-physics.pt): the false step depends on
+    how the controller moved the flow before it."""
+    from workbench.diagnosis.residuals import DEFAULT_CHECKPOINT as PHYSICS
     from workbench.diagnosis.supervisor import SupervisorConfig
     from workbench.faults.library import LoopDisconnection
 
@@ -236,7 +258,7 @@ def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, w
         reference=(("12:00", 254.5), ("12:50", 263.0), ("13:40", 250.0), ("14:30", 273.0)),
         weather=dataclasses.replace(base.weather, t_in_start_c=175.97),
         faults=(LoopDisconnection(loops=(4, 6), start_s=46800.0, duration_s=3000.0),))
-    ctrl = Supervisor(make_controller("nmpc-oc"), config=SupervisorConfig(verify_samples=verify_samples))
+    ctrl = Supervisor(make_controller("nmpc-oc", checkpoint=PHYSICS), config=SupervisorConfig(verify_samples=verify_samples))
     s = run_scenario(scenario, ctrl, seed=261037649).signals
     classes = s["ctrl_diag_class"].map(lambda v: CLASSES[int(v)])
     assert (classes == "sensor_offset:t_out_c").any()  # the false step happens

@@ -27,8 +27,10 @@ from workbench.model.checkpoint import Checkpoint, load_checkpoint
 from workbench.model.features import InputMap
 
 #: Default model: the shipped checkpoint with measured disturbances and the irradiance/flow
-#: feature as inputs (the best closed-loop model of the shipped ones on paper-5.2).
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics.pt"
+#: feature as inputs, trained after a linear warm-up: of the shipped ones, the best closed-loop
+#: model on the scenario days and over the Monte Carlo days (checkpoints/README.md). The
+#: diagnosis' residuals keep their own (:data:`workbench.diagnosis.residuals.DEFAULT_CHECKPOINT`).
+DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics-warm.pt"
 
 #: The manipulated signal (flow per loop [l/s]) and the measured signals the controller can
 #: give the model; checkpoint inputs are these names or expressions of them.
@@ -59,6 +61,9 @@ class NeuralMPCConfig:
 class NeuralMPC:
     """``step(observation, reference_c) -> ControlAction``.
 
+    A missing outlet reading (NaN) is not an error: the filter predicts without it, and the
+    MPC controls on that estimate (``predicts_without_outlet``).
+
     Parameters
     ----------
     checkpoint : Checkpoint or path
@@ -70,6 +75,7 @@ class NeuralMPC:
     def __init__(self, checkpoint: Checkpoint | str | Path | None = None, config: NeuralMPCConfig | None = None,
                  name: str = "nmpc") -> None:
         ckpt = checkpoint if isinstance(checkpoint, Checkpoint) else load_checkpoint(checkpoint or DEFAULT_CHECKPOINT)
+        self.predicts_without_outlet = True
         self.inputs = InputMap(ckpt.inputs, FLOW_SIGNAL, MEASURED_SIGNALS)
         self.name = name
         self.config = config or NeuralMPCConfig()

@@ -17,9 +17,10 @@ CONTROLLER_NAMES = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc")
 #: Initial weight covariance of the adaptive controllers. The paper's Pww(0) (5e-3 in 5.1,
 #: 2e-3 in 5.2) refers to its own signal scaling; on the workbench's (zero mean, unit
 #: variance) the closed loop then degrades badly. Measured on paper-5.2 with nmpc-oc
-#: (seed 0): Pww(0) = 2e-3 → outlet up to 358 °C; 1e-4 → IAE 43.2 °C·h, 330 °C; 1e-5 → 19.6;
-#: 1e-6 → 18.4 (pi-ff: 17.8). The controllers default to 1e-6 and keep the paper's μ and
-#: Pxx(0); ``--pww 5e-3`` restores the paper's number.
+#: (seed 0) on checkpoints/acurex-physics.pt: Pww(0) = 2e-3 → outlet up to 358 °C; 1e-4 →
+#: IAE 43.2 °C·h, 330 °C; 1e-5 → 19.6; 1e-6 → 18.4 (pi-ff: 17.8); on the default model
+#: (acurex-physics-warm.pt): 1e-5 → 18.7, 1e-6 → 17.1, 1e-7 → 16.9. The controllers default
+#: to 1e-6 and keep the paper's μ and Pxx(0); ``--pww 5e-3`` restores the paper's number.
 DEFAULT_P_WW0 = 1e-6
 
 

@@ -40,6 +40,9 @@ from workbench.plant import oil
 from workbench.plant.actuators import Pump, PumpConfig
 
 RESIDUALS = ("innovation", "energy_balance_c", "flow_l_s", "inlet_rate_c")
+#: Model of the innovation residual, whatever the controller's model. The shipped fault sets'
+#: residuals, and so the classifiers trained on them, come from it: another one needs the
+#: fault sets regenerated and the classifiers retrained.
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics.pt"
 MEASURED = ("irradiance_w_m2", "t_in_c", "t_amb_c")
 

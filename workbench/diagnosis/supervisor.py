@@ -9,7 +9,8 @@ Each sample, before the controller sees the readings:
    readings. An outlet reading that is missing, or has not changed by a single bit for
    ``stuck_samples`` samples (a live sensor always moves with its noise), is not used:
    the model runs on without it and the controller controls on the model's estimate
-   until the sensor is back;
+   until the sensor is back (a controller with its own model, ``predicts_without_outlet``,
+   as the neural MPC, is handed no reading and controls on its own estimate);
 3. **outlet sensor** — a one-sample change of the reading of over ``outlet_jump_min_c`` °C
    that also exceeds the model's predicted change and the reading's own previous change
    by as much (a step out of the trend, not a fast real rise), with an innovation beyond ``outlet_jump_sigma``
@@ -385,7 +386,13 @@ class Supervisor:
         if d.fault_class == "sensor:flow_l_s":
             corrected = replace(corrected, flow_l_s=self.generator.delivered_l_s)
         # the controller is told the full sun (see 7.)
-        action = self.controller.step(replace(corrected, irradiance_w_m2=observation.irradiance_w_m2), reference_c)
+        to_controller = replace(corrected, irradiance_w_m2=observation.irradiance_w_m2)
+        own_estimate = outlet_lost is not None and getattr(self.controller, "predicts_without_outlet", False)
+        if own_estimate:
+            # a controller with its own model of the outlet (the neural MPC) runs on without the
+            # lost reading: it controls on its own estimate rather than on the residual model's
+            to_controller = replace(to_controller, t_out_c=float("nan"))
+        action = self.controller.step(to_controller, reference_c)
         if d.fault_class == "actuator" and self._flow_class == "actuator" and not self._pump_stuck:
             # the pump delivers measured − modelled more than commanded: ask for that much less
             self.pump_error_l_s += c.actuator_gain * (res["flow_l_s"] - self.pump_error_l_s)
@@ -408,7 +415,7 @@ class Supervisor:
             "diag_class": float(CLASSES.index(d.fault_class)),
             "diag_bias_t_out_c": d.bias_t_out_c,
             "diag_bias_t_in_c": d.bias_t_in_c,
-            "diag_t_out_used_c": corrected.t_out_c,
+            "diag_t_out_used_c": action.info.get("y_filt_c", float("nan")) if own_estimate else corrected.t_out_c,
             "diag_t_in_used_c": corrected.t_in_c,
             "diag_pump_error_l_s": self.pump_error_l_s,
             "diag_focus": action.focus,

@@ -72,10 +72,12 @@ class NeuralMPC:
     name : str
     """
 
+    #: The supervisor may hand it a lost outlet reading as missing (see the class docstring).
+    predicts_without_outlet = True
+
     def __init__(self, checkpoint: Checkpoint | str | Path | None = None, config: NeuralMPCConfig | None = None,
                  name: str = "nmpc") -> None:
         ckpt = checkpoint if isinstance(checkpoint, Checkpoint) else load_checkpoint(checkpoint or DEFAULT_CHECKPOINT)
-        self.predicts_without_outlet = True
         self.inputs = InputMap(ckpt.inputs, FLOW_SIGNAL, MEASURED_SIGNALS)
         self.name = name
         self.config = config or NeuralMPCConfig()

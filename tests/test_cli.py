@@ -218,6 +218,16 @@ def test_faultset_classifier_commands(capsys, tmp_path):
 
     stored = load_classifier(rec)
     assert (stored.config.hidden, stored.config.lr_schedule, stored.info["lr_final"]) == (8, "cosine", 0.0)
+    ens = tmp_path / "ensemble.pt"
+    code, out, _ = run_cli(capsys, "train-classifier", "--data", str(fs), "--kind", "recurrent", "--epochs", "1",
+                           "--hidden", "4", "--members", "2", "--workers", "2", "--out", str(ens), "--json", "--no-progress")
+    assert code == 0 and load_classifier(ens).config.members == 2
+    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(ens), "--data", str(fs), "--json")
+    assert code == 0 and 0 <= json.loads(out)["macro_f1"] <= 1
+    for flag, value in (("--members", "0"), ("--workers", "0")):
+        code, _, err = run_cli(capsys, "train-classifier", "--data", str(fs), "--kind", "neural", flag, value,
+                               "--out", str(tmp_path / "bad.pt"))
+        assert code == 2 and flag.strip("-") in err and not (tmp_path / "bad.pt").exists()
     code, _, err = run_cli(capsys, "train-classifier", "--data", str(fs), "--kind", "neural", "--hidden", "0",
                            "--out", str(tmp_path / "bad.pt"))
     assert code == 2 and "hidden" in err and not (tmp_path / "bad.pt").exists()

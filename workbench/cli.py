@@ -401,14 +401,17 @@ def cmd_train_classifier(args: argparse.Namespace) -> int:
     from workbench.diagnosis.faultset import load_faultset
 
     config = ClassifierConfig(kind=args.kind, epochs=args.epochs, hidden=args.hidden, lr=args.lr,
-                              lr_schedule=args.lr_schedule, seed=args.seed)
+                              lr_schedule=args.lr_schedule, seed=args.seed, members=args.members)
+    if args.workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {args.workers}")
     sets = [load_faultset(d) for d in args.data]
     x, y = np.concatenate([fs.x for fs in sets]), np.concatenate([fs.y for fs in sets])
     # case numbers restart in every set: shift each set's past the previous ones
     offsets = np.cumsum([0] + [int(fs.table["case_id"].max()) + 1 for fs in sets[:-1]])
     case_ids = np.concatenate([fs.table["case_id"].to_numpy() + off for fs, off in zip(sets, offsets)])
     features, classes = sets[0].features, sets[0].classes
-    clf = train_classifier(x, y, features, classes, config, progress=not args.no_progress, case_ids=case_ids)
+    clf = train_classifier(x, y, features, classes, config, progress=not args.no_progress, case_ids=case_ids,
+                           workers=args.workers)
     clf.info["data"] = [{"path": str(d), "content_hash": fs.content_hash} for d, fs in zip(args.data, sets)]
     save_classifier(clf, args.out)
     report = {"out": str(args.out), "kind": args.kind, "samples": int(len(y)), "final_loss": clf.info["loss_history"][-1],
@@ -705,7 +708,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=3e-3, help="Adam learning rate (default 3e-3)")
     p.add_argument("--lr-schedule", choices=["constant", "cosine"], default="constant",
                    help="constant learning rate (default) or cosine annealing to 0 over the epochs")
-    p.add_argument("--seed", type=int, default=0, help="seed")
+    p.add_argument("--seed", type=int, default=0, help="seed (of the first member: member i has SEED + i)")
+    p.add_argument("--members", type=int, default=1,
+                   help="train an ensemble of this many models, their log-probabilities averaged (default 1)")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes for an ensemble's members (default 1)")
     p.add_argument("--out", type=Path, required=True, help="classifier file (.pt)")
     _output_options(p)
     p.set_defaults(func=cmd_train_classifier)

@@ -1,9 +1,10 @@
 """Benchmark: fault diagnosis (issue 6 item 8).
 
 1. Isolation classifiers (the shipped recurrent, neural and fuzzy ones, trained on fault sets
-   of seeds 2002 to 2006) on a held-out fault set of 240 cases generated here with another
-   seed (7), so other days, magnitudes and onsets: accuracy, macro-F1, detection delay,
-   false-alarm and missed-detection rates (target macro-F1 ≥ 0.95).
+   of seeds 2002 to 2006, 2010 and 2011) on a held-out fault set of 240 cases generated here
+   with another seed (7), so other days, magnitudes and onsets: accuracy, macro-F1, detection
+   delay, false-alarm and missed-detection rates (target macro-F1 ≥ 0.95); for an ensemble
+   also each member's macro-F1 alone.
 2. The supervisor (residuals + CUSUM + step isolation): detection delay of ±10 °C outlet
    and inlet sensor offsets (target ≤ 4 samples); alarms on fault-free cloudy and clear
    days (target ≤ 0.5 % on cloudy days); paper-5.3 with nmpc-oc, diagnosis off and on:
@@ -24,7 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from workbench.diagnosis.classifiers import load_classifier  # noqa: E402
+from workbench.diagnosis.classifiers import Ensemble, load_classifier  # noqa: E402
 from workbench.diagnosis.faultset import CLASSES, load_faultset, make_faultset  # noqa: E402
 from workbench.diagnosis.metrics import classification_metrics, detection_metrics  # noqa: E402
 from workbench.diagnosis.supervisor import CLASSES as SUP_CLASSES  # noqa: E402
@@ -42,10 +43,15 @@ def classifiers() -> dict:
     table, x, y = fs.table, fs.x, fs.y
     for kind in ("recurrent", "neural", "fuzzy"):
         clf = load_classifier(ROOT / "checkpoints" / f"classifier-{kind}.pt")
-        pred = clf.predict(x, case_ids=table["case_id"].to_numpy())
+        ids = table["case_id"].to_numpy()
+        pred = clf.predict(x, case_ids=ids)
         m = classification_metrics(y, pred, CLASSES)
         out[kind] = {"accuracy": m["accuracy"], "macro_f1": m["macro_f1"], **detection_metrics(table, y, pred),
                      "per_class_f1": {k: v["f1"] for k, v in m["per_class"].items()}}
+        if isinstance(clf.model, Ensemble):
+            out[kind]["member_macro_f1"] = [
+                classification_metrics(y, dataclasses.replace(clf, model=member).predict(x, case_ids=ids), CLASSES)["macro_f1"]
+                for member in clf.model.members]
     out["heldout_samples"] = int(len(y))
     return out
 

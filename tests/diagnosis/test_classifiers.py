@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from workbench.diagnosis.classifiers import (
-    Classifier, ClassifierConfig, load_classifier, save_classifier, train_classifier,
+    Classifier, ClassifierConfig, Ensemble, load_classifier, save_classifier, train_classifier,
 )
 from workbench.diagnosis.faultset import (
     CLASSES, FEATURES, RAW_COLUMNS, features, load_faultset, make_faultset, table_features,
@@ -129,6 +129,45 @@ def test_cosine_schedule_anneals_to_zero(small_sets, tmp_path):
         ClassifierConfig(lr=0.0)
 
 
+@pytest.mark.parametrize("kind", ["neural", "recurrent"])
+def test_ensemble_members_are_the_models_of_their_seeds(small_sets, tmp_path, kind):
+    """Two implementations agree: member i of an ensemble is the single model of seed
+    ``seed + i``, whether trained in this process or in worker processes; the ensemble's
+    scores are the mean of its members' log-probabilities."""
+    table, x, y = load(small_sets / "train")
+    ids = table["case_id"].to_numpy()
+    base = ClassifierConfig(kind=kind, hidden=8, epochs=2, cases_per_batch=4, seed=5)
+    ens = train_classifier(x, y, FEATURES, CLASSES, ClassifierConfig(**{**base.__dict__, "members": 2}), case_ids=ids)
+    assert isinstance(ens.model, Ensemble) and len(ens.model.members) == 2 and len(ens.info["member_final_loss"]) == 2
+    for i, member in enumerate(ens.model.members):
+        single = train_classifier(x, y, FEATURES, CLASSES, ClassifierConfig(**{**base.__dict__, "seed": 5 + i}),
+                                  case_ids=ids)
+        for key, value in single.model.state_dict().items():
+            assert torch.equal(member.state_dict()[key], value), key
+    pooled = train_classifier(x, y, FEATURES, CLASSES, ClassifierConfig(**{**base.__dict__, "members": 2}),
+                              case_ids=ids, workers=2)
+    for key, value in ens.model.state_dict().items():  # workers have one torch thread: rounding may differ
+        torch.testing.assert_close(pooled.model.state_dict()[key], value, rtol=1e-4, atol=1e-5)
+    rows = torch.tensor(x[:360], dtype=torch.float32)
+    xt = rows.unsqueeze(0) if kind == "recurrent" else rows
+    with torch.no_grad():
+        mean = torch.stack([torch.log_softmax(m(xt), -1) for m in ens.model.members]).mean(0)
+        torch.testing.assert_close(ens.model(xt), mean)
+    back = load_classifier(save_classifier(ens, tmp_path / "ens.pt"))
+    assert back.config.members == 2 and np.array_equal(back.predict(x, case_ids=ids), ens.predict(x, case_ids=ids))
+    with pytest.raises(ValueError, match="members"):
+        ClassifierConfig(members=0)
+    with pytest.raises(ValueError, match="workers"):
+        train_classifier(x, y, FEATURES, CLASSES, base, case_ids=ids, workers=0)
+
+
+def test_fuzzy_ensemble_rules_name_their_member(small_sets):
+    _, x, y = load(small_sets / "train")
+    clf = train_classifier(x, y, FEATURES, CLASSES, ClassifierConfig(kind="fuzzy", n_rules=3, epochs=1, members=2))
+    rules = clf.rules(top=2)
+    assert len(rules) == 6 and rules[0].startswith("member 1, rule 1: IF ") and rules[-1].startswith("member 2, rule 3: IF ")
+
+
 def test_bad_classifier_files(tmp_path):
     (tmp_path / "x.pt").write_bytes(b"junk")
     with pytest.raises(ValueError, match="not a readable classifier"):
@@ -186,3 +225,22 @@ def test_relative_features_read_the_share_of_heat_and_flow_missing():
     frame["flow_l_s"] = modelled_l_s - 1.0
     frame["res_flow_l_s"] = -1.0
     assert got["flow_rel_std32"].iloc[-1] < 1e-12 < features(frame)["flow_rel_std32"].iloc[-1]
+
+
+def test_present_sample_features_see_a_stuck_reading_and_a_burst_end_at_once():
+    """Closed form: a reading that repeats is ``unchanged`` from its first repeat (while
+    ``frozen`` waits for four), a missing one is not; ``d_s_abs`` is the size of this
+    sample's change alone, so a burst of noise that ends leaves it at the very next sample."""
+    n = 20
+    frame = pd.DataFrame({c: np.zeros(n) for c in RAW_COLUMNS})
+    frame["t_out_c"] = 200.0 + 0.1 * np.arange(n)
+    frame.loc[10:, "t_out_c"] = frame.loc[10, "t_out_c"]  # stuck from sample 10: repeats from 11
+    frame["t_in_c"] = 180.0 + 0.01 * np.arange(n)
+    frame.loc[4, "t_in_c"] = np.nan
+    frame["irradiance_w_m2"] = 800.0 + np.where(np.arange(n) % 2, 30.0, -30.0) * (np.arange(n) < 8)  # burst until 7
+    got = features(frame)
+    assert got["t_out_c_unchanged"].tolist() == [0.0] * 11 + [1.0] * 9
+    assert got["t_out_c_frozen"].tolist() == [0.0] * 14 + [1.0] * 6
+    assert got["t_in_c_unchanged"].tolist() == [0.0] * n  # missing (and next to missing) is not unchanged
+    assert got["d_irradiance_w_m2_abs"].tolist() == [0.0] + [60.0] * 7 + [30.0] + [0.0] * 11
+    assert got["d_irradiance_w_m2_absmax"].iloc[14] == 60.0  # the window (8 samples) still holds the burst

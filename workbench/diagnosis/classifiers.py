@@ -10,17 +10,24 @@
   a fixed window forgets (the step in a reading at a fault's onset, how a residual has grown
   since), which tells apart faults whose present residuals look alike. Causal: the class at
   sample k depends on samples ≤ k only; it needs each row's case (``case_ids``).
+* :class:`Ensemble` — ``members`` copies of one kind, trained alike from different seeds,
+  whose log-probabilities are averaged (a deep ensemble: Lakshminarayanan et al., "Simple
+  and scalable predictive uncertainty estimation using deep ensembles", NeurIPS 2017). The
+  members disagree most where a single model's decision depends on its seed, and there
+  the average is steadier than any of them.
 
 Features are standardised with the training set's mean and standard deviation, stored with
 the model. :func:`train_classifier` fits each with Adam on class-balanced cross-entropy, and
-the decision divides the balancing out again (:class:`Classifier`); checkpoints are one
-file, written atomically and validated on load.
+the decision divides the balancing out again (:class:`Classifier`); the members of an
+ensemble can be trained in parallel processes. Checkpoints are one file, written
+atomically and validated on load.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Sequence
 
@@ -31,6 +38,7 @@ from torch import Tensor, nn
 from tqdm import tqdm
 
 import workbench
+from workbench.experiments.pool import one_torch_thread
 from workbench.io.torchfile import load_payload, save_payload
 
 FORMAT = "workbench-classifier"
@@ -99,6 +107,23 @@ class RecurrentClassifier(nn.Module):
         return self.head(torch.cat([z, g], dim=-1))
 
 
+class Ensemble(nn.Module):
+    """Members of one kind; ``forward`` returns the mean of their log-softmax scores, (B, K) or
+    (B, T, K) as the members' (see module docstring)."""
+
+    def __init__(self, members: Sequence[nn.Module]) -> None:
+        super().__init__()
+        self.members = nn.ModuleList(members)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return torch.stack([torch.log_softmax(m(x), dim=-1) for m in self.members]).mean(0)
+
+
+def _is_recurrent(model: nn.Module) -> bool:
+    return isinstance(model, RecurrentClassifier) or (isinstance(model, Ensemble)
+                                                      and isinstance(model.members[0], RecurrentClassifier))
+
+
 KINDS = ("fuzzy", "neural", "recurrent")
 LR_SCHEDULES = ("constant", "cosine")
 
@@ -118,6 +143,9 @@ class ClassifierConfig:
         'cosine' anneals the learning rate from ``lr`` to 0 over the epochs (Loshchilov and
         Hutter, "SGDR", ICLR 2017, without restarts).
     seed : int
+        Seed of the (first) model; member i of an ensemble has ``seed + i``.
+    members : int
+        Models of the ensemble (:class:`Ensemble`); 1: a single model.
     """
 
     kind: str = "neural"
@@ -129,6 +157,7 @@ class ClassifierConfig:
     lr: float = 3e-3
     lr_schedule: str = "constant"
     seed: int = 0
+    members: int = 1
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -137,7 +166,7 @@ class ClassifierConfig:
             raise ValueError(f"ClassifierConfig.lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         if not self.lr > 0:
             raise ValueError(f"ClassifierConfig.lr must be > 0, got {self.lr!r}")
-        for name in ("n_rules", "hidden", "epochs", "batch_size", "cases_per_batch"):
+        for name in ("n_rules", "hidden", "epochs", "batch_size", "cases_per_batch", "members"):
             if getattr(self, name) < 1:
                 raise ValueError(f"ClassifierConfig.{name} must be >= 1, got {getattr(self, name)!r}")
 
@@ -178,7 +207,7 @@ class Classifier:
         others classify every row on its own and ignore it.
         """
         xt = (torch.as_tensor(np.asarray(x, dtype=np.float32)) - self.mean) / self.std
-        if not isinstance(self.model, RecurrentClassifier):
+        if not _is_recurrent(self.model):
             return self._decide(self.model(xt)).numpy()
         if case_ids is None:
             raise ValueError("the recurrent classifier needs case_ids: the case of each feature row")
@@ -193,12 +222,17 @@ class Classifier:
         return out
 
     def rules(self, top: int = 3) -> list[str]:
-        if not isinstance(self.model, FuzzyClassifier):
+        """The fuzzy classifier's rules in words (an ensemble's prefixed by their member)."""
+        if self.config.kind != "fuzzy":
             raise ValueError("only the fuzzy classifier has rules")
-        return self.model.rules(self.features, self.classes, self.mean, self.std, top)
+        if not isinstance(self.model, Ensemble):
+            return self.model.rules(self.features, self.classes, self.mean, self.std, top)
+        return [f"member {i + 1}, {line}" for i, m in enumerate(self.model.members)
+                for line in m.rules(self.features, self.classes, self.mean, self.std, top)]
 
 
 def _build(config: ClassifierConfig, n_features: int, n_classes: int, centres: Tensor | None = None) -> nn.Module:
+    """One model of ``config.kind`` (``config.members`` ignored)."""
     if config.kind == "fuzzy":
         return FuzzyClassifier(n_features, n_classes, config.n_rules, centres)
     if config.kind == "recurrent":
@@ -227,11 +261,13 @@ def _pad(seqs: Sequence[Tensor]) -> tuple[Tensor, Tensor]:
 
 def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], classes: Sequence[str],
                      config: ClassifierConfig | None = None, progress: bool = False,
-                     case_ids: np.ndarray | None = None) -> Classifier:
+                     case_ids: np.ndarray | None = None, workers: int = 1) -> Classifier:
     """Fit a classifier on feature rows ``x`` (N, D) and class indices ``y`` (N,).
 
     The recurrent kind also needs ``case_ids`` (N,): the case of each row, each case's rows
     in time order (padding at a case's end cannot reach its earlier samples: the GRU is causal).
+    An ensemble's members (``config.members``) are trained in up to ``workers`` processes
+    of one torch thread each; a member does not depend on where it was trained.
     """
     config = config or ClassifierConfig()
     x = np.array(x, dtype=np.float32)
@@ -242,37 +278,66 @@ def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], clas
         raise ValueError("features hold non-finite values")
     if config.kind == "recurrent" and case_ids is None:
         raise ValueError("the recurrent classifier needs case_ids: the case of each feature row")
-    torch.manual_seed(config.seed)
-    gen = torch.Generator().manual_seed(config.seed)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers!r}")
     mean = torch.as_tensor(x.mean(0))
     std = torch.as_tensor(np.where(x.std(0) > 1e-9, x.std(0), 1.0).astype(np.float32))
-    xt = (torch.as_tensor(x) - mean) / std
-    yt = torch.as_tensor(y.copy())
+    xs = ((torch.as_tensor(x) - mean) / std).numpy()
+    counts = torch.bincount(torch.as_tensor(y), minlength=len(classes)).float()
+    # square-root class balancing: rare faults count more without flooding "none" with alarms
+    weights = torch.where(counts > 0, (counts.sum() / (len(classes) * counts.clamp(min=1))).sqrt(), torch.zeros_like(counts))
+    groups = _case_rows(case_ids, len(x)) if config.kind == "recurrent" else None
+    jobs = [(replace(config, seed=config.seed + i), xs, y, groups, weights.numpy(), len(classes),
+             progress and config.members == 1) for i in range(config.members)]
+    t0 = time.perf_counter()
+    if workers > 1 and config.members > 1:
+        with ProcessPoolExecutor(max_workers=min(workers, config.members), initializer=one_torch_thread) as pool:
+            results = list(tqdm(pool.map(_train_member, *zip(*jobs)), total=len(jobs), desc=f"train {config.kind}",
+                                disable=not progress, leave=False))
+    else:
+        results = [_train_member(*job) for job in tqdm(jobs, desc=f"train {config.kind}",
+                                                       disable=not progress or config.members == 1, leave=False)]
+    models = []
+    for state, _, _ in results:
+        m = _build(config, x.shape[1], len(classes))
+        m.load_state_dict(state)
+        models.append(m)
+    histories = [h for _, h, _ in results]
+    info = {"loss_history": np.mean(histories, axis=0).tolist(), "wall_time_s": time.perf_counter() - t0,
+            "n_samples": int(len(x)), "lr_final": results[0][2]}
+    if config.members > 1:
+        info["member_final_loss"] = [h[-1] for h in histories]
+    model = models[0] if config.members == 1 else Ensemble(models)
+    return Classifier(model.eval(), config, list(features), list(classes), mean, std, info, weights)
+
+
+def _train_member(config: ClassifierConfig, xs: np.ndarray, y: np.ndarray, groups: list[np.ndarray] | None,
+                  weights: np.ndarray, n_classes: int, progress: bool) -> tuple[dict, list[float], float]:
+    """One model on standardised rows ``xs``, seeded by ``config.seed``: its state, loss per
+    epoch and final learning rate."""
+    torch.manual_seed(config.seed)
+    gen = torch.Generator().manual_seed(config.seed)
+    xt = torch.as_tensor(xs)
+    yt = torch.as_tensor(y)
     centres = None
     if config.kind == "fuzzy":  # rules start on training samples, drawn per class
         idx = []
-        present = [k for k in range(len(classes)) if (y == k).any()]
+        present = [k for k in range(n_classes) if (y == k).any()]
         for r in range(config.n_rules):
             k = present[r % len(present)]
             pool = np.flatnonzero(y == k)
             idx.append(int(pool[torch.randint(len(pool), (1,), generator=gen)]))
         centres = xt[idx]
-    model = _build(config, x.shape[1], len(classes), centres)
-    counts = torch.bincount(yt, minlength=len(classes)).float()
-    # square-root class balancing: rare faults count more without flooding "none" with alarms
-    weights = torch.where(counts > 0, (counts.sum() / (len(classes) * counts.clamp(min=1))).sqrt(), torch.zeros_like(counts))
+    model = _build(config, xt.shape[1], n_classes, centres)
+    w = torch.as_tensor(weights)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     schedule = (torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=config.epochs) if config.lr_schedule == "cosine"
                 else None)
-    t0 = time.perf_counter()
     if config.kind == "recurrent":
-        history = _fit_sequences(model, opt, xt, yt, _case_rows(case_ids, len(xt)), weights, config, gen, progress,
-                                 schedule)
+        history = _fit_sequences(model, opt, xt, yt, groups, w, config, gen, progress, schedule)
     else:
-        history = _fit_rows(model, opt, xt, yt, weights, config, gen, progress, schedule)
-    info = {"loss_history": history, "wall_time_s": time.perf_counter() - t0, "n_samples": int(len(x)),
-            "lr_final": float(opt.param_groups[0]["lr"])}
-    return Classifier(model.eval(), config, list(features), list(classes), mean, std, info, weights)
+        history = _fit_rows(model, opt, xt, yt, w, config, gen, progress, schedule)
+    return model.state_dict(), history, float(opt.param_groups[0]["lr"])
 
 
 def _fit_rows(model: nn.Module, opt: torch.optim.Optimizer, xt: Tensor, yt: Tensor, weights: Tensor,
@@ -343,7 +408,8 @@ def load_classifier(path: str | Path) -> Classifier:
     payload = load_payload(path, FORMAT, "classifier")
     try:
         config = ClassifierConfig(**payload["config"])
-        model = _build(config, len(payload["features"]), len(payload["classes"]))
+        models = [_build(config, len(payload["features"]), len(payload["classes"])) for _ in range(config.members)]
+        model = models[0] if config.members == 1 else Ensemble(models)
         model.load_state_dict(payload["state_dict"])
         weights = payload.get("class_weights")
         if weights is not None and tuple(weights.shape) != (len(payload["classes"]),):
@@ -354,5 +420,5 @@ def load_classifier(path: str | Path) -> Classifier:
                       payload["mean"], payload["std"], dict(payload.get("info", {})), weights)
 
 
-__all__ = ["FuzzyClassifier", "NeuralClassifier", "RecurrentClassifier", "ClassifierConfig", "Classifier", "train_classifier",
+__all__ = ["FuzzyClassifier", "NeuralClassifier", "RecurrentClassifier", "Ensemble", "ClassifierConfig", "Classifier", "train_classifier",
            "save_classifier", "load_classifier"]

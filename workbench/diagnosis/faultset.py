@@ -62,6 +62,8 @@ FEATURES = (
     + [f"{r}_trend" for r in CLASSIFIER_RESIDUALS]
     + [f"d_{s}_absmax" for s in READINGS]
     + [f"d_{s}_std{LONG_WINDOW}" for s in READINGS]
+    + [f"d_{s}_abs" for s in READINGS]
+    + [f"{s}_unchanged" for s in READINGS]
     + [f"{s}_missing" for s in READINGS]
     + [f"{s}_frozen" for s in READINGS]
     + [f"field_model_rel_mean{WINDOW}", f"field_model_rel_mean{LONG_WINDOW}"]
@@ -80,7 +82,9 @@ def features(frame: pd.DataFrame) -> pd.DataFrame:
     :data:`LONG_WINDOW`, and ``r_trend``, the mean of the last :data:`WINDOW` samples minus
     that of the :data:`WINDOW` before. Per reading s: the largest one-sample change
     ``d_s_absmax``, its spread ``d_s_std32`` (noise), and whether it was ``missing`` or
-    ``frozen`` (unchanged for 4 samples). And the field-model residual relative to the
+    ``frozen`` (unchanged for 4 samples); and, of the present sample alone, the size of the
+    change ``d_s_abs`` and whether the reading is ``unchanged`` (a noise burst's end and a
+    stuck reading's start show at once, not when a window has passed). And the field-model residual relative to the
     measured temperature rise (at least 10 °C), ``field_model_rel`` [-], the share of the
     heat missing, averaged over both windows: an optical loss by a factor f shows as about
     −(1 − f) and n loops of ten disconnected as about −n/10, whatever the operating point.
@@ -106,6 +110,8 @@ def features(frame: pd.DataFrame) -> pd.DataFrame:
         out[f"d_{s}_std{lw}"] = d.clip(-100, 100).rolling(lw, min_periods=2).std().fillna(0.0)
         out[f"{s}_missing"] = v.isna().astype(float).rolling(w, min_periods=1).max()
         out[f"{s}_frozen"] = (d == 0).astype(float).rolling(4, min_periods=4).min().fillna(0.0)
+        out[f"d_{s}_abs"] = dc
+        out[f"{s}_unchanged"] = (v.diff() == 0).astype(float)  # both readings there, and equal
     rise_c = (frame["t_out_c"] - frame["t_in_c"]).ffill().fillna(10.0).clip(lower=10.0)
     rel = (frame["res_field_model_c"].fillna(0.0) / rise_c).clip(-1.0, 1.0)
     out[f"field_model_rel_mean{w}"] = rel.rolling(w, min_periods=1).mean()

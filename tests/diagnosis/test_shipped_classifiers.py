@@ -1,0 +1,32 @@
+"""The shipped isolation classifiers fit the present features and classes, and they
+classify datasets/faultset-sim, one of the sets they were trained on (checkpoints/README.md),
+as a trained classifier does: a change of the features that leaves them stale fails here."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from workbench.diagnosis.classifiers import load_classifier
+from workbench.diagnosis.faultset import CLASSES, FEATURES, load_faultset
+from workbench.diagnosis.metrics import classification_metrics
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def faultset():
+    return load_faultset(ROOT / "datasets" / "faultset-sim")
+
+
+@pytest.mark.parametrize("kind", ["fuzzy", "neural", "recurrent"])
+def test_shipped_classifier_matches_the_features_and_its_training_set(faultset, kind):
+    clf = load_classifier(ROOT / "checkpoints" / f"classifier-{kind}.pt")
+    assert clf.features == list(FEATURES) and clf.classes == list(CLASSES)
+    manifest = json.loads((ROOT / "datasets" / "faultset-sim" / "manifest.json").read_text())
+    assert manifest["content_hash"] in [d["content_hash"] for d in clf.info["data"]]
+    pred = clf.predict(faultset.x, case_ids=faultset.table["case_id"].to_numpy())
+    # a uniform guess scores about 1/12; a stale checkpoint (features shifted) scores far below these
+    assert classification_metrics(faultset.y, pred, CLASSES)["macro_f1"] > 0.75

@@ -267,8 +267,8 @@ def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], clas
     The recurrent kind also needs ``case_ids`` (N,): the case of each row, each case's rows
     in time order (padding at a case's end cannot reach its earlier samples: the GRU is causal).
     An ensemble's members (``config.members``) are trained in up to ``workers`` processes
-    of one torch thread each; a member does not depend on where it was trained.
-    """
+    of one torch thread each; member i is the model of seed ``config.seed + i`` wherever it
+    is trained (up to the rounding of another thread count)."""
     config = config or ClassifierConfig()
     x = np.array(x, dtype=np.float32)
     y = np.array(y, dtype=np.int64)

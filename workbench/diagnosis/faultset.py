@@ -84,10 +84,14 @@ def features(frame: pd.DataFrame) -> pd.DataFrame:
     ``d_s_absmax``, its spread ``d_s_std32`` (noise), and whether it was ``missing`` or
     ``frozen`` (unchanged for 4 samples); and, of the present sample alone, the size of the
     change ``d_s_abs`` and whether the reading is ``unchanged`` (a noise burst's end and a
-    stuck reading's start show at once, not when a window has passed). And the field-model residual relative to the
-    measured temperature rise (at least 10 °C), ``field_model_rel`` [-], the share of the
-    heat missing, averaged over both windows: an optical loss by a factor f shows as about
-    −(1 − f) and n loops of ten disconnected as about −n/10, whatever the operating point.
+    stuck reading's start show at once, not when a window has passed). And the field-model
+    residual relative to the measured temperature rise (at least 10 °C), ``field_model_rel``
+    [-], the share of the heat missing, averaged over both windows: an optical loss by a
+    factor f shows as about −(1 − f) and n loops of ten disconnected as about −n/10,
+    whatever the operating point (less in both: the rise measured is the faulty one, and a
+    disconnected loop's heat losses go too; on the benchmark's held-out cases, after 32
+    samples, −0.05 to −0.08 for one loop, −0.14 to −0.17 for two, −0.13 to −0.69 for
+    factors 0.85 to 0.61).
     And the flow residual relative to the pump model's flow (at least 1 l/s), ``flow_rel``
     [-], its mean over :data:`WINDOW` and spread over :data:`LONG_WINDOW`: a pump gain loss
     is a constant share however the flow moves, a pump bias is not.

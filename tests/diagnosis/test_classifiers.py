@@ -1,5 +1,7 @@
 """Fault sets and isolation classifiers."""
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -137,14 +139,14 @@ def test_ensemble_members_are_the_models_of_their_seeds(small_sets, tmp_path, ki
     table, x, y = load(small_sets / "train")
     ids = table["case_id"].to_numpy()
     base = ClassifierConfig(kind=kind, hidden=8, epochs=2, cases_per_batch=4, seed=5)
-    ens = train_classifier(x, y, FEATURES, CLASSES, ClassifierConfig(**{**base.__dict__, "members": 2}), case_ids=ids)
+    ens = train_classifier(x, y, FEATURES, CLASSES, replace(base, members=2), case_ids=ids)
     assert isinstance(ens.model, Ensemble) and len(ens.model.members) == 2 and len(ens.info["member_final_loss"]) == 2
     for i, member in enumerate(ens.model.members):
-        single = train_classifier(x, y, FEATURES, CLASSES, ClassifierConfig(**{**base.__dict__, "seed": 5 + i}),
+        single = train_classifier(x, y, FEATURES, CLASSES, replace(base, seed=5 + i),
                                   case_ids=ids)
         for key, value in single.model.state_dict().items():
             assert torch.equal(member.state_dict()[key], value), key
-    pooled = train_classifier(x, y, FEATURES, CLASSES, ClassifierConfig(**{**base.__dict__, "members": 2}),
+    pooled = train_classifier(x, y, FEATURES, CLASSES, replace(base, members=2),
                               case_ids=ids, workers=2)
     for key, value in ens.model.state_dict().items():  # workers have one torch thread: rounding may differ
         torch.testing.assert_close(pooled.model.state_dict()[key], value, rtol=1e-4, atol=1e-5)

@@ -237,5 +237,9 @@ def test_faultset_classifier_commands(capsys, tmp_path):
     code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png), "--json")
     report = json.loads(out)
     assert code == 0 and png.exists() and 0 <= report["accuracy"] <= 1 and "macro_f1" in report
+    lo, hi = report["macro_f1_ci95"]
+    assert 0 <= lo <= hi <= 1
+    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png))
+    assert code == 0 and "macro_f1_ci95 (cases resampled)" in out
     code, _, err = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(tmp_path / "nothing"))
     assert code == 2 and "no fault set" in err

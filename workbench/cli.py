@@ -430,7 +430,7 @@ def cmd_train_classifier(args: argparse.Namespace) -> int:
 def cmd_eval_classifier(args: argparse.Namespace) -> int:
     from workbench.diagnosis.classifiers import load_classifier
     from workbench.diagnosis.faultset import load_faultset
-    from workbench.diagnosis.metrics import classification_metrics, detection_metrics
+    from workbench.diagnosis.metrics import classification_metrics, detection_metrics, macro_f1_interval
     from workbench.io.plots import plot_confusion
 
     clf = load_classifier(args.checkpoint)
@@ -440,6 +440,7 @@ def cmd_eval_classifier(args: argparse.Namespace) -> int:
         raise ValueError(f"{args.checkpoint}: trained on other features or classes than {args.data}")
     pred = clf.predict(x, case_ids=table["case_id"].to_numpy())
     report = {"checkpoint": str(args.checkpoint), "data": str(args.data), **classification_metrics(y, pred, classes),
+              "macro_f1_ci95": list(macro_f1_interval(table["case_id"].to_numpy(), y, pred, len(classes))),
               **detection_metrics(table, y, pred)}
     png = Path(args.out) if args.out else Path(args.data) / f"confusion-{Path(args.checkpoint).stem}.png"
     plot_confusion(report["confusion_matrix"], classes, png, f"{Path(args.checkpoint).name} on {args.data}")
@@ -447,8 +448,10 @@ def cmd_eval_classifier(args: argparse.Namespace) -> int:
     if args.json:
         _print_json(report)
     else:
-        _print_table({k: report[k] for k in ("accuracy", "macro_f1", "detection_delay_mean_samples",
-                                             "detection_delay_max_samples", "false_alarm_rate", "missed_detection_rate")})
+        lo, hi = report["macro_f1_ci95"]
+        _print_table({**{k: report[k] for k in ("accuracy", "macro_f1")}, "macro_f1_ci95 (cases resampled)": f"{lo:.3f} to {hi:.3f}",
+                      **{k: report[k] for k in ("detection_delay_mean_samples", "detection_delay_max_samples",
+                                                "false_alarm_rate", "missed_detection_rate")}})
         print(f"  confusion matrix: {png}")
     return 0
 
@@ -717,8 +720,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_train_classifier)
 
     p = sub.add_parser("eval-classifier", help="evaluate a classifier on a fault set",
-                       description="Accuracy, macro-F1, per-class precision and recall, confusion matrix (also PNG), "
-                       "detection delay, false-alarm and missed-detection rates.")
+                       description="Accuracy, macro-F1 with its 95% interval over resampled cases, per-class "
+                       "precision and recall, confusion matrix (also PNG), detection delay, false-alarm and "
+                       "missed-detection rates.")
     p.add_argument("--checkpoint", type=Path, required=True, help="classifier file")
     p.add_argument("--data", type=Path, required=True, help="fault-set directory")
     p.add_argument("--out", type=Path, help="confusion-matrix PNG (default DATA/confusion-NAME.png)")

@@ -3,8 +3,8 @@
 1. Isolation classifiers (the shipped recurrent, neural and fuzzy ones, trained on fault sets
    of seeds 2002 to 2006, 2010 and 2011) on a held-out fault set of 240 cases generated here
    with another seed (7), so other days, magnitudes and onsets: accuracy, macro-F1, detection
-   delay, false-alarm and missed-detection rates (target macro-F1 ≥ 0.95); for an ensemble
-   also each member's macro-F1 alone.
+   delay, false-alarm and missed-detection rates (target macro-F1 ≥ 0.95), the macro-F1's
+   95 % interval over resampled cases; for an ensemble also each member's macro-F1 alone.
 2. The supervisor (residuals + CUSUM + step isolation): detection delay of ±10 °C outlet
    and inlet sensor offsets (target ≤ 4 samples); alarms on fault-free cloudy and clear
    days (target ≤ 0.5 % on cloudy days); paper-5.3 with nmpc-oc, diagnosis off and on:
@@ -27,7 +27,7 @@ sys.path.insert(0, str(ROOT))
 
 from workbench.diagnosis.classifiers import Ensemble, load_classifier  # noqa: E402
 from workbench.diagnosis.faultset import CLASSES, load_faultset, make_faultset  # noqa: E402
-from workbench.diagnosis.metrics import classification_metrics, detection_metrics  # noqa: E402
+from workbench.diagnosis.metrics import classification_metrics, detection_metrics, macro_f1_interval  # noqa: E402
 from workbench.diagnosis.supervisor import CLASSES as SUP_CLASSES  # noqa: E402
 from workbench.experiments.runner import run_scenario  # noqa: E402
 from workbench.experiments.scenarios import SCENARIOS  # noqa: E402
@@ -46,7 +46,8 @@ def classifiers() -> dict:
         ids = table["case_id"].to_numpy()
         pred = clf.predict(x, case_ids=ids)
         m = classification_metrics(y, pred, CLASSES)
-        out[kind] = {"accuracy": m["accuracy"], "macro_f1": m["macro_f1"], **detection_metrics(table, y, pred),
+        out[kind] = {"accuracy": m["accuracy"], "macro_f1": m["macro_f1"],
+                     "macro_f1_ci95": list(macro_f1_interval(ids, y, pred, len(CLASSES))), **detection_metrics(table, y, pred),
                      "per_class_f1": {k: v["f1"] for k, v in m["per_class"].items()}}
         if isinstance(clf.model, Ensemble):
             out[kind]["member_macro_f1"] = [

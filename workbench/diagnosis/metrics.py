@@ -3,7 +3,10 @@
 Per sample: accuracy, per-class precision and recall, macro-F1 (over the classes present in
 the labels), confusion matrix. Per case: detection delay (samples from fault onset to the
 first sample classified as any fault), missed-detection rate (faulty cases never detected
-while the fault is active); false-alarm rate on the fault-free samples.
+while the fault is active); false-alarm rate on the fault-free samples. And a confidence
+interval of the macro-F1 from resampling whole cases (:func:`macro_f1_interval`): a
+case's samples are not independent, so the spread between sets of cases is what tells
+whether two classifiers differ.
 """
 
 from __future__ import annotations
@@ -12,6 +15,49 @@ from typing import Sequence
 
 import numpy as np
 import pandas as pd
+
+
+def _macro_f1(cm: np.ndarray) -> np.ndarray:
+    """Macro-F1 of confusion matrices (..., K, K) (true class by row), over the classes with
+    support; a class never predicted has F1 0."""
+    tp = np.diagonal(cm, axis1=-2, axis2=-1).astype(float)
+    support, predicted = cm.sum(-1), cm.sum(-2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        f1 = np.where(support + predicted > 0, 2 * tp / (support + predicted), 0.0)
+    present = support > 0
+    return (f1 * present).sum(-1) / present.sum(-1)
+
+
+def macro_f1_interval(case_ids: np.ndarray, y_true: np.ndarray, y_pred: np.ndarray, n_classes: int,
+                      level: float = 0.95, n_resamples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap interval of the macro-F1 over cases (Efron and Tibshirani, *An
+    Introduction to the Bootstrap*, 1993, §13.3): the cases are drawn with replacement, all
+    samples of a drawn case together, ``n_resamples`` times; returns the (1 − level)/2 and
+    (1 + level)/2 quantiles.
+
+    Raises
+    ------
+    ValueError
+        Arrays of different lengths, ``level`` outside (0, 1) or ``n_resamples`` < 1.
+    """
+    case_ids, y_true, y_pred = (np.asarray(a) for a in (case_ids, y_true, y_pred))
+    if not (len(case_ids) == len(y_true) == len(y_pred)):
+        raise ValueError(f"macro_f1_interval: case_ids, y_true and y_pred differ in length "
+                         f"({len(case_ids)}, {len(y_true)}, {len(y_pred)})")
+    if not 0 < level < 1:
+        raise ValueError(f"macro_f1_interval: level must be in (0, 1), got {level!r}")
+    if n_resamples < 1:
+        raise ValueError(f"macro_f1_interval: n_resamples must be >= 1, got {n_resamples!r}")
+    _, case = np.unique(case_ids, return_inverse=True)
+    n_cases = int(case.max()) + 1
+    # one confusion matrix per case, flattened: (cases, K·K)
+    per_case = np.zeros((n_cases, n_classes * n_classes))
+    np.add.at(per_case, (case, y_true * n_classes + y_pred), 1)
+    rng = np.random.default_rng(seed)
+    counts = rng.multinomial(n_cases, np.full(n_cases, 1.0 / n_cases), size=n_resamples)  # (resamples, cases)
+    scores = _macro_f1((counts @ per_case).reshape(n_resamples, n_classes, n_classes))
+    lo, hi = np.quantile(scores, [(1 - level) / 2, (1 + level) / 2])
+    return float(lo), float(hi)
 
 
 def classification_metrics(y_true: np.ndarray, y_pred: np.ndarray, classes: Sequence[str]) -> dict:

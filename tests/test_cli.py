@@ -241,5 +241,22 @@ def test_faultset_classifier_commands(capsys, tmp_path):
     assert 0 <= lo <= hi <= 1
     code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png))
     assert code == 0 and "macro_f1_ci95 (cases resampled)" in out
+    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png),
+                           "--baseline", str(rec), "--json")
+    base = json.loads(out)["baseline"]
+    lo, hi = base["macro_f1_difference_ci95"]
+    assert code == 0 and base["macro_f1_difference"] == pytest.approx(report["macro_f1"] - base["macro_f1"])
+    assert lo <= hi
+    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png),
+                           "--baseline", str(clf))
+    assert code == 0 and "difference +0.0000 (95 % interval +0.0000 to +0.0000" in out
+    from workbench.diagnosis.classifiers import save_classifier
+
+    alien = load_classifier(clf)
+    alien.features[0] = "no_such_feature"
+    save_classifier(alien, tmp_path / "alien.pt")
+    code, _, err = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png),
+                           "--baseline", str(tmp_path / "alien.pt"))
+    assert code == 2 and "no_such_feature" in err
     code, _, err = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(tmp_path / "nothing"))
     assert code == 2 and "no fault set" in err

@@ -428,20 +428,37 @@ def cmd_train_classifier(args: argparse.Namespace) -> int:
 
 
 def cmd_eval_classifier(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from workbench.diagnosis.classifiers import load_classifier
     from workbench.diagnosis.faultset import load_faultset
     from workbench.diagnosis.metrics import classification_metrics, detection_metrics, macro_f1_interval
     from workbench.io.plots import plot_confusion
 
-    clf = load_classifier(args.checkpoint)
     fs = load_faultset(args.data)
-    table, x, y, features, classes = fs.table, fs.x, fs.y, fs.features, fs.classes
-    if features != clf.features or classes != clf.classes:
-        raise ValueError(f"{args.checkpoint}: trained on other features or classes than {args.data}")
-    pred = clf.predict(x, case_ids=table["case_id"].to_numpy())
+    table, y, classes = fs.table, fs.y, fs.classes
+    case_ids = table["case_id"].to_numpy()
+
+    def predictions(path: Path) -> np.ndarray:
+        clf = load_classifier(path)
+        unknown = [f for f in clf.features if f not in fs.features]
+        if unknown:
+            raise ValueError(f"{path}: reads features {unknown}, which {args.data} does not have")
+        if clf.classes != classes:
+            raise ValueError(f"{path}: classes {clf.classes}, but {args.data} has {classes}")
+        # a classifier of fewer features (an older one) reads its own columns
+        return clf.predict(fs.x[:, [fs.features.index(f) for f in clf.features]], case_ids=case_ids)
+
+    pred = predictions(args.checkpoint)
     report = {"checkpoint": str(args.checkpoint), "data": str(args.data), **classification_metrics(y, pred, classes),
-              "macro_f1_ci95": list(macro_f1_interval(table["case_id"].to_numpy(), y, pred, len(classes))),
+              "macro_f1_ci95": list(macro_f1_interval(case_ids, y, pred, len(classes))),
               **detection_metrics(table, y, pred)}
+    if args.baseline:
+        base = predictions(args.baseline)
+        report["baseline"] = {"checkpoint": str(args.baseline), "macro_f1": classification_metrics(y, base, classes)["macro_f1"],
+                              "macro_f1_difference_ci95": list(macro_f1_interval(case_ids, y, pred, len(classes),
+                                                                                 y_pred_baseline=base))}
+        report["baseline"]["macro_f1_difference"] = report["macro_f1"] - report["baseline"]["macro_f1"]
     png = Path(args.out) if args.out else Path(args.data) / f"confusion-{Path(args.checkpoint).stem}.png"
     plot_confusion(report["confusion_matrix"], classes, png, f"{Path(args.checkpoint).name} on {args.data}")
     report["confusion_png"] = str(png)
@@ -452,6 +469,11 @@ def cmd_eval_classifier(args: argparse.Namespace) -> int:
         _print_table({**{k: report[k] for k in ("accuracy", "macro_f1")}, "macro_f1_ci95 (cases resampled)": f"{lo:.3f} to {hi:.3f}",
                       **{k: report[k] for k in ("detection_delay_mean_samples", "detection_delay_max_samples",
                                                 "false_alarm_rate", "missed_detection_rate")}})
+        if args.baseline:
+            b = report["baseline"]
+            lo, hi = b["macro_f1_difference_ci95"]
+            print(f"  against {args.baseline}: macro_f1 {b['macro_f1']:.4g}, difference {b['macro_f1_difference']:+.4f} "
+                  f"(95 % interval {lo:+.4f} to {hi:+.4f}, cases resampled)")
         print(f"  confusion matrix: {png}")
     return 0
 
@@ -722,10 +744,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("eval-classifier", help="evaluate a classifier on a fault set",
                        description="Accuracy, macro-F1 with its 95% interval over resampled cases, per-class "
                        "precision and recall, confusion matrix (also PNG), detection delay, false-alarm and "
-                       "missed-detection rates.")
+                       "missed-detection rates; with --baseline, the difference to another classifier.")
     p.add_argument("--checkpoint", type=Path, required=True, help="classifier file")
     p.add_argument("--data", type=Path, required=True, help="fault-set directory")
     p.add_argument("--out", type=Path, help="confusion-matrix PNG (default DATA/confusion-NAME.png)")
+    p.add_argument("--baseline", type=Path,
+                   help="another classifier file: also report the macro-F1 difference and its 95%% interval "
+                   "(paired, the same cases resampled for both)")
     _output_options(p, progress=False)
     p.set_defaults(func=cmd_eval_classifier)
 

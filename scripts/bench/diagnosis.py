@@ -1,8 +1,8 @@
 """Benchmark: fault diagnosis (issue 6 item 8).
 
 1. Isolation classifiers (the shipped recurrent, neural and fuzzy ones, trained on fault sets
-   of seeds 2002 to 2006, 2010 and 2011) on a held-out fault set of 240 cases generated here
-   with another seed (7), so other days, magnitudes and onsets: accuracy, macro-F1, detection
+   of seeds 2002 to 2006, 2010 and 2011) on a held-out fault set of :data:`HELDOUT_CASES`
+   cases generated here with another seed (7), so other days, magnitudes and onsets: accuracy, macro-F1, detection
    delay, false-alarm and missed-detection rates (target macro-F1 ≥ 0.95), the macro-F1's
    95 % interval over resampled cases; for an ensemble also each member's macro-F1 alone.
 2. The supervisor (residuals + CUSUM + step isolation): detection delay of ±10 °C outlet
@@ -35,10 +35,16 @@ from workbench.faults.library import SensorOffset  # noqa: E402
 from workbench.faults.schedule import clock_s  # noqa: E402
 
 
+#: Cases of the held-out set. A set's first n cases do not depend on how many follow, so
+#: these extend the 240 cases of seed 7 the benchmark held out before 2026-12-13; three
+#: times as many make the macro-F1's interval about 1/sqrt(3) as wide (±0.02 on 240).
+HELDOUT_CASES = 720
+
+
 def classifiers() -> dict:
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        make_faultset(240, seed=7, out_dir=Path(tmp) / "heldout", workers=2)
+        make_faultset(HELDOUT_CASES, seed=7, out_dir=Path(tmp) / "heldout", workers=2)
         fs = load_faultset(Path(tmp) / "heldout")
     table, x, y = fs.table, fs.x, fs.y
     for kind in ("recurrent", "neural", "fuzzy"):

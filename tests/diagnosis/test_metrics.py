@@ -54,3 +54,27 @@ def test_interval_is_reproducible_and_rejects_bad_input():
         macro_f1_interval(ids, y, p, len(CLASSES), level=1.0)
     with pytest.raises(ValueError, match="n_resamples"):
         macro_f1_interval(ids, y, p, len(CLASSES), n_resamples=0)
+    with pytest.raises(ValueError, match="y_pred holds classes outside 0..3"):
+        macro_f1_interval(ids, y, p + 1, len(CLASSES))
+    with pytest.raises(ValueError, match="no samples"):
+        macro_f1_interval(ids[:0], y[:0], p[:0], len(CLASSES))
+
+
+def test_paired_difference_of_a_classifier_with_itself_is_zero():
+    ids, y, p = _cases(30, seed=6)
+    assert macro_f1_interval(ids, y, p, len(CLASSES), y_pred_baseline=p) == (0.0, 0.0)
+
+
+def test_paired_difference_sees_a_small_uniform_gain_the_two_intervals_do_not():
+    # the baseline errs on a further 3 % of the samples of every case
+    ids, y, p = _cases(100, seed=7)
+    rng = np.random.default_rng(8)
+    worse = np.where(rng.random(len(y)) < 0.03, (y + 1) % len(CLASSES), p)
+    gain = classification_metrics(y, p, CLASSES)["macro_f1"] - classification_metrics(y, worse, CLASSES)["macro_f1"]
+    lo, hi = macro_f1_interval(ids, y, p, len(CLASSES), y_pred_baseline=worse)
+    assert 0 < lo < gain < hi
+    # alone, the two classifiers' intervals overlap
+    a, b = macro_f1_interval(ids, y, p, len(CLASSES)), macro_f1_interval(ids, y, worse, len(CLASSES))
+    assert a[0] < b[1]
+    with pytest.raises(ValueError, match="differ in length"):
+        macro_f1_interval(ids, y, p, len(CLASSES), y_pred_baseline=worse[:-1])

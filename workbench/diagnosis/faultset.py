@@ -68,6 +68,7 @@ FEATURES = (
     + [f"{s}_frozen" for s in READINGS]
     + [f"field_model_rel_mean{WINDOW}", f"field_model_rel_mean{LONG_WINDOW}"]
     + [f"flow_rel_mean{WINDOW}", f"flow_rel_std{LONG_WINDOW}"]
+    + [f"{s}_level" for s in READINGS] + ["rise_c"]
 )
 #: Per-sample columns of a fault set besides case_id, time_s, label and fault_kind.
 RAW_COLUMNS = tuple(f"res_{r}" for r in CLASSIFIER_RESIDUALS) + READINGS
@@ -95,6 +96,11 @@ def features(frame: pd.DataFrame) -> pd.DataFrame:
     And the flow residual relative to the pump model's flow (at least 1 l/s), ``flow_rel``
     [-], its mean over :data:`WINDOW` and spread over :data:`LONG_WINDOW`: a pump gain loss
     is a constant share however the flow moves, a pump bias is not.
+    Last, the operating point: each reading's last valid value ``s_level`` (0 before the
+    first; clipped to ±2000) and the temperature rise ``rise_c`` = outlet − inlet level [°C].
+    A residual means different faults at different points: a disconnected loop also saves
+    its heat losses, which weigh more at a high outlet temperature, and an irradiance offset
+    is a larger share of the heat at low sun.
     """
     out = {}
     w, lw = WINDOW, LONG_WINDOW
@@ -124,6 +130,9 @@ def features(frame: pd.DataFrame) -> pd.DataFrame:
     flow_rel = (frame["res_flow_l_s"].fillna(0.0) / modelled_l_s).clip(-1.0, 1.0)
     out[f"flow_rel_mean{w}"] = flow_rel.rolling(w, min_periods=1).mean()
     out[f"flow_rel_std{lw}"] = flow_rel.rolling(lw, min_periods=2).std().fillna(0.0)
+    for s in READINGS:
+        out[f"{s}_level"] = frame[s].ffill().fillna(0.0).clip(-2000.0, 2000.0)
+    out["rise_c"] = out["t_out_c_level"] - out["t_in_c_level"]
     return pd.DataFrame(out)[list(FEATURES)]
 
 

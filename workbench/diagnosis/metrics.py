@@ -29,33 +29,53 @@ def _macro_f1(cm: np.ndarray) -> np.ndarray:
 
 
 def macro_f1_interval(case_ids: np.ndarray, y_true: np.ndarray, y_pred: np.ndarray, n_classes: int,
-                      level: float = 0.95, n_resamples: int = 2000, seed: int = 0) -> tuple[float, float]:
+                      level: float = 0.95, n_resamples: int = 2000, seed: int = 0,
+                      y_pred_baseline: np.ndarray | None = None) -> tuple[float, float]:
     """Percentile bootstrap interval of the macro-F1 over cases (Efron and Tibshirani, *An
     Introduction to the Bootstrap*, 1993, §13.3): the cases are drawn with replacement, all
     samples of a drawn case together, ``n_resamples`` times; returns the (1 − level)/2 and
     (1 + level)/2 quantiles.
 
+    With ``y_pred_baseline`` (another classifier's predictions of the same samples), the
+    interval of the difference macro-F1(y_pred) − macro-F1(y_pred_baseline), both on each
+    resample's cases (a paired comparison: far narrower than the two intervals, since the
+    cases that are hard for one are mostly hard for the other). An interval above 0 says
+    the first classifier is better on cases like these.
+
     Raises
     ------
     ValueError
-        Arrays of different lengths, ``level`` outside (0, 1) or ``n_resamples`` < 1.
+        No samples, arrays of different lengths, classes outside 0 … ``n_classes`` − 1,
+        ``level`` outside (0, 1) or ``n_resamples`` < 1.
     """
     case_ids, y_true, y_pred = (np.asarray(a) for a in (case_ids, y_true, y_pred))
-    if not (len(case_ids) == len(y_true) == len(y_pred)):
-        raise ValueError(f"macro_f1_interval: case_ids, y_true and y_pred differ in length "
-                         f"({len(case_ids)}, {len(y_true)}, {len(y_pred)})")
+    lengths = [len(case_ids), len(y_true), len(y_pred)] + ([] if y_pred_baseline is None else [len(y_pred_baseline)])
+    if len(set(lengths)) != 1:
+        raise ValueError(f"macro_f1_interval: case_ids, y_true, y_pred and y_pred_baseline differ in length {lengths}")
+    if len(y_true) == 0:
+        raise ValueError("macro_f1_interval: no samples")
+    for name, a in (("y_true", y_true), ("y_pred", y_pred), ("y_pred_baseline", y_pred_baseline)):
+        if a is not None and not (np.min(a) >= 0 and np.max(a) < n_classes):
+            raise ValueError(f"macro_f1_interval: {name} holds classes outside 0..{n_classes - 1} "
+                             f"(from {np.min(a)} to {np.max(a)})")
     if not 0 < level < 1:
         raise ValueError(f"macro_f1_interval: level must be in (0, 1), got {level!r}")
     if n_resamples < 1:
         raise ValueError(f"macro_f1_interval: n_resamples must be >= 1, got {n_resamples!r}")
     _, case = np.unique(case_ids, return_inverse=True)
     n_cases = int(case.max()) + 1
-    # one confusion matrix per case, flattened: (cases, K·K)
-    per_case = np.zeros((n_cases, n_classes * n_classes))
-    np.add.at(per_case, (case, y_true * n_classes + y_pred), 1)
     rng = np.random.default_rng(seed)
     counts = rng.multinomial(n_cases, np.full(n_cases, 1.0 / n_cases), size=n_resamples)  # (resamples, cases)
-    scores = _macro_f1((counts @ per_case).reshape(n_resamples, n_classes, n_classes))
+
+    def resampled(pred: np.ndarray) -> np.ndarray:
+        # one confusion matrix per case, flattened (cases, K·K); summed over each resample's cases
+        per_case = np.zeros((n_cases, n_classes * n_classes))
+        np.add.at(per_case, (case, y_true * n_classes + np.asarray(pred)), 1)
+        return _macro_f1((counts @ per_case).reshape(n_resamples, n_classes, n_classes))
+
+    scores = resampled(y_pred)
+    if y_pred_baseline is not None:
+        scores = scores - resampled(y_pred_baseline)
     lo, hi = np.quantile(scores, [(1 - level) / 2, (1 + level) / 2])
     return float(lo), float(hi)
 

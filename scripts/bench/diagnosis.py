@@ -2,9 +2,10 @@
 
 1. Isolation classifiers (the shipped recurrent, neural and fuzzy ones, trained on fault sets
    of seeds 2002 to 2006, 2010 and 2011) on a held-out fault set of :data:`HELDOUT_CASES`
-   cases generated here with another seed (7), so other days, magnitudes and onsets: accuracy, macro-F1, detection
-   delay, false-alarm and missed-detection rates (target macro-F1 ≥ 0.95), the macro-F1's
-   95 % interval over resampled cases; for an ensemble also each member's macro-F1 alone.
+   cases generated here with another seed (7), so other days, magnitudes and onsets:
+   accuracy, macro-F1 and its 95 % interval over resampled cases (target macro-F1 ≥ 0.95),
+   detection delay, false-alarm and missed-detection rates; for an ensemble also each
+   member's macro-F1 alone.
 2. The supervisor (residuals + CUSUM + step isolation): detection delay of ±10 °C outlet
    and inlet sensor offsets (target ≤ 4 samples); alarms on fault-free cloudy and clear
    days (target ≤ 0.5 % on cloudy days); paper-5.3 with nmpc-oc, diagnosis off and on:
@@ -53,7 +54,8 @@ def classifiers() -> dict:
         pred = clf.predict(x, case_ids=ids)
         m = classification_metrics(y, pred, CLASSES)
         out[kind] = {"accuracy": m["accuracy"], "macro_f1": m["macro_f1"],
-                     "macro_f1_ci95": list(macro_f1_interval(ids, y, pred, len(CLASSES))), **detection_metrics(table, y, pred),
+                     "macro_f1_ci95": list(macro_f1_interval(ids, y, pred, len(CLASSES))),
+                     **detection_metrics(table, y, pred),
                      "per_class_f1": {k: v["f1"] for k, v in m["per_class"].items()}}
         if isinstance(clf.model, Ensemble):
             out[kind]["member_macro_f1"] = [

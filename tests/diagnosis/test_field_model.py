@@ -44,6 +44,24 @@ def test_an_optical_loss_shows_as_a_negative_residual_within_the_residence_time(
     assert res[-1] < -0.5 * abs(res[35])
 
 
+def test_the_clipped_bias_step_keeps_a_fault_out_of_the_bias_in_closed_form():
+    # an outlet reading 20 °C high over samples 20..59 on the noise-free plant: the residual
+    # exceeds c = 1 °C throughout, so the bias climbs by g·c = 0.01 °C per sample, and after
+    # the fault the residual is the 40 steps taken, decaying by (1 − g) per sample
+    run = _plant_run()
+    k = np.arange(run["t_out_c"].shape[1])
+    faulty = (k >= 20) & (k < 60)
+    run["t_out_c"] = run["t_out_c"] + 20.0 * faulty
+    res = field_model_residuals(run)[0]
+    np.testing.assert_allclose(res[faulty], 20.0 - 0.01 * (k[faulty] - 20), atol=1e-8)
+    np.testing.assert_allclose(res[60:], -0.40 * 0.99 ** (k[60:] - 60), atol=1e-8)
+    assert np.max(np.abs(res[:20])) < 1e-9
+    # unclipped, the tracker takes up a third of the fault and shows it after it has cleared
+    unclipped = field_model_residuals(run, FieldModelConfig(bias_step_limit_c=float("inf")))[0]
+    np.testing.assert_allclose(unclipped[faulty], 20.0 * 0.99 ** (k[faulty] - 20), atol=1e-8)
+    assert unclipped[60] < -6.0
+
+
 def test_batched_runs_equal_runs_alone_and_stepping_equals_the_whole_run_function():
     a, b = _plant_run(), _plant_run(optical_factor=0.7, onset=10)
     both = field_model_residuals({n: np.concatenate([a[n], b[n]]) for n in READINGS})
@@ -83,5 +101,9 @@ def test_bad_input_names_the_field_or_reading():
         field_model_residuals(bad)
     with pytest.raises(ValueError, match="bias_gain"):
         FieldModelConfig(bias_gain=1.0)
+    with pytest.raises(ValueError, match="bias_step_limit_c"):
+        FieldModelConfig(bias_step_limit_c=float("nan"))
+    with pytest.raises(ValueError, match="bias_step_limit_c"):
+        FieldModelConfig(bias_step_limit_c=0.0)
     with pytest.raises(ValueError, match="cell_length_m"):
         FieldModelConfig(cell_length_m=float("nan"))

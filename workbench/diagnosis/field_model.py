@@ -14,9 +14,16 @@ fault-free residual is the sensors' noise carried through the field (about 0.26 
 clear and cloudy days alike); on a real field its floor is the model's error instead
 (unmeasured here), of which the bias tracker takes up the slow part.
 
-A slowly tracked bias b (gain ``bias_gain`` per sample) absorbs a steady model–plant
-mismatch; the residual is r(k) = y(k) − ŷ(k) − b(k−1). A missing reading is replaced by
-the last valid one (the flow by the commanded flow), and a missing outlet gives r = 0.
+A slowly tracked bias b absorbs a steady model–plant mismatch; the residual is
+r(k) = y(k) − ŷ(k) − b(k−1), and the tracker steps by the residual clipped to ±c,
+b(k) = b(k−1) + g·clip(r(k), −c, c) (g = ``bias_gain``, c = ``bias_step_limit_c``). The
+clip keeps a fault out of the bias: a residual of tens of degrees moves it by at most g·c
+per sample (0.01 °C, 2.4 °C/h), so the residual keeps the fault's size for as long as it
+lasts, and falls back to its floor when the fault clears. Unclipped, the tracker took up
+about half of a 20-min fault and then showed it with the opposite sign for an hour after
+it had cleared (on the fault sets of 2026-12-13: post-fault residuals of 10–20 °C decaying
+over 150 samples). A missing reading is replaced by the last valid one (the flow by the
+commanded flow), and a missing outlet gives r = 0 and leaves b.
 
 Batched over independent fields (cases): every array is shaped (B,).
 """
@@ -41,14 +48,19 @@ class FieldModelConfig:
     cell_length_m : float
         Grid of the representative loop [m].
     bias_gain : float
-        Per-sample gain of the bias tracker, in [0, 1) [-]: 0.01 follows a steady mismatch
+        Per-sample gain g of the bias tracker, in [0, 1) [-]: 0.01 follows a steady mismatch
         over about 25 min, much slower than any fault's onset.
+    bias_step_limit_c : float
+        c, the residual's clip in the tracker's step [°C], positive (``inf``: no clip). 1 °C
+        is about four times the simulated field's fault-free residual (0.26 °C rms), so
+        noise is tracked as unclipped and a fault at g·c per sample.
     sample_time_s : float
     """
 
     n_loops: int = 10
     cell_length_m: float = 2.0
     bias_gain: float = 0.01
+    bias_step_limit_c: float = 1.0
     sample_time_s: float = 15.0
 
     def __post_init__(self) -> None:
@@ -58,6 +70,8 @@ class FieldModelConfig:
             raise ValueError(f"FieldModelConfig.cell_length_m must be positive, got {self.cell_length_m!r}")
         if not (math.isfinite(self.bias_gain) and 0 <= self.bias_gain < 1):
             raise ValueError(f"FieldModelConfig.bias_gain must be in [0, 1), got {self.bias_gain!r}")
+        if not (self.bias_step_limit_c > 0):  # inf allowed, NaN not
+            raise ValueError(f"FieldModelConfig.bias_step_limit_c must be positive, got {self.bias_step_limit_c!r}")
         if not (math.isfinite(self.sample_time_s) and self.sample_time_s > 0):
             raise ValueError(f"FieldModelConfig.sample_time_s must be positive, got {self.sample_time_s!r}")
 
@@ -108,7 +122,8 @@ class FieldModelResidual:
                               dt_s=self.config.sample_time_s)
         ok = np.isfinite(y)
         residual = np.where(ok, y - out.t_out_c - self.bias_c, 0.0)
-        self.bias_c = self.bias_c + self.config.bias_gain * residual
+        c = self.config
+        self.bias_c = self.bias_c + c.bias_gain * np.clip(residual, -c.bias_step_limit_c, c.bias_step_limit_c)
         self._held = np.where(np.isfinite(new), new, prev)
         return residual
 

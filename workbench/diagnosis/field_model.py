@@ -20,9 +20,9 @@ b(k) = b(k−1) + g·clip(r(k), −c, c) (g = ``bias_gain``, c = ``bias_step_lim
 clip keeps a fault out of the bias: a residual of tens of degrees moves it by at most g·c
 per sample (0.01 °C, 2.4 °C/h), so the residual keeps the fault's size for as long as it
 lasts, and falls back to its floor when the fault clears. Unclipped, the tracker took up
-about half of a 20-min fault and then showed it with the opposite sign for more than half an hour after
-it had cleared (on the fault sets of 2026-12-13: post-fault residuals of 10–20 °C decaying
-over 150 samples). A missing reading is replaced by the last valid one (the flow by the
+about half of a 20-min fault and then showed it with the opposite sign for more than half
+an hour after it had cleared (on the fault sets of 2026-12-13: post-fault residuals of
+10–20 °C decaying over 150 samples). A missing reading is replaced by the last valid one (the flow by the
 commanded flow), and a missing outlet gives r = 0 and leaves b.
 
 Batched over independent fields (cases): every array is shaped (B,).

@@ -131,3 +131,55 @@ def test_the_runner_passes_the_schedule_ahead_to_a_controller_that_asks():
     wrapped = _Recording(3)
     run_scenario(scenario, wrapped, seed=0, diagnosis=True)
     np.testing.assert_array_equal(np.array([r for _, r in wrapped.seen]), np.array([r for _, r in three.seen]))
+
+
+class _Constant:
+    """A constant flow command [l/s per loop]."""
+
+    name = "constant"
+
+    def __init__(self, flow_per_loop_l_s: float) -> None:
+        self.flow_per_loop_l_s = flow_per_loop_l_s
+
+    def step(self, observation, reference_c):
+        from workbench.control.base import ControlAction
+
+        return ControlAction(self.flow_per_loop_l_s, {})
+
+
+@pytest.mark.parametrize("command_l_s, fault_kw, delivered_l_s", [
+    (0.2, {"gain": 0.6}, 1.2),          # at the 2 l/s minimum a worn pump still delivers less
+    (0.2, {"offset_l_s": -1.5}, 0.5),
+    (0.2, {"offset_l_s": -3.0}, 0.0),   # it cannot run backwards
+    (1.2, {"offset_l_s": 1.0}, 12.0),   # nor beyond its 12 l/s capacity
+    (0.6, {"gain": 0.5}, 3.0),
+])
+def test_actuator_faults_act_on_the_delivered_flow_after_the_pump_limits(command_l_s, fault_kw, delivered_l_s):
+    from workbench.faults.library import ActuatorBias, ActuatorGainLoss
+
+    cls = ActuatorGainLoss if "gain" in fault_kw else ActuatorBias
+    fault = cls(start_s=clock_s("12:20"), duration_s=600.0, **fault_kw)
+    s = run_scenario(short(faults=(fault,)), _Constant(command_l_s), seed=0).signals
+    before = s[(s["time_s"] >= clock_s("12:15")) & (s["time_s"] < fault.start_s)]
+    during = s[(s["time_s"] >= fault.start_s) & (s["time_s"] < fault.end_s)]
+    after = s[s["time_s"] >= fault.end_s]
+    np.testing.assert_allclose(before["flow_total_l_s"], 10 * command_l_s, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(during["flow_total_l_s"], delivered_l_s, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(after["flow_total_l_s"], 10 * command_l_s, rtol=0, atol=1e-12)
+    assert not during["pump_saturated"].any()  # the command itself stays inside the limits
+
+
+def test_a_stuck_pump_holds_the_flow_it_delivered_at_onset():
+    from workbench.faults.library import ActuatorStuck
+
+    class Step(_Constant):
+        def step(self, observation, reference_c):
+            from workbench.control.base import ControlAction
+
+            return ControlAction(0.4 if observation.time_s < clock_s("12:25") else 0.9, {})
+
+    fault = ActuatorStuck(start_s=clock_s("12:20"), duration_s=600.0)
+    s = run_scenario(short(faults=(fault,)), Step(0.0), seed=0).signals
+    during = s[(s["time_s"] >= fault.start_s) & (s["time_s"] < fault.end_s)]
+    np.testing.assert_allclose(during["flow_total_l_s"], 4.0, rtol=0, atol=1e-12)
+    assert s["flow_total_l_s"].iloc[-1] == pytest.approx(9.0)

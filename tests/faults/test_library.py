@@ -60,12 +60,12 @@ def test_sensor_offset_drift_and_stuck_values():
     assert st.apply_measurement(160.0, {**READINGS, "t_out_c": 270.0})["t_out_c"] == 270.0
 
 
-def test_actuator_faults_change_only_the_command():
-    assert FaultSchedule([ActuatorBias(offset_l_s=-1.5, **W)]).apply_command(120.0, 6.0) == 4.5
-    assert FaultSchedule([ActuatorGainLoss(gain=0.7, **W)]).apply_command(120.0, 6.0) == pytest.approx(4.2)
+def test_actuator_faults_change_only_the_flow():
+    assert FaultSchedule([ActuatorBias(offset_l_s=-1.5, **W)]).apply_flow(120.0, 6.0) == 4.5
+    assert FaultSchedule([ActuatorGainLoss(gain=0.7, **W)]).apply_flow(120.0, 6.0) == pytest.approx(4.2)
     stuck = FaultSchedule([ActuatorStuck(**W)])
-    assert stuck.apply_command(100.0, 6.0) == 6.0 and stuck.apply_command(130.0, 9.0) == 6.0
-    assert stuck.apply_command(200.0, 9.0) == 9.0
+    assert stuck.apply_flow(100.0, 6.0) == 6.0 and stuck.apply_flow(130.0, 9.0) == 6.0
+    assert stuck.apply_flow(200.0, 9.0) == 9.0
     sched = FaultSchedule([ActuatorBias(offset_l_s=1.0, **W)])
     assert sched.apply_measurement(120.0, dict(READINGS)) == READINGS
 

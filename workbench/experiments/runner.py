@@ -254,7 +254,11 @@ class _FieldRun:
         reference = float(self.reference[k]) if n == 0 else self.reference_ext[k : k + n + 1].copy()
         action = self.ctrl.step(Observation.from_readings(t, readings), reference)
         command_total = n_loops * action.flow_per_loop_l_s
-        pump_out = self.actuator.step(schedule.apply_command(t, command_total), self.ts)
+        pump_out = self.actuator.step(command_total, self.ts)
+        # actuator faults act on the flow the pump delivers, after its limits (a worn pump
+        # delivers less than the 2 l/s minimum it is asked for); it cannot run backwards or
+        # beyond its capacity
+        flow_total = min(max(schedule.apply_flow(t, pump_out.flow_total_l_s), 0.0), self.pump_config.max_total_l_s)
         self.rows.append({
             "time_s": t,
             "reference_c": float(self.reference[k]),
@@ -262,7 +266,7 @@ class _FieldRun:
             **{name: v for name, v in readings.items()},
             "flow_cmd_l_s": action.flow_per_loop_l_s,
             "flow_total_cmd_l_s": command_total,
-            "flow_total_l_s": pump_out.flow_total_l_s,
+            "flow_total_l_s": flow_total,
             "pump_saturated": pump_out.saturated,
             "pump_rate_limited": pump_out.rate_limited,
             "loops_open": int(process.loop_open.sum()),
@@ -272,8 +276,8 @@ class _FieldRun:
             **{f"loop{i + 1}_t_out_c": float(loop_out[i]) for i in range(n_loops)},
             "sample_wall_ms": (time.perf_counter() - started) * 1e3,
         })
-        self.flow_delivered = pump_out.flow_total_l_s
-        return _PlantInputs(pump_out.flow_total_l_s, true["irradiance_w_m2"], process.t_in_c, true["t_amb_c"],
+        self.flow_delivered = flow_total
+        return _PlantInputs(flow_total, true["irradiance_w_m2"], process.t_in_c, true["t_amb_c"],
                             process.loop_open, process.optical_factor * action.focus)
 
     def result(self) -> RunResult:

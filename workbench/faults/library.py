@@ -5,7 +5,7 @@ and acts through at most one of three hooks, called by :class:`~workbench.faults
 
 * ``apply_process`` — plant parameters and process inputs (loop connection, optical
   efficiency, inlet-temperature perturbation);
-* ``apply_command`` — the pump command (actuator faults);
+* ``apply_flow`` — the flow the pump delivers, after its limits (actuator faults);
 * ``apply_measurement`` — the readings (sensor faults).
 
 ``label`` names the fault class for ground truth (e.g. ``sensor_offset:t_out_c``).
@@ -79,8 +79,12 @@ class Fault:
     def apply_process(self, t_s: float, process: ProcessInputs, memory: dict[str, Any]) -> None:
         """Change ``process`` in place while active (default: nothing)."""
 
-    def apply_command(self, t_s: float, flow_total_l_s: float, memory: dict[str, Any]) -> float:
-        """Delivered pump command while active (default: unchanged)."""
+    def apply_flow(self, t_s: float, flow_total_l_s: float, memory: dict[str, Any]) -> float:
+        """Flow the pump delivers while active [l/s], given the fault-free one (default: unchanged).
+
+        The fault-free flow has passed the pump's limits; a faulty pump can deliver outside
+        them (a worn impeller pumps less than the 2 l/s minimum it is asked for).
+        """
         return flow_total_l_s
 
     def apply_measurement(self, t_s: float, readings: dict[str, float], memory: dict[str, Any]) -> None:
@@ -169,18 +173,18 @@ class SensorDropout(SensorFault):
 # Actuator faults -----------------------------------------------------------------------------
 @dataclass(frozen=True, kw_only=True)
 class ActuatorBias(Fault):
-    """The pump delivers ``offset_l_s`` more total flow than commanded [l/s]."""
+    """The pump delivers ``offset_l_s`` more total flow than it should [l/s]."""
 
     kind: ClassVar[str] = "actuator_bias"
     offset_l_s: float
 
-    def apply_command(self, t_s: float, flow_total_l_s: float, memory: dict[str, Any]) -> float:
+    def apply_flow(self, t_s: float, flow_total_l_s: float, memory: dict[str, Any]) -> float:
         return flow_total_l_s + self.offset_l_s
 
 
 @dataclass(frozen=True, kw_only=True)
 class ActuatorGainLoss(Fault):
-    """The pump delivers ``gain`` × the command [-] (worn impeller, partly closed valve)."""
+    """The pump delivers ``gain`` × the flow it should [-] (worn impeller, partly closed valve)."""
 
     kind: ClassVar[str] = "actuator_gain_loss"
     gain: float
@@ -190,17 +194,17 @@ class ActuatorGainLoss(Fault):
         if not 0 <= self.gain <= 2:
             raise ValueError(f"ActuatorGainLoss.gain must be in [0, 2], got {self.gain!r}")
 
-    def apply_command(self, t_s: float, flow_total_l_s: float, memory: dict[str, Any]) -> float:
+    def apply_flow(self, t_s: float, flow_total_l_s: float, memory: dict[str, Any]) -> float:
         return flow_total_l_s * self.gain
 
 
 @dataclass(frozen=True, kw_only=True)
 class ActuatorStuck(Fault):
-    """The pump keeps the command of the first faulty sample."""
+    """The pump keeps the flow of the first faulty sample (a stuck valve or drive)."""
 
     kind: ClassVar[str] = "actuator_stuck"
 
-    def apply_command(self, t_s: float, flow_total_l_s: float, memory: dict[str, Any]) -> float:
+    def apply_flow(self, t_s: float, flow_total_l_s: float, memory: dict[str, Any]) -> float:
         return memory.setdefault("held", flow_total_l_s)
 
 

@@ -51,9 +51,10 @@ class FaultSchedule:
             fault.apply_process(t_s, process, memory)
         return process
 
-    def apply_command(self, t_s: float, flow_total_l_s: float) -> float:
+    def apply_flow(self, t_s: float, flow_total_l_s: float) -> float:
+        """Flow the pump delivers [l/s], from the fault-free flow after the pump's limits."""
         for fault, memory in self._active(t_s):
-            flow_total_l_s = fault.apply_command(t_s, flow_total_l_s, memory)
+            flow_total_l_s = fault.apply_flow(t_s, flow_total_l_s, memory)
         return flow_total_l_s
 
     def apply_measurement(self, t_s: float, readings: dict[str, float]) -> dict[str, float]:

@@ -164,7 +164,7 @@ def test_adapt_replays_and_writes_outputs(capsys, tmp_path):
 
 def test_compare_writes_table(capsys, tmp_path):
     short = tmp_path / "short.json"
-    from workbench.experiments.scenarios import SCENARIOS
+    from workbench.sim.scenarios import SCENARIOS
 
     data = SCENARIOS["paper-5.2"].to_dict() | {"start": "12:00", "end": "12:15", "name": "short"}
     short.write_text(json.dumps(data))

@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 from workbench.estimation.dual_ukf import DualUKFConfig  # noqa: E402
 from workbench.estimation.replay import replay  # noqa: E402
-from workbench.experiments.pool import one_torch_thread  # noqa: E402
+from workbench.parallel import one_torch_thread  # noqa: E402
 from workbench.model.data import load_segments  # noqa: E402
 from workbench.model.nssnn import NSSNNConfig  # noqa: E402
 from workbench.model.train import TrainConfig, train  # noqa: E402

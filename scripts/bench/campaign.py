@@ -27,7 +27,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from workbench.diagnosis.faultset import CASE_MINUTES, make_faultset  # noqa: E402
+from workbench.datasets.faultset import CASE_MINUTES, make_faultset  # noqa: E402
 from workbench.experiments.campaign import run_campaign, spec_from_dict  # noqa: E402
 
 WORKERS = 2

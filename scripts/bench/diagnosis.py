@@ -27,13 +27,14 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from workbench.diagnosis.classifiers import Ensemble, load_classifier  # noqa: E402
-from workbench.diagnosis.faultset import CLASSES, load_faultset, make_faultset  # noqa: E402
+from workbench.datasets.faultset import load_faultset, make_faultset  # noqa: E402
+from workbench.diagnosis.features import CLASSES  # noqa: E402
 from workbench.diagnosis.metrics import classification_metrics, detection_metrics, macro_f1_interval  # noqa: E402
 from workbench.diagnosis.supervisor import CLASSES as SUP_CLASSES  # noqa: E402
-from workbench.experiments.runner import run_scenario  # noqa: E402
-from workbench.experiments.scenarios import SCENARIOS  # noqa: E402
-from workbench.faults.library import SensorOffset  # noqa: E402
-from workbench.faults.schedule import clock_s  # noqa: E402
+from workbench.experiments.closed_loop import run_experiment  # noqa: E402
+from workbench.sim.scenarios import SCENARIOS  # noqa: E402
+from workbench.sim.faults import SensorOffset  # noqa: E402
+from workbench.signals import clock_s  # noqa: E402
 
 
 #: Cases of the held-out set. A set's first n cases do not depend on how many follow, so
@@ -72,7 +73,7 @@ def sensor_delays() -> dict:
         for sign in (+1, -1):
             onset = clock_s("13:20")
             fault = SensorOffset(signal=signal, offset=10.0 * sign, start_s=onset, duration_s=900.0)
-            s = run_scenario(dataclasses.replace(base, faults=(fault,)), "nmpc-oc", seed=3, diagnosis=True).signals
+            s = run_experiment(dataclasses.replace(base, faults=(fault,)), "nmpc-oc", seed=3, diagnosis=True).signals
             want = SUP_CLASSES.index(f"sensor_offset:{signal}")
             after = s[s["time_s"] >= onset].reset_index(drop=True)
             hits = np.flatnonzero(after["ctrl_diag_class"].to_numpy() == want)
@@ -83,7 +84,7 @@ def sensor_delays() -> dict:
 def false_alarms() -> dict:
     out = {}
     for name in ("cloudy-day", "paper-5.1", "paper-5.2"):
-        s = run_scenario(SCENARIOS[name], "nmpc-oc", seed=0, diagnosis=True).signals
+        s = run_experiment(SCENARIOS[name], "nmpc-oc", seed=0, diagnosis=True).signals
         out[name] = {"alarm_fraction": float(s["ctrl_diag_alarm"].mean()),
                      "sensor_alarm_fraction": float(s["ctrl_diag_class"].isin([1.0, 2.0]).mean())}
     return out
@@ -92,7 +93,7 @@ def false_alarms() -> dict:
 def paper_5_3() -> dict:
     out = {}
     for diag in (False, True):
-        m = run_scenario(SCENARIOS["paper-5.3"], "nmpc-oc", seed=0, diagnosis=diag).metrics
+        m = run_experiment(SCENARIOS["paper-5.3"], "nmpc-oc", seed=0, diagnosis=diag).metrics
         out["on" if diag else "off"] = {k: m[k] for k in ("sensor_fault_true_mae_c", "iae_c_h", "settled_mae_c", "max_t_out_c")}
     return out
 

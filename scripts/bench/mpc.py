@@ -30,8 +30,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 from workbench.control.mpc import MPC, MPCConfig  # noqa: E402
 from workbench.control.registry import make_controller  # noqa: E402
-from workbench.experiments.runner import run_scenario  # noqa: E402
-from workbench.experiments.scenarios import SCENARIOS  # noqa: E402
+from workbench.experiments.closed_loop import run_experiment  # noqa: E402
+from workbench.sim.scenarios import SCENARIOS  # noqa: E402
 
 CHECKPOINTS = {"": None, "physics": Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics.pt",
                "volume": Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics-volume.pt"}
@@ -84,7 +84,7 @@ def main() -> None:
                     return solve(lin, x0, target, u_prev)
 
                 controller.mpc.solve = recording
-            r = run_scenario(SCENARIOS[name], controller, seed=0)
+            r = run_experiment(SCENARIOS[name], controller, seed=0)
             row = {k: r.metrics[k] for k in KEYS}
             s = r.signals
             row["sample_wall_ms_median"] = float(np.median(s["sample_wall_ms"]))

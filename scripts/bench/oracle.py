@@ -26,9 +26,9 @@ sys.path.insert(0, str(ROOT))
 
 from workbench.control.mpc import MPCConfig  # noqa: E402
 from workbench.control.registry import make_controller  # noqa: E402
-from workbench.experiments.oracle import OracleConfig, OracleController  # noqa: E402
-from workbench.experiments.runner import run_scenario  # noqa: E402
-from workbench.experiments.scenarios import SCENARIOS  # noqa: E402
+from workbench.control.exact_model_bound import ExactModelBoundConfig as OracleConfig  # noqa: E402
+from workbench.experiments.closed_loop import run_experiment  # noqa: E402
+from workbench.sim.scenarios import SCENARIOS  # noqa: E402
 
 SCENARIO_NAMES = ("paper-5.2", "cloudy-day")
 SEED = 0
@@ -66,7 +66,7 @@ def oracle_run(job: tuple[str, bool]) -> dict:
     name, forecast = job
     scenario = SCENARIOS[name]
     t0 = time.perf_counter()
-    result = run_scenario(scenario, OracleController(scenario, SEED, config=OracleConfig(forecast=forecast)), seed=SEED)
+    result = run_experiment(scenario, OracleController(scenario, SEED, config=OracleConfig(forecast=forecast)), seed=SEED)
     s = result.signals
     return {
         **_metrics(result),
@@ -83,9 +83,9 @@ def main() -> None:
     result: dict = {"benchmark": "oracle", "seed": SEED, "config": OracleConfig().__dict__, "scenarios": {}}
     for name in SCENARIO_NAMES:
         scenario = SCENARIOS[name]
-        pi = _metrics(run_scenario(scenario, "pi-ff", seed=SEED))
+        pi = _metrics(run_experiment(scenario, "pi-ff", seed=SEED))
         nmpc = make_controller("nmpc-oc", scenario.sample_time_s, checkpoint=WARM, mpc=MPCConfig(reference_preview=True))
-        runs = {"pi-ff": pi, "nmpc-oc+preview@warm": _metrics(run_scenario(scenario, nmpc, seed=SEED)),
+        runs = {"pi-ff": pi, "nmpc-oc+preview@warm": _metrics(run_experiment(scenario, nmpc, seed=SEED)),
                 "oracle": oracles[(name, True)], "oracle-no-forecast": oracles[(name, False)]}
         for row in runs.values():
             row["iae_over_pi_ff"] = row["iae_c_h"] / pi["iae_c_h"]

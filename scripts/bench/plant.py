@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from workbench.plant.acurex import AcurexField
+from workbench.sim.field import AcurexField
 
 
 def sim_rate(batch: int, samples: int, repeats: int) -> dict[str, float]:

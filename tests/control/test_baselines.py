@@ -2,9 +2,9 @@ import math
 
 import pytest
 
-from workbench.control.base import ControlAction, Observation
+from workbench.loop import ControlAction, Observation
 from workbench.control.baselines import FeedforwardConfig, PIFeedforward, PIFeedforwardConfig
-from workbench.plant.acurex import AcurexField
+from workbench.sim.field import AcurexField
 
 
 def obs(t_out: float, irr: float = 900.0, t_in: float = 180.0, t=0.0) -> Observation:

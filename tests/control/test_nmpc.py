@@ -8,8 +8,8 @@ import torch
 
 from workbench.control.nmpc import NeuralMPC
 from workbench.control.registry import CONTROLLER_NAMES, make_controller
-from workbench.experiments.runner import run_scenario
-from workbench.experiments.scenarios import SCENARIOS
+from workbench.experiments.closed_loop import run_experiment
+from workbench.sim.scenarios import SCENARIOS
 
 SHORT = dataclasses.replace(SCENARIOS["paper-5.1"], start="12:30", end="12:50")
 
@@ -18,7 +18,7 @@ SHORT = dataclasses.replace(SCENARIOS["paper-5.1"], start="12:30", end="12:50")
 def test_each_controller_closes_the_loop(name):
     ctrl = make_controller(name)
     theta0 = ctrl.model.theta.detach().clone() if isinstance(ctrl, NeuralMPC) else None
-    r = run_scenario(SHORT, ctrl, seed=0)
+    r = run_experiment(SHORT, ctrl, seed=0)
     s = r.signals
     assert len(s) == 80 and np.all(np.isfinite(s["t_out_true_c"]))
     assert s["flow_cmd_l_s"].between(0.2 - 1e-9, 1.2 + 1e-9).all()
@@ -44,7 +44,7 @@ def test_controller_rejects_a_checkpoint_it_cannot_serve(tmp_path):
 def test_a_non_physical_adapted_model_is_reset_to_the_offline_weights():
     """If adaptation turns the flow gain the wrong way (more flow, hotter outlet), the MPC
     would drive the field the wrong way: the controller restarts from the offline weights."""
-    from workbench.control.base import Observation
+    from workbench.loop import Observation
 
     ctrl = make_controller("nmpc")
     offline = ctrl.model.flat_weights()
@@ -64,12 +64,12 @@ def test_a_non_physical_adapted_model_is_reset_to_the_offline_weights():
 
 
 def test_healthy_runs_need_no_model_reset():
-    s = run_scenario(SHORT, make_controller("nmpc-oc"), seed=0).signals
+    s = run_experiment(SHORT, make_controller("nmpc-oc"), seed=0).signals
     assert (s["ctrl_model_resets"] == 0).all()
 
 
 def test_reference_helpers_read_a_scalar_and_a_preview():
-    from workbench.control.base import reference_ahead, reference_now
+    from workbench.loop import reference_ahead, reference_now
 
     assert reference_now(250.0) == 250.0
     assert reference_now(np.array([250.0, 270.0])) == 250.0
@@ -85,17 +85,17 @@ def test_reference_helpers_read_a_scalar_and_a_preview():
 def test_preview_of_a_coming_step_up_lowers_the_flow_before_the_step():
     """Told that the set point rises 20 °C within the horizon, the MPC cuts the flow now (less
     flow, hotter outlet); without the preview it holds r(k) and decides as before."""
-    from workbench.control.base import Observation
+    from workbench.loop import Observation
     from workbench.control.mpc import MPCConfig
 
     obs = Observation(time_s=45000.0, t_out_c=250.0, t_in_c=170.0, irradiance_w_m2=850.0, t_amb_c=25.0, flow_l_s=6.0)
     plain = make_controller("nmpc-fixed")
-    ahead = make_controller("nmpc-fixed", mpc=MPCConfig(reference_preview=True))
+    ahead = make_controller("nmpc-fixed", {"mpc.reference_preview": True})
     assert plain.preview_samples == 0 and ahead.preview_samples == 10 and ahead.name == "nmpc-fixed+preview"
     step_up = np.r_[np.full(6, 250.0), np.full(5, 270.0)]  # r(k..k+10): the step at k+6
     flat = np.full(11, 250.0)
     u_plain = plain.step(obs, 250.0).flow_per_loop_l_s
-    u_flat = make_controller("nmpc-fixed", mpc=MPCConfig(reference_preview=True)).step(obs, flat).flow_per_loop_l_s
+    u_flat = make_controller("nmpc-fixed", {"mpc.reference_preview": True}).step(obs, flat).flow_per_loop_l_s
     u_ahead = ahead.step(obs, step_up).flow_per_loop_l_s
     assert u_flat == pytest.approx(u_plain, abs=1e-9)
     assert u_ahead < u_plain - 1e-3

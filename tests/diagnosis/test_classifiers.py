@@ -7,12 +7,12 @@ import pandas as pd
 import pytest
 import torch
 
+from workbench.diagnosis.classifier_training import train_classifier
 from workbench.diagnosis.classifiers import (
-    Classifier, ClassifierConfig, Ensemble, load_classifier, save_classifier, train_classifier,
+    Classifier, ClassifierConfig, Ensemble, load_classifier, save_classifier,
 )
-from workbench.diagnosis.faultset import (
-    CLASSES, FEATURES, RAW_COLUMNS, features, load_faultset, make_faultset, table_features,
-)
+from workbench.datasets.faultset import load_faultset, make_faultset
+from workbench.diagnosis.features import CLASSES, FEATURES, RAW_COLUMNS, features, table_features
 from workbench.diagnosis.metrics import classification_metrics, detection_metrics
 
 

@@ -7,12 +7,18 @@ import pytest
 import torch
 
 from workbench.control.registry import make_controller
+from workbench.resources import DEFAULT_RESIDUAL_MODEL, shipped_checkpoint
 from workbench.diagnosis.detectors import Cusum, CusumConfig
 from workbench.diagnosis.supervisor import CLASSES, Supervisor
-from workbench.experiments.runner import run_scenario
-from workbench.experiments.scenarios import SCENARIOS
-from workbench.faults.library import ActuatorBias, SensorOffset
-from workbench.faults.schedule import clock_s
+from workbench.experiments.closed_loop import run_experiment
+from workbench.sim.scenarios import SCENARIOS
+from workbench.sim.faults import ActuatorBias, SensorOffset
+from workbench.signals import clock_s
+
+
+def supervised(controller, config=None):
+    """The supervisor around ``controller`` with the shipped residual model."""
+    return Supervisor.from_checkpoint(controller, shipped_checkpoint(DEFAULT_RESIDUAL_MODEL), config)
 
 
 def test_cusum_detection_delay_closed_form_and_quiet_on_noise():
@@ -29,8 +35,8 @@ def test_cusum_detection_delay_closed_form_and_quiet_on_noise():
 @pytest.fixture(scope="module")
 def paper_5_3_sensor_window():
     scenario = dataclasses.replace(SCENARIOS["paper-5.3"], start="15:00", end="15:55")
-    on = run_scenario(scenario, "nmpc-oc", seed=0, diagnosis=True)
-    off = run_scenario(scenario, "nmpc-oc", seed=0, diagnosis=False)
+    on = run_experiment(scenario, "nmpc-oc", seed=0, diagnosis=True)
+    off = run_experiment(scenario, "nmpc-oc", seed=0, diagnosis=False)
     return on, off
 
 
@@ -54,7 +60,7 @@ def test_paper_sensor_faults_detected_isolated_and_accommodated(paper_5_3_sensor
 
 def test_fault_free_day_raises_no_sensor_alarm_and_few_alarms():
     scenario = dataclasses.replace(SCENARIOS["paper-5.1"], start="12:00", end="13:30")
-    s = run_scenario(scenario, "nmpc-fixed", seed=1, diagnosis=True).signals
+    s = run_experiment(scenario, "nmpc-fixed", seed=1, diagnosis=True).signals
     assert not s["ctrl_diag_class"].isin([1.0, 2.0]).any()
     assert s["ctrl_diag_alarm"].mean() < 0.05
 
@@ -62,7 +68,7 @@ def test_fault_free_day_raises_no_sensor_alarm_and_few_alarms():
 def test_actuator_bias_shows_in_the_flow_residual_and_is_isolated():
     fault = ActuatorBias(offset_l_s=-1.5, start_s=clock_s("12:20"), duration_s=900.0)
     scenario = dataclasses.replace(SCENARIOS["paper-5.1"], start="12:00", end="12:40", faults=(fault,))
-    s = run_scenario(scenario, "pi-ff", seed=0, diagnosis=True).signals
+    s = run_experiment(scenario, "pi-ff", seed=0, diagnosis=True).signals
     window = (s["time_s"] >= fault.start_s + 60) & (s["time_s"] < fault.end_s)
     assert s["ctrl_res_flow_l_s"][window].mean() == pytest.approx(-1.5, abs=0.1)
     assert (s["ctrl_diag_class"][window].map(lambda v: CLASSES[int(v)]) == "actuator").mean() > 0.8
@@ -82,7 +88,7 @@ def test_adaptation_is_frozen_while_an_alarm_is_up():
         return action
 
     ctrl.step = recording
-    s = run_scenario(scenario, Supervisor(ctrl), seed=0).signals
+    s = run_experiment(scenario, supervised(ctrl), seed=0).signals
     alarm = s["ctrl_diag_alarm"].to_numpy() > 0.5
     assert alarm.sum() > 30
     for k in range(1, len(thetas)):
@@ -93,7 +99,7 @@ def test_adaptation_is_frozen_while_an_alarm_is_up():
 
 def test_every_paper_fault_raises_an_alarm_in_its_window():
     scenario = SCENARIOS["paper-5.3"]
-    s = run_scenario(scenario, "nmpc-oc", seed=0, diagnosis=True).signals
+    s = run_experiment(scenario, "nmpc-oc", seed=0, diagnosis=True).signals
     for fault in scenario.faults:
         window = (s["time_s"] >= fault.start_s) & (s["time_s"] < fault.end_s)
         assert s["ctrl_diag_alarm"][window].any(), fault.label
@@ -108,7 +114,7 @@ class _Hold:
     name = "hold"
 
     def step(self, observation, reference_c):
-        from workbench.control.base import ControlAction
+        from workbench.loop import ControlAction
 
         return ControlAction(0.6, {})
 
@@ -116,7 +122,7 @@ class _Hold:
 def _feed(supervisor, outlet_c):
     """Outlet readings (with the 0.1 °C noise of a live sensor) at constant sun, inlet,
     ambient and flow; the isolated classes."""
-    from workbench.control.base import Observation
+    from workbench.loop import Observation
 
     noise = np.random.default_rng(0).normal(0.0, 0.1, len(outlet_c))
     out = []
@@ -131,9 +137,9 @@ def _feed(supervisor, outlet_c):
 def test_the_interlock_defocuses_above_its_limit_and_refocuses_below_the_lower_one():
     """A slow rise (2 °C per sample, no sensor step) past 300 °C defocuses 10 % of the
     field per sample; inside the 290–300 °C band the focus is held; below, it returns."""
-    from workbench.control.base import Observation
+    from workbench.loop import Observation
 
-    sup = Supervisor(_Hold())
+    sup = supervised(_Hold())
     _feed(sup, np.arange(250.0, 299.0, 2.0))  # up to 298: below the limit
     assert sup.focus == 1.0
     _feed(sup, [302.0, 304.0, 306.0])
@@ -151,26 +157,26 @@ def test_the_interlock_defocuses_above_its_limit_and_refocuses_below_the_lower_o
 def test_a_fast_real_rise_is_not_taken_for_a_sensor_step(trend_c, isolated):
     """A rise that accelerates (1, 2, ... 7 °C per sample, as under an oscillating closed
     loop) is physics; without the trend test it passes for an outlet sensor step."""
-    from workbench.diagnosis.supervisor import SupervisorConfig
+    from workbench.diagnosis.supervisor_config import SupervisorConfig
 
     rise = 250.0 + np.concatenate([np.zeros(20), np.cumsum(np.arange(1.0, 8.0)), np.full(5, 28.0)])
-    classes = _feed(Supervisor(_Hold(), config=SupervisorConfig(outlet_trend_c=trend_c)), rise)
+    classes = _feed(supervised(_Hold(), config=SupervisorConfig(outlet_trend_c=trend_c)), rise)
     assert ("sensor_offset:t_out_c" in classes) is isolated
 
 
 def test_a_sensor_step_out_of_a_steady_trend_is_isolated():
     step = 250.0 + np.concatenate([np.zeros(20), np.full(6, 10.0)])
-    classes = _feed(Supervisor(_Hold()), step)
+    classes = _feed(supervised(_Hold()), step)
     assert classes[20] == "sensor_offset:t_out_c"
     assert set(classes[:20]) == {"none"}
 
 
 @pytest.mark.parametrize("gate_c, grows", [(3.0, False), (float("inf"), True)])
 def test_fast_outlet_transients_pause_the_energy_cusum(gate_c, grows):
-    from workbench.diagnosis.supervisor import SupervisorConfig
+    from workbench.diagnosis.supervisor_config import SupervisorConfig
 
     ramp = 250.0 + np.concatenate([np.zeros(20), 4.0 * np.arange(1, 11), np.full(3, 40.0)])
-    sup = Supervisor(_Hold(), config=SupervisorConfig(transient_step_c=gate_c, outlet_trend_c=5.0))
+    sup = supervised(_Hold(), config=SupervisorConfig(transient_step_c=gate_c, outlet_trend_c=5.0))
     _feed(sup, ramp[:21])
     before = sup.cusum["energy"].statistic
     _feed(sup, ramp[21:30])
@@ -188,7 +194,7 @@ def test_pump_and_flow_meter_faults_are_told_apart_and_a_pump_bias_is_accommodat
     taken off the command (the estimate converges to the injected bias)."""
     scenario = dataclasses.replace(SCENARIOS["paper-5.1"], start="13:00", end="14:00", reference=(("12:00", 255.0),),
                                    faults=(fault,))
-    s = run_scenario(scenario, "pi-ff", seed=1, diagnosis=True).signals
+    s = run_experiment(scenario, "pi-ff", seed=1, diagnosis=True).signals
     late = (s["time_s"] >= fault.start_s + 900) & (s["time_s"] < fault.end_s)
     classes = s["ctrl_diag_class"][late].map(lambda v: CLASSES[int(v)])
     assert (classes == isolated).all()
@@ -204,7 +210,7 @@ def test_a_lost_outlet_reading_is_replaced_by_the_model_estimate(kind):
     """A stuck outlet reading misleads the controller; the supervisor isolates a stuck or a
     missing one and the neural MPC controls on its own model's estimate instead. (A missing
     reading the neural MPC already bridges by itself, so there diagnosis must do no worse.)"""
-    from workbench.faults.library import SensorDropout, SensorStuck
+    from workbench.sim.faults import SensorDropout, SensorStuck
 
     onset = clock_s("12:55")
     fault = (SensorStuck if kind == "sensor_stuck" else SensorDropout)(signal="t_out_c", start_s=onset, duration_s=1200.0)
@@ -212,7 +218,7 @@ def test_a_lost_outlet_reading_is_replaced_by_the_model_estimate(kind):
     window = None
     errors = {}
     for diag in (False, True):
-        s = run_scenario(scenario, "nmpc-oc", seed=2, diagnosis=diag).signals
+        s = run_experiment(scenario, "nmpc-oc", seed=2, diagnosis=diag).signals
         window = (s["time_s"] >= onset + 60) & (s["time_s"] < fault.end_s)
         errors[diag] = float((s["reference_c"] - s["t_out_true_c"])[window].abs().mean())
         if diag:
@@ -229,12 +235,12 @@ def test_a_lost_outlet_reading_is_replaced_by_the_model_estimate(kind):
 def test_a_controller_without_a_model_gets_the_residual_model_estimate():
     """pi-ff has no model of its own: for a lost outlet reading the supervisor hands it the
     residual model's estimate."""
-    from workbench.faults.library import SensorDropout
+    from workbench.sim.faults import SensorDropout
 
     onset = clock_s("12:55")
     fault = SensorDropout(signal="t_out_c", start_s=onset, duration_s=600.0)
     scenario = dataclasses.replace(SCENARIOS["paper-5.2"], start="12:30", end="13:15", faults=(fault,))
-    s = run_scenario(scenario, "pi-ff", seed=2, diagnosis=True).signals
+    s = run_experiment(scenario, "pi-ff", seed=2, diagnosis=True).signals
     window = (s["time_s"] >= onset + 60) & (s["time_s"] < fault.end_s)
     used = s["ctrl_diag_t_out_used_c"][window]
     assert used.notna().all() and (used.diff().iloc[1:] != 0).all()
@@ -248,9 +254,8 @@ def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, w
     with the raw reading fits the physics; the subtracted bias is withdrawn. The controller
     runs on the model the case was found with (acurex-physics.pt): the false step depends on
     how the controller moved the flow before it."""
-    from workbench.diagnosis.residuals import DEFAULT_CHECKPOINT as PHYSICS
-    from workbench.diagnosis.supervisor import SupervisorConfig
-    from workbench.faults.library import LoopDisconnection
+    from workbench.diagnosis.supervisor_config import SupervisorConfig
+    from workbench.sim.faults import LoopDisconnection
 
     base = SCENARIOS["paper-5.2"]
     scenario = dataclasses.replace(
@@ -258,8 +263,8 @@ def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, w
         reference=(("12:00", 254.5), ("12:50", 263.0), ("13:40", 250.0), ("14:30", 273.0)),
         weather=dataclasses.replace(base.weather, t_in_start_c=175.97),
         faults=(LoopDisconnection(loops=(4, 6), start_s=46800.0, duration_s=3000.0),))
-    ctrl = Supervisor(make_controller("nmpc-oc", checkpoint=PHYSICS), config=SupervisorConfig(verify_samples=verify_samples))
-    s = run_scenario(scenario, ctrl, seed=261037649).signals
+    ctrl = supervised(make_controller("nmpc-oc", {"checkpoint": shipped_checkpoint(DEFAULT_RESIDUAL_MODEL)}), config=SupervisorConfig(verify_samples=verify_samples))
+    s = run_experiment(scenario, ctrl, seed=261037649).signals
     classes = s["ctrl_diag_class"].map(lambda v: CLASSES[int(v)])
     assert (classes == "sensor_offset:t_out_c").any()  # the false step happens
     late = s["time_s"] >= clock_s("14:20")
@@ -269,7 +274,8 @@ def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, w
 @pytest.mark.parametrize("field, value", [("verify_samples", 0), ("low_sun_w_m2", -1.0), ("verify_ratio", float("nan")),
                                           ("stuck_samples", 2.5), ("refocus_below_c", 305.0)])
 def test_bad_supervisor_settings_name_the_field(field, value):
-    from workbench.diagnosis.supervisor import SupervisorConfig
+    from workbench.diagnosis.supervisor_config import SupervisorConfig
+    from workbench.validation import config_from_settings
 
     with pytest.raises(ValueError, match=f"SupervisorConfig.*{field}"):
-        SupervisorConfig.from_settings({field: value})
+        config_from_settings(SupervisorConfig, {field: value})

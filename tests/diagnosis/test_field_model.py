@@ -5,8 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from workbench.diagnosis.field_model import READINGS, FieldModelConfig, FieldModelResidual, field_model_residuals
-from workbench.plant.acurex import AcurexField
+from workbench.diagnosis.field_model import READINGS, FieldModelConfig, FieldModelResidual
+from workbench.diagnosis.field_model import field_model_residuals as _residuals
+from workbench.physics.field import NOMINAL_FIELD
+
+
+def field_model_residuals(readings, config=None):
+    """The residual of the nominal field's model."""
+    return _residuals(NOMINAL_FIELD, readings, config)
+from workbench.sim.field import AcurexField
 
 
 def _plant_run(n: int = 80, optical_factor: float = 1.0, onset: int = 1000) -> dict[str, np.ndarray]:
@@ -67,7 +74,7 @@ def test_batched_runs_equal_runs_alone_and_stepping_equals_the_whole_run_functio
     both = field_model_residuals({n: np.concatenate([a[n], b[n]]) for n in READINGS})
     assert np.array_equal(both[0], field_model_residuals(a)[0])
     assert np.array_equal(both[1], field_model_residuals(b)[0])
-    observer = FieldModelResidual(1)
+    observer = FieldModelResidual(NOMINAL_FIELD, 1)
     stepped = [observer.step(*(b[n][0, k] for n in READINGS))[0] for k in range(b["t_out_c"].shape[1])]
     assert np.array_equal(np.array(stepped), both[1])
 

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from workbench.diagnosis.classifiers import load_classifier
-from workbench.diagnosis.faultset import CLASSES, FEATURES, load_faultset
+from workbench.datasets.faultset import load_faultset
+from workbench.diagnosis.features import CLASSES, FEATURES
 from workbench.diagnosis.metrics import classification_metrics
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -13,9 +13,11 @@ import pytest
 from workbench.cli import main
 from workbench.experiments import campaign as C
 from workbench.experiments.report import campaign_report
-from workbench.experiments.runner import run_batch, run_scenario, wall_time_columns
-from workbench.experiments.scenarios import SCENARIOS
-from workbench.faults.library import SensorOffset
+from workbench.experiments.closed_loop import run_experiment
+from workbench.control.registry import make_controller
+from workbench.sim.runner import run_batch, wall_time_columns
+from workbench.sim.scenarios import SCENARIOS
+from workbench.sim.faults import SensorOffset
 
 
 def _tiny_template(tmp_path: Path, minutes: int = 20) -> Path:
@@ -107,9 +109,9 @@ def test_batched_runs_equal_one_by_one(tmp_path):
         dataclasses.replace(base, date="2002-06-21", reference=(("12:00", 280.0),)),
     ]
     seeds = [1, 2, 3]
-    batch = run_batch(scenarios, ["pi-ff"] * 3, seeds)
+    batch = run_batch(scenarios, [make_controller("pi-ff") for _ in range(3)], seeds)
     for sc, seed, b in zip(scenarios, seeds, batch):
-        alone = run_scenario(sc, "pi-ff", seed=seed)
+        alone = run_experiment(sc, "pi-ff", seed=seed)
         cols = wall_time_columns(alone.signals)
         pd.testing.assert_frame_equal(b.signals.drop(columns=cols), alone.signals.drop(columns=cols), check_exact=True)
         np.testing.assert_equal(b.metrics, alone.metrics)  # NaN equals NaN here
@@ -119,7 +121,7 @@ def test_batched_runs_reject_mismatched_lengths():
     a = dataclasses.replace(SCENARIOS["cloudy-day"], start="12:00", end="12:30")
     b = dataclasses.replace(a, end="12:45")
     with pytest.raises(ValueError, match="samples"):
-        run_batch([a, b], ["pi-ff", "pi-ff"], [0, 0])
+        run_batch([a, b], [make_controller("pi-ff"), make_controller("pi-ff")], [0, 0])
 
 
 def test_resumption_runs_only_what_is_missing(tmp_path):

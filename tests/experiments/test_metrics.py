@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from workbench.experiments.metrics import compute_metrics
+from workbench.sim.metrics import compute_metrics
 
 
 def _frame(alarm, faults):

@@ -3,11 +3,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from workbench.experiments.metrics import compute_metrics
-from workbench.experiments.runner import run_scenario
-from workbench.experiments.scenarios import SCENARIOS, Scenario, get_scenario
-from workbench.faults.library import SensorOffset
-from workbench.faults.schedule import clock_s
+from workbench.sim.metrics import compute_metrics
+from workbench.experiments.closed_loop import run_experiment
+from workbench.sim.scenarios import SCENARIOS, Scenario, get_scenario
+from workbench.sim.faults import SensorOffset
+from workbench.signals import clock_s
 
 METRIC_KEYS = {"iae_c_h", "rmse_c", "max_t_out_c", "time_above_305_s", "energy_mwh", "flow_total_variation_l_s", "settled_mae_c"}
 
@@ -26,9 +26,9 @@ def test_paper_scenarios_exist_with_paper_dates_and_bands():
 
 
 def test_run_is_reproducible_and_seed_dependent():
-    a = run_scenario(short("cloudy-day"), "pi-ff", seed=1)
-    b = run_scenario(short("cloudy-day"), "pi-ff", seed=1)
-    c = run_scenario(short("cloudy-day"), "pi-ff", seed=2)
+    a = run_experiment(short("cloudy-day"), "pi-ff", seed=1)
+    b = run_experiment(short("cloudy-day"), "pi-ff", seed=1)
+    c = run_experiment(short("cloudy-day"), "pi-ff", seed=2)
     timing = ["sample_wall_ms"]  # wall-clock timing is the one column that may differ
     assert a.signals.drop(columns=timing).equals(b.signals.drop(columns=timing))
     assert not np.allclose(a.signals["irradiance_true_w_m2"], c.signals["irradiance_true_w_m2"])
@@ -38,7 +38,7 @@ def test_run_is_reproducible_and_seed_dependent():
 
 def test_outlet_sensor_offset_misleads_the_controller_by_about_the_offset():
     fault = SensorOffset(signal="t_out_c", offset=10.0, start_s=clock_s("12:10"), duration_s=1800.0)
-    r = run_scenario(short(end="12:40", faults=(fault,)), "pi-ff", seed=0)
+    r = run_experiment(short(end="12:40", faults=(fault,)), "pi-ff", seed=0)
     late = r.signals[r.signals["time_s"] >= clock_s("12:30")]
     assert (late["t_out_c"] - late["t_out_true_c"]).mean() == pytest.approx(10.0, abs=0.1)
     assert (late["reference_c"] - late["t_out_true_c"]).mean() == pytest.approx(10.0, abs=1.5)
@@ -61,7 +61,7 @@ def test_unknown_names_are_clear_errors():
     with pytest.raises(ValueError, match="unknown scenario"):
         get_scenario("paper-9")
     with pytest.raises(ValueError, match="unknown controller"):
-        run_scenario(short(), "bang-bang")
+        run_experiment(short(), "bang-bang")
     with pytest.raises(ValueError, match="unknown scenario key"):
         Scenario.from_dict({**SCENARIOS["paper-5.1"].to_dict(), "colour": "red"})
 
@@ -75,24 +75,24 @@ class _Fixed:
         self.focus = focus
 
     def step(self, observation, reference_c):
-        from workbench.control.base import ControlAction
+        from workbench.loop import ControlAction
 
         return ControlAction(0.6, {}, focus=self.focus)
 
 
 def test_defocusing_half_the_field_equals_halving_its_optical_efficiency():
-    from workbench.faults.library import OpticalEfficiencyLoss
+    from workbench.sim.faults import OpticalEfficiencyLoss
 
     loss = OpticalEfficiencyLoss(factor=0.5, start_s=clock_s("11:00"), duration_s=7200.0)
-    a = run_scenario(short(), _Fixed(0.5), seed=0).signals
-    b = run_scenario(short(faults=(loss,)), _Fixed(1.0), seed=0).signals
+    a = run_experiment(short(), _Fixed(0.5), seed=0).signals
+    b = run_experiment(short(faults=(loss,)), _Fixed(1.0), seed=0).signals
     np.testing.assert_array_equal(a["t_out_true_c"].to_numpy(), b["t_out_true_c"].to_numpy())
-    full = run_scenario(short(), _Fixed(1.0), seed=0).signals
+    full = run_experiment(short(), _Fixed(1.0), seed=0).signals
     assert full["power_w"].iloc[-1] > 1.5 * a["power_w"].iloc[-1] > 0
 
 
 def test_focus_outside_zero_one_is_refused():
-    from workbench.control.base import ControlAction
+    from workbench.loop import ControlAction
 
     with pytest.raises(ValueError, match="ControlAction.focus"):
         ControlAction(0.6, {}, focus=1.2)
@@ -108,7 +108,7 @@ class _Recording:
         self.seen: list = []
 
     def step(self, observation, reference_c):
-        from workbench.control.base import ControlAction
+        from workbench.loop import ControlAction
 
         self.seen.append((observation.time_s, reference_c))
         return ControlAction(0.6, {})
@@ -117,8 +117,8 @@ class _Recording:
 def test_the_runner_passes_the_schedule_ahead_to_a_controller_that_asks():
     scenario = short(start="12:30", end="12:50", reference=(("12:30", 250.0), ("12:40", 270.0), ("12:50", 240.0)))
     none, three = _Recording(0), _Recording(3)
-    run_scenario(scenario, none, seed=0)
-    run_scenario(scenario, three, seed=0)
+    run_experiment(scenario, none, seed=0)
+    run_experiment(scenario, three, seed=0)
     assert all(isinstance(r, float) for _, r in none.seen)
     ts = scenario.sample_time_s
     for (t, r), (_, r_now) in zip(three.seen, none.seen):
@@ -129,7 +129,7 @@ def test_the_runner_passes_the_schedule_ahead_to_a_controller_that_asks():
     np.testing.assert_array_equal(three.seen[-1][1], [270.0, 240.0, 240.0, 240.0])
     # the diagnosing supervisor passes the preview through
     wrapped = _Recording(3)
-    run_scenario(scenario, wrapped, seed=0, diagnosis=True)
+    run_experiment(scenario, wrapped, seed=0, diagnosis=True)
     np.testing.assert_array_equal(np.array([r for _, r in wrapped.seen]), np.array([r for _, r in three.seen]))
 
 
@@ -142,7 +142,7 @@ class _Constant:
         self.flow_per_loop_l_s = flow_per_loop_l_s
 
     def step(self, observation, reference_c):
-        from workbench.control.base import ControlAction
+        from workbench.loop import ControlAction
 
         return ControlAction(self.flow_per_loop_l_s, {})
 
@@ -155,11 +155,11 @@ class _Constant:
     (0.6, {"gain": 0.5}, 3.0),
 ])
 def test_actuator_faults_act_on_the_delivered_flow_after_the_pump_limits(command_l_s, fault_kw, delivered_l_s):
-    from workbench.faults.library import ActuatorBias, ActuatorGainLoss
+    from workbench.sim.faults import ActuatorBias, ActuatorGainLoss
 
     cls = ActuatorGainLoss if "gain" in fault_kw else ActuatorBias
     fault = cls(start_s=clock_s("12:20"), duration_s=600.0, **fault_kw)
-    s = run_scenario(short(faults=(fault,)), _Constant(command_l_s), seed=0).signals
+    s = run_experiment(short(faults=(fault,)), _Constant(command_l_s), seed=0).signals
     before = s[(s["time_s"] >= clock_s("12:15")) & (s["time_s"] < fault.start_s)]
     during = s[(s["time_s"] >= fault.start_s) & (s["time_s"] < fault.end_s)]
     after = s[s["time_s"] >= fault.end_s]
@@ -170,16 +170,16 @@ def test_actuator_faults_act_on_the_delivered_flow_after_the_pump_limits(command
 
 
 def test_a_stuck_pump_holds_the_flow_it_delivered_at_onset():
-    from workbench.faults.library import ActuatorStuck
+    from workbench.sim.faults import ActuatorStuck
 
     class Step(_Constant):
         def step(self, observation, reference_c):
-            from workbench.control.base import ControlAction
+            from workbench.loop import ControlAction
 
             return ControlAction(0.4 if observation.time_s < clock_s("12:25") else 0.9, {})
 
     fault = ActuatorStuck(start_s=clock_s("12:20"), duration_s=600.0)
-    s = run_scenario(short(faults=(fault,)), Step(0.0), seed=0).signals
+    s = run_experiment(short(faults=(fault,)), Step(0.0), seed=0).signals
     during = s[(s["time_s"] >= fault.start_s) & (s["time_s"] < fault.end_s)]
     np.testing.assert_allclose(during["flow_total_l_s"], 4.0, rtol=0, atol=1e-12)
     assert s["flow_total_l_s"].iloc[-1] == pytest.approx(9.0)

@@ -10,9 +10,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from workbench.diagnosis.faultset import Case, run_case, run_cases
-from workbench.experiments.datasets import make_dataset
-from workbench.experiments.runner import wall_time_columns
+from workbench.datasets.faultset import Case, run_case, run_cases
+from workbench.datasets.identification import make_dataset
+from workbench.sim.runner import wall_time_columns
 
 DATASETS = Path(__file__).resolve().parents[2] / "datasets"
 

@@ -1,1 +1,3 @@
 """Controllers: every one maps (observation, reference) to a flow per loop through ``step``."""
+
+__all__: list[str] = []

@@ -8,7 +8,17 @@ lumped steady-state balance
 
     η0·S·I = Hl·(T̄ − Ta) + q·∫_{Tin}^{Tff} ρf·Cf dT,     T̄ = (Tin + Tff)/2,
 
-for the total flow q, with the lumped coefficients of the literature (DESIGN.md §2).
+for the total flow q, with the lumped coefficients of the literature
+(:mod:`workbench.physics.lumped`).
+
+Examples
+--------
+>>> from workbench.loop import Observation
+>>> ctrl = PIFeedforward()
+>>> obs = Observation(43200.0, t_out_c=250.0, t_in_c=180.0, irradiance_w_m2=900.0, t_amb_c=28.0, flow_l_s=6.0)
+>>> action = ctrl.step(obs, 250.0)  # on the set point: the feedforward alone
+>>> round(action.flow_per_loop_l_s, 3)
+0.663
 """
 
 from __future__ import annotations
@@ -16,9 +26,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from workbench.control.base import ControlAction, Observation, Reference, reference_now
-from workbench.plant import oil
-from workbench.validation import require_positive
+from workbench.errors import ConfigError
+from workbench.loop import ControlAction, Observation, Reference, reference_now
+from workbench.physics.field import N_LOOPS
+from workbench.physics.lumped import LUMPED_ACUREX, LumpedField
+from workbench.signals import HeldReadings
+from workbench.validation import require_int, require_positive
+
+__all__ = ["FeedforwardConfig", "PIFeedforwardConfig", "PIFeedforward"]
 
 
 @dataclass(frozen=True)
@@ -27,28 +42,26 @@ class FeedforwardConfig:
 
     Attributes
     ----------
-    optical_area_m2 : float
-        η0·S, effective optical area of the whole field [m²]: 1322 (lumped ACUREX model).
-    loss_w_k : float
-        Lumped loss coefficient Hl of the field [W/K]: 1050.
+    lumped : LumpedField
+        The lumped field model it inverts (the literature's nominal coefficients).
     min_rise_c : float
         Smallest outlet-minus-inlet rise the inversion will use [K], to keep it finite.
     n_loops : int
         Loops of the field; the flow per loop is the total over this.
     """
 
-    optical_area_m2: float = 1322.0
-    loss_w_k: float = 1050.0
+    lumped: LumpedField = LUMPED_ACUREX
     min_rise_c: float = 10.0
-    n_loops: int = 10
+    n_loops: int = N_LOOPS
+
+    def __post_init__(self) -> None:
+        require_positive(self, "min_rise_c")
+        require_int(self, "n_loops")
 
     def flow_total_l_s(self, t_target_c: float, irradiance_w_m2: float, t_in_c: float, t_amb_c: float) -> float:
         """Total flow [l/s] that the lumped balance says holds ``t_target_c`` at the outlet."""
         t_target_c = max(t_target_c, t_in_c + self.min_rise_c)
-        mean_c = 0.5 * (t_in_c + t_target_c)
-        net_w = self.optical_area_m2 * max(irradiance_w_m2, 0.0) - self.loss_w_k * (mean_c - t_amb_c)
-        per_m3 = float(oil.volumetric_enthalpy_j_m3(t_target_c) - oil.volumetric_enthalpy_j_m3(t_in_c))
-        return max(net_w, 0.0) / per_m3 * 1000.0
+        return self.lumped.steady_flow_total_l_s(t_target_c, irradiance_w_m2, t_in_c, t_amb_c)
 
 
 @dataclass(frozen=True)
@@ -83,7 +96,7 @@ class PIFeedforwardConfig:
     def __post_init__(self) -> None:
         require_positive(self, "kp", "ti_s", "integral_limit_c", "flow_min_l_s", "flow_max_l_s", "sample_time_s")
         if self.flow_max_l_s <= self.flow_min_l_s:
-            raise ValueError(f"PIFeedforwardConfig.flow_max_l_s ({self.flow_max_l_s}) must exceed flow_min_l_s")
+            raise ConfigError(f"PIFeedforwardConfig.flow_max_l_s ({self.flow_max_l_s}) must exceed flow_min_l_s")
 
 
 class PIFeedforward:
@@ -99,24 +112,18 @@ class PIFeedforward:
     def __init__(self, config: PIFeedforwardConfig | None = None) -> None:
         self.config = config or PIFeedforwardConfig()
         self.integral_c = 0.0
-        self._last: dict[str, float] = {}
-
-    def _reading(self, name: str, value: float) -> float:
-        if math.isfinite(value):
-            self._last[name] = value
-            return value
-        if name not in self._last:
-            raise ValueError(f"PIFeedforward: no finite {name} reading yet (got {value!r})")
-        return self._last[name]
+        self._held = HeldReadings("PIFeedforward")
 
     def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
+        """u(k) [l/s per loop] for the readings of sample k and the set point r(k) [°C]."""
         c = self.config
         reference_c = reference_now(reference_c)
         has_outlet = math.isfinite(observation.t_out_c)
-        y = self._reading("t_out_c", observation.t_out_c)
-        irr = self._reading("irradiance_w_m2", observation.irradiance_w_m2)
-        t_in = self._reading("t_in_c", observation.t_in_c)
-        t_amb = self._reading("t_amb_c", observation.t_amb_c)
+        hold = self._held.hold
+        y = hold("t_out_c", observation.t_out_c)
+        irr = hold("irradiance_w_m2", observation.irradiance_w_m2)
+        t_in = hold("t_in_c", observation.t_in_c)
+        t_amb = hold("t_amb_c", observation.t_amb_c)
         error = reference_c - y if has_outlet else 0.0
         target = reference_c + c.kp * error + self.integral_c
         u_raw = c.feedforward.flow_total_l_s(target, irr, t_in, t_amb) / c.feedforward.n_loops

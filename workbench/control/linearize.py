@@ -25,6 +25,8 @@ import torch
 
 from workbench.model.nssnn import NSSNN, step_flat, volume_fraction
 
+__all__ = ["LinearModel", "jacobians", "linearize"]
+
 
 @dataclass(frozen=True)
 class LinearModel:

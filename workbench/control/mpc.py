@@ -31,7 +31,12 @@ import numpy as np
 
 from workbench.control.linearize import LinearModel
 from workbench.control.resolve import CompiledClarabel
+from workbench.errors import ConfigError
 from workbench.validation import require_positive
+
+__all__ = [
+    "OK_STATUSES", "RESOLVE_MODES", "MPCConfig", "MPCResult", "move_expansion", "prediction_matrices", "MPC"
+]
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 #: How each sample's problem is re-solved: CVXPY's compiled map + Clarabel, or problem.solve.
@@ -88,18 +93,18 @@ class MPCConfig:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon_p, int) and self.horizon_p >= 1):
-            raise ValueError(f"MPCConfig.horizon_p must be a positive integer, got {self.horizon_p!r}")
+            raise ConfigError(f"MPCConfig.horizon_p must be a positive integer, got {self.horizon_p!r}")
         if not (isinstance(self.control_m, int) and 1 <= self.control_m <= self.horizon_p):
-            raise ValueError(f"MPCConfig.control_m must be in 1..horizon_p={self.horizon_p}, got {self.control_m!r}")
+            raise ConfigError(f"MPCConfig.control_m must be in 1..horizon_p={self.horizon_p}, got {self.control_m!r}")
         require_positive(self, "q", "r", "s", "slack_linear", "slack_quadratic", "du_max_l_s", allow_zero=True)
         if not self.u_min_l_s < self.u_max_l_s:
-            raise ValueError(f"MPCConfig.u_min_l_s ({self.u_min_l_s}) must be below u_max_l_s ({self.u_max_l_s})")
+            raise ConfigError(f"MPCConfig.u_min_l_s ({self.u_min_l_s}) must be below u_max_l_s ({self.u_max_l_s})")
         if not isinstance(self.reference_preview, bool):
-            raise ValueError(f"MPCConfig.reference_preview must be true or false, got {self.reference_preview!r}")
+            raise ConfigError(f"MPCConfig.reference_preview must be true or false, got {self.reference_preview!r}")
         if self.resolve not in RESOLVE_MODES:
-            raise ValueError(f"MPCConfig.resolve must be one of {list(RESOLVE_MODES)}, got {self.resolve!r}")
+            raise ConfigError(f"MPCConfig.resolve must be one of {list(RESOLVE_MODES)}, got {self.resolve!r}")
         if not self.y_min_c < self.y_max_c:
-            raise ValueError(f"MPCConfig.y_min_c ({self.y_min_c}) must be below y_max_c ({self.y_max_c})")
+            raise ConfigError(f"MPCConfig.y_min_c ({self.y_min_c}) must be below y_max_c ({self.y_max_c})")
 
 
 @dataclass

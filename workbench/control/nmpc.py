@@ -6,6 +6,16 @@ filtered state, the current flow and the measured disturbances; the offset compe
 (optional) shifts the reference; the constrained MPC returns the flow. Controllers of the
 registry: ``nmpc-fixed`` (offline model, no adaptation), ``nmpc`` (adaptation, paper 5.1),
 ``nmpc-oc`` (adaptation + offset compensation, paper 5.2).
+
+Examples
+--------
+>>> from workbench.model.checkpoint import load_checkpoint
+>>> from workbench.resources import DEFAULT_CONTROL_MODEL, shipped_checkpoint
+>>> from workbench.loop import Observation
+>>> ctrl = NeuralMPC(load_checkpoint(shipped_checkpoint(DEFAULT_CONTROL_MODEL)))
+>>> obs = Observation(43200.0, t_out_c=250.0, t_in_c=180.0, irradiance_w_m2=900.0, t_amb_c=28.0, flow_l_s=6.0)
+>>> 0.2 <= ctrl.step(obs, 255.0).flow_per_loop_l_s <= 1.2
+True
 """
 
 from __future__ import annotations
@@ -18,19 +28,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from workbench.control.base import ControlAction, Observation, Reference, reference_ahead, reference_now
 from workbench.control.linearize import LinearModel, linearize
 from workbench.control.mpc import MPC, MPCConfig, prediction_matrices
 from workbench.control.offset import OffsetCompensator, OffsetConfig
+from workbench.errors import DataError
 from workbench.estimation.dual_ukf import DualUKF, DualUKFConfig
+from workbench.loop import ControlAction, Observation, Reference, reference_ahead, reference_now
 from workbench.model.checkpoint import Checkpoint, load_checkpoint
 from workbench.model.features import InputMap
+from workbench.physics.field import N_LOOPS
+from workbench.signals import HeldReadings
 
-#: Default model: the shipped checkpoint with measured disturbances and the irradiance/flow
-#: feature as inputs, trained after a linear warm-up: of the shipped ones, the best closed-loop
-#: model on the scenario days and over the Monte Carlo days (checkpoints/README.md). The
-#: diagnosis' residuals keep their own (:data:`workbench.diagnosis.residuals.DEFAULT_CHECKPOINT`).
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics-warm.pt"
+__all__ = ["FLOW_SIGNAL", "MEASURED_SIGNALS", "NeuralMPCConfig", "NeuralMPC"]
 
 #: The manipulated signal (flow per loop [l/s]) and the measured signals the controller can
 #: give the model; checkpoint inputs are these names or expressions of them.
@@ -66,8 +75,8 @@ class NeuralMPC:
 
     Parameters
     ----------
-    checkpoint : Checkpoint or path
-        The offline-trained model to start from (copied; the file is not changed).
+    checkpoint : Checkpoint
+        The offline-trained model to start from (copied; the checkpoint is not changed).
     config : NeuralMPCConfig
     name : str
     """
@@ -75,9 +84,10 @@ class NeuralMPC:
     #: The supervisor may hand it a lost outlet reading as missing (see the class docstring).
     predicts_without_outlet = True
 
-    def __init__(self, checkpoint: Checkpoint | str | Path | None = None, config: NeuralMPCConfig | None = None,
-                 name: str = "nmpc") -> None:
-        ckpt = checkpoint if isinstance(checkpoint, Checkpoint) else load_checkpoint(checkpoint or DEFAULT_CHECKPOINT)
+    def __init__(self, checkpoint: Checkpoint, config: NeuralMPCConfig | None = None, name: str = "nmpc") -> None:
+        if not isinstance(checkpoint, Checkpoint):
+            raise TypeError(f"NeuralMPC needs a Checkpoint (NeuralMPC.from_checkpoint loads a file), got {checkpoint!r}")
+        ckpt = checkpoint
         self.inputs = InputMap(ckpt.inputs, FLOW_SIGNAL, MEASURED_SIGNALS)
         self.name = name
         self.config = config or NeuralMPCConfig()
@@ -92,9 +102,15 @@ class NeuralMPC:
         self.offset = OffsetCompensator(self.config.offset_config) if self.config.offset else None
         self._inputs_prev: np.ndarray | None = None
         self._u_prev = float("nan")
-        self._last: dict[str, float] = {}
+        self._held = HeldReadings("NeuralMPC")
         #: future set points the runner passes (MPCConfig.reference_preview): r(k+1..k+P)
         self.preview_samples = self.config.mpc.horizon_p if self.config.mpc.reference_preview else 0
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, config: NeuralMPCConfig | None = None,
+                        name: str = "nmpc") -> "NeuralMPC":
+        """The controller on the model of a checkpoint file."""
+        return cls(load_checkpoint(path), config, name)
 
     # Supervisor hooks -------------------------------------------------------------------------
     def freeze(self) -> None:
@@ -102,20 +118,13 @@ class NeuralMPC:
         self.filter.freeze()
 
     def unfreeze(self) -> None:
+        """Resume adaptation (if the controller adapts at all)."""
         if self.config.adapt:
             self.filter.unfreeze()
 
     def _signals(self, obs: Observation) -> dict[str, float]:
         """Measured signals the model needs, holding the last finite value of a missing one."""
-        out = {}
-        for name in self.inputs.needed:
-            value = getattr(obs, name)
-            if math.isfinite(value):
-                self._last[name] = value
-            if name not in self._last:
-                raise ValueError(f"NeuralMPC: no finite {name} reading yet (got {value!r})")
-            out[name] = self._last[name]
-        return out
+        return {name: self._held.hold(name, getattr(obs, name)) for name in self.inputs.needed}
 
     def _linearize(self, signals: dict[str, float], u0: np.ndarray) -> LinearModel:
         return linearize(self.model, self.filter.xf.x, torch.as_tensor(u0),
@@ -129,14 +138,15 @@ class NeuralMPC:
         return bool(G[-1].sum() < 0)
 
     def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
+        """u(k) [l/s per loop] for the readings of sample k and the set point r(k) [°C]."""
         r_now = reference_now(reference_c)
         y = observation.t_out_c
         c = self.config.mpc
         if self._inputs_prev is None:
             if not math.isfinite(y):
-                raise ValueError("NeuralMPC: the first outlet reading must be finite")
+                raise DataError("NeuralMPC: the first outlet reading must be finite")
             self.filter.initialise(torch.tensor([y]))
-            flow = observation.flow_l_s / 10.0 if math.isfinite(observation.flow_l_s) else c.u_min_l_s
+            flow = observation.flow_l_s / N_LOOPS if math.isfinite(observation.flow_l_s) else c.u_min_l_s
             self._u_prev = min(max(flow, c.u_min_l_s), c.u_max_l_s)
             est = None
         else:

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 from workbench.validation import require_positive
 
+__all__ = ["OffsetConfig", "OffsetCompensator"]
+
 
 @dataclass(frozen=True)
 class OffsetConfig:

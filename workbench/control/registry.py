@@ -1,83 +1,151 @@
-"""Controllers by name, as scenarios and the CLI refer to them."""
+"""Every controller by name: one dict of factories, used by the command line, campaigns,
+fault sets and benchmarks alike.
+
+A factory takes flat settings (as options and campaign specs give them) and the
+:class:`ControllerContext` of the loop it is built for, and returns a fresh controller:
+
+* ``pi-ff`` — the classic PI + feedforward baseline; settings: fields of
+  :class:`~workbench.control.baselines.PIFeedforwardConfig`;
+* ``nmpc-fixed``, ``nmpc``, ``nmpc-oc`` — the neural MPC on the offline model, with dual-UKF
+  adaptation (the paper's experiment 5.1 filter), and with the offset compensator too
+  (experiment 5.2); settings: ``checkpoint`` (a file; default the shipped control model),
+  ``mpc.<field>`` (:class:`~workbench.control.mpc.MPCConfig`) and the dual-UKF fields
+  (``p_ww0``, ``mu``, ...);
+* ``oracle``, ``oracle-no-forecast`` — the exact-model bound with and without the day's
+  disturbance forecast; settings: fields of
+  :class:`~workbench.control.exact_model_bound.ExactModelBoundConfig`; it needs the
+  simulated plant and the day's disturbances in the context.
+
+Examples
+--------
+>>> sorted(CONTROLLERS)
+['nmpc', 'nmpc-fixed', 'nmpc-oc', 'oracle', 'oracle-no-forecast', 'pi-ff']
+>>> make_controller("pi-ff", {"kp": 0.8}).config.kp
+0.8
+>>> make_controller("pi-ff", {"gain": 1.0})
+Traceback (most recent call last):
+...
+workbench.errors.ConfigError: options: unknown setting 'gain'; known: ['flow_max_l_s', ...]
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
-from dataclasses import fields
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from typing import Any, Callable, Mapping
 
-if TYPE_CHECKING:
-    from workbench.control.mpc import MPCConfig
-
-from workbench.control.base import Controller
 from workbench.control.baselines import PIFeedforward, PIFeedforwardConfig
+from workbench.control.exact_model_bound import ExactModelBound, ExactModelBoundConfig
+from workbench.control.mpc import MPCConfig
+from workbench.control.nmpc import NeuralMPC, NeuralMPCConfig
+from workbench.errors import ConfigError
+from workbench.estimation.dual_ukf import DualUKFConfig, preset
+from workbench.loop import Controller
+from workbench.physics.field import FieldParameters
+from workbench.physics.pump import ACUREX_PUMP, PumpConfig
+from workbench.resources import DEFAULT_CONTROL_MODEL, shipped_checkpoint
+from workbench.signals import DisturbanceProfile
+from workbench.validation import config_from_settings, split_settings
 
-CONTROLLER_NAMES = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc")
+__all__ = ["ControllerContext", "ControllerFactory", "CONTROLLERS", "CONTROLLER_NAMES", "EXACT_MODEL_BOUNDS",
+           "DEFAULT_P_WW0", "make_controller"]
 
-#: Initial weight covariance of the adaptive controllers. The paper's Pww(0) (5e-3 in 5.1,
-#: 2e-3 in 5.2) refers to its own signal scaling; on the workbench's (zero mean, unit
-#: variance) the closed loop then degrades badly. Measured on paper-5.2 with nmpc-oc
-#: (seed 0) on checkpoints/acurex-physics.pt: Pww(0) = 2e-3 → outlet up to 358 °C; 1e-4 →
-#: IAE 43.2 °C·h, 330 °C; 1e-5 → 19.6; 1e-6 → 18.4 (pi-ff: 17.8); on the default model
-#: (acurex-physics-warm.pt): 1e-5 → 18.7, 1e-6 → 17.1, 1e-7 → 16.9. The controllers default
-#: to 1e-6 and keep the paper's μ and Pxx(0); ``--pww 5e-3`` restores the paper's number.
+#: Initial weight covariance Pww(0) of the adaptive controllers. The paper's values (5e-3 in
+#: 5.1, 2e-3 in 5.2) refer to its own signal scaling; on the workbench's (zero mean, unit
+#: variance) they make the closed loop diverge, and 1e-6 is the value that tracks best on the
+#: paper's days (docs/control.md). The paper's μ and Pxx(0) are kept.
 DEFAULT_P_WW0 = 1e-6
 
 
-def make_controller(name: str, sample_time_s: float = 15.0, checkpoint: str | Path | None = None,
-                    mpc: "MPCConfig | None" = None, **filter_overrides: float) -> Controller:
-    """A fresh controller of the given name.
+@dataclass(frozen=True)
+class ControllerContext:
+    """What a factory may know of the loop a controller is built for.
 
-    ``pi-ff`` is the classic baseline; ``nmpc-fixed`` the neural MPC on the offline model;
-    ``nmpc`` adds dual-UKF adaptation with the paper's experiment 5.1 filter settings;
-    ``nmpc-oc`` adds the offset compensator with the settings of experiment 5.2.
-    ``mpc`` replaces the MPC settings (horizons, weights, bounds); ``filter_overrides``
-    (``p_ww0``, ``mu``, ...) change the dual-UKF preset (see :data:`DEFAULT_P_WW0`).
+    Attributes
+    ----------
+    sample_time_s : float
+        Ts [s].
+    plant : FieldParameters or None
+        The simulated plant's parameters: for the exact-model bound only, which is a bound
+        because it knows them.
+    pump : PumpConfig
+        The pump's limits.
+    disturbances : DisturbanceProfile or None
+        The day's true disturbances at every sample: for the exact-model bound only.
+    initial_reference_c : float or None
+        The first set point [°C]: for the exact-model bound only.
     """
-    if name == "pi-ff":
-        return PIFeedforward(PIFeedforwardConfig(sample_time_s=sample_time_s))
-    if name in ("nmpc-fixed", "nmpc", "nmpc-oc"):
-        from workbench.control.mpc import MPCConfig
-        from workbench.control.nmpc import NeuralMPC, NeuralMPCConfig
-        from workbench.estimation.dual_ukf import preset
 
-        overrides = {"p_ww0": DEFAULT_P_WW0, **filter_overrides}
-        filter_config = preset("paper-5.2" if name == "nmpc-oc" else "paper-5.1", **overrides)
-        config = NeuralMPCConfig(adapt=name != "nmpc-fixed", offset=name == "nmpc-oc", filter=filter_config,
-                                 mpc=mpc or MPCConfig())
-        return NeuralMPC(checkpoint, config, name=name + ("+preview" if config.mpc.reference_preview else ""))
-    raise ValueError(f"unknown controller {name!r}; available: {list(CONTROLLER_NAMES)}")
+    sample_time_s: float = 15.0
+    plant: FieldParameters | None = None
+    pump: PumpConfig = ACUREX_PUMP
+    disturbances: DisturbanceProfile | None = None
+    initial_reference_c: float | None = None
 
 
-def controller_from_options(name: str, options: dict[str, Any], sample_time_s: float = 15.0,
-                            where: str = "options") -> Controller:
-    """A fresh controller from flat settings, as campaign specs give them.
+#: ``factory(settings, context, where) -> Controller``; ``where`` names the settings in errors.
+ControllerFactory = Callable[[Mapping[str, Any], ControllerContext, str], Controller]
 
-    For ``pi-ff``: fields of :class:`PIFeedforwardConfig`. For the neural MPCs:
-    ``checkpoint``, ``mpc.<field>`` (:class:`~workbench.control.mpc.MPCConfig`) and fields
-    of the dual-UKF configuration (``p_ww0``, ``mu``, ...). Unknown names are errors that
-    name ``where``.
+
+def _pi_ff(settings: Mapping[str, Any], context: ControllerContext, where: str) -> Controller:
+    base = PIFeedforwardConfig(sample_time_s=context.sample_time_s)
+    return PIFeedforward(config_from_settings(PIFeedforwardConfig, settings, where, base=base,
+                                              exclude=("feedforward", "sample_time_s")))
+
+
+def _neural_mpc(name: str) -> ControllerFactory:
+    def factory(settings: Mapping[str, Any], context: ControllerContext, where: str) -> Controller:
+        rest = dict(settings)
+        checkpoint = rest.pop("checkpoint", None)
+        mpc_settings, rest = split_settings(rest, "mpc")
+        mpc = config_from_settings(MPCConfig, mpc_settings, f"{where} (MPC settings mpc.*)")
+        base = preset("paper-5.2" if name == "nmpc-oc" else "paper-5.1", p_ww0=DEFAULT_P_WW0)
+        if set(rest) - set(DualUKFConfig.__dataclass_fields__):
+            known = ["checkpoint", "mpc.<field>", *sorted(DualUKFConfig.__dataclass_fields__)]
+            raise ConfigError(f"{where}: unknown setting(s) {sorted(set(rest) - set(DualUKFConfig.__dataclass_fields__))}; "
+                              f"known: {known}")
+        filter_config = config_from_settings(DualUKFConfig, rest, where, base=base)
+        config = NeuralMPCConfig(adapt=name != "nmpc-fixed", offset=name == "nmpc-oc", filter=filter_config, mpc=mpc)
+        path = checkpoint if checkpoint is not None else shipped_checkpoint(DEFAULT_CONTROL_MODEL)
+        return NeuralMPC.from_checkpoint(path, config, name=name + ("+preview" if mpc.reference_preview else ""))
+
+    return factory
+
+
+def _exact_model_bound(forecast: bool) -> ControllerFactory:
+    def factory(settings: Mapping[str, Any], context: ControllerContext, where: str) -> Controller:
+        config = config_from_settings(ExactModelBoundConfig, {**settings, "forecast": forecast}, where)
+        if context.plant is None or context.disturbances is None or context.initial_reference_c is None:
+            raise ConfigError("the exact-model bound (oracle) needs the simulated plant, the day's disturbances "
+                              "and the first set point: it can only run on a fault-free simulated scenario")
+        return ExactModelBound(context.plant, context.pump, context.disturbances, context.initial_reference_c,
+                               context.sample_time_s, config)
+
+    return factory
+
+
+#: The controllers by name.
+CONTROLLERS: dict[str, ControllerFactory] = {
+    "pi-ff": _pi_ff,
+    "nmpc-fixed": _neural_mpc("nmpc-fixed"),
+    "nmpc": _neural_mpc("nmpc"),
+    "nmpc-oc": _neural_mpc("nmpc-oc"),
+    "oracle": _exact_model_bound(forecast=True),
+    "oracle-no-forecast": _exact_model_bound(forecast=False),
+}
+CONTROLLER_NAMES = tuple(CONTROLLERS)
+#: The names that are performance bounds rather than controllers a field could run.
+EXACT_MODEL_BOUNDS = ("oracle", "oracle-no-forecast")
+
+
+def make_controller(name: str, settings: Mapping[str, Any] | None = None, context: ControllerContext | None = None,
+                    where: str = "options") -> Controller:
+    """A fresh controller of the given name, with flat ``settings`` (see the module docstring).
+
+    Raises
+    ------
+    ConfigError
+        An unknown name (the message lists every name) or setting.
     """
-    options = dict(options)
-    if name == "pi-ff":
-        known = {f.name for f in fields(PIFeedforwardConfig)} - {"feedforward", "sample_time_s"}
-        if set(options) - known:
-            raise ValueError(f"{where}: unknown pi-ff setting(s) {sorted(set(options) - known)}; "
-                             f"known: {sorted(known)}")
-        ctrl: Controller = PIFeedforward(PIFeedforwardConfig(sample_time_s=sample_time_s, **options))
-        return ctrl
-    from workbench.control.mpc import MPCConfig
-    from workbench.estimation.dual_ukf import DualUKFConfig
-
-    checkpoint = options.pop("checkpoint", None)
-    mpc_fields = {k.split(".", 1)[1]: options.pop(k) for k in list(options) if k.startswith("mpc.")}
-    mknown = {f.name for f in fields(MPCConfig)}
-    if set(mpc_fields) - mknown:
-        raise ValueError(f"{where}: unknown MPC setting(s) "
-                         f"{sorted('mpc.' + k for k in set(mpc_fields) - mknown)}; known: mpc.{sorted(mknown)}")
-    fknown = {f.name for f in fields(DualUKFConfig)}
-    if set(options) - fknown:
-        raise ValueError(f"{where}: unknown setting(s) {sorted(set(options) - fknown)}; "
-                         f"known: checkpoint, mpc.<field>, {sorted(fknown)}")
-    mpc = MPCConfig(**mpc_fields) if mpc_fields else None
-    return make_controller(name, sample_time_s, checkpoint=checkpoint, mpc=mpc, **options)
+    if name not in CONTROLLERS:
+        raise ConfigError(f"unknown controller {name!r}; available: {list(CONTROLLER_NAMES)}")
+    return CONTROLLERS[name](dict(settings or {}), context or ControllerContext(), where)

@@ -23,6 +23,8 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
+__all__ = ["CompiledSolution", "CompiledClarabel"]
+
 #: Clarabel statuses with a usable solution, as CVXPY names them.
 _STATUS = {"Solved": cp.OPTIMAL, "AlmostSolved": cp.OPTIMAL_INACCURATE}
 

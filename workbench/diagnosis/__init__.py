@@ -1,1 +1,3 @@
 """Fault diagnosis: residuals, detectors, isolation, and the supervisor that accommodates."""
+
+__all__: list[str] = []

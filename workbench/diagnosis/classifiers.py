@@ -1,4 +1,4 @@
-"""Fault-isolation classifiers on residual features, both in torch (issue 6 item 3).
+"""Fault-isolation classifiers on residual features, in torch.
 
 * :class:`FuzzyClassifier` — a zero-order Takagi–Sugeno (ANFIS-style) model: R rules, each
   with a Gaussian membership function per feature (centre c, width σ); firing strength
@@ -25,8 +25,6 @@ atomically and validated on load.
 
 from __future__ import annotations
 
-import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Sequence
@@ -35,10 +33,9 @@ import numpy as np
 import pandas as pd
 import torch
 from torch import Tensor, nn
-from tqdm import tqdm
 
-import workbench
-from workbench.experiments.pool import one_torch_thread
+from workbench._version import __version__
+from workbench.errors import ConfigError, DataError
 from workbench.io.torchfile import load_payload, save_payload
 
 FORMAT = "workbench-classifier"
@@ -161,14 +158,14 @@ class ClassifierConfig:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ValueError(f"ClassifierConfig.kind must be one of {KINDS}, got {self.kind!r}")
+            raise ConfigError(f"ClassifierConfig.kind must be one of {KINDS}, got {self.kind!r}")
         if self.lr_schedule not in LR_SCHEDULES:
-            raise ValueError(f"ClassifierConfig.lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
+            raise ConfigError(f"ClassifierConfig.lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         if not self.lr > 0:
-            raise ValueError(f"ClassifierConfig.lr must be > 0, got {self.lr!r}")
+            raise ConfigError(f"ClassifierConfig.lr must be > 0, got {self.lr!r}")
         for name in ("n_rules", "hidden", "epochs", "batch_size", "cases_per_batch", "members"):
             if getattr(self, name) < 1:
-                raise ValueError(f"ClassifierConfig.{name} must be >= 1, got {getattr(self, name)!r}")
+                raise ConfigError(f"ClassifierConfig.{name} must be >= 1, got {getattr(self, name)!r}")
 
 
 @dataclass
@@ -211,11 +208,11 @@ class Classifier:
             return self._decide(self.model(xt)).numpy()
         if case_ids is None:
             raise ValueError("the recurrent classifier needs case_ids: the case of each feature row")
-        groups = _case_rows(case_ids, len(xt))
+        groups = case_rows(case_ids, len(xt))
         out = np.empty(len(xt), dtype=np.int64)
         for i in range(0, len(groups), 64):
             chunk = groups[i : i + 64]
-            seq, _ = _pad([xt[g] for g in chunk])
+            seq, _ = pad_sequences([xt[g] for g in chunk])
             pred = self._decide(self.model(seq))
             for j, g in enumerate(chunk):
                 out[g] = pred[j, : len(g)].numpy()
@@ -231,7 +228,7 @@ class Classifier:
                 for line in m.rules(self.features, self.classes, self.mean, self.std, top)]
 
 
-def _build(config: ClassifierConfig, n_features: int, n_classes: int, centres: Tensor | None = None) -> nn.Module:
+def build_model(config: ClassifierConfig, n_features: int, n_classes: int, centres: Tensor | None = None) -> nn.Module:
     """One model of ``config.kind`` (``config.members`` ignored)."""
     if config.kind == "fuzzy":
         return FuzzyClassifier(n_features, n_classes, config.n_rules, centres)
@@ -240,7 +237,7 @@ def _build(config: ClassifierConfig, n_features: int, n_classes: int, centres: T
     return NeuralClassifier(n_features, n_classes, config.hidden)
 
 
-def _case_rows(case_ids: np.ndarray, n: int) -> list[np.ndarray]:
+def case_rows(case_ids: np.ndarray, n: int) -> list[np.ndarray]:
     """Row indices of each case, rows in the order given."""
     ids = np.asarray(case_ids)
     if ids.shape != (n,):
@@ -248,7 +245,7 @@ def _case_rows(case_ids: np.ndarray, n: int) -> list[np.ndarray]:
     return list(pd.Series(np.arange(n)).groupby(ids, sort=False).indices.values())
 
 
-def _pad(seqs: Sequence[Tensor]) -> tuple[Tensor, Tensor]:
+def pad_sequences(seqs: Sequence[Tensor]) -> tuple[Tensor, Tensor]:
     """Sequences (T_i, D) → zero-padded (B, T_max, D) and a (B, T_max) mask of real rows."""
     t_max = max(len(s) for s in seqs)
     out = torch.zeros(len(seqs), t_max, seqs[0].shape[-1], dtype=seqs[0].dtype)
@@ -259,144 +256,10 @@ def _pad(seqs: Sequence[Tensor]) -> tuple[Tensor, Tensor]:
     return out, mask
 
 
-def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], classes: Sequence[str],
-                     config: ClassifierConfig | None = None, progress: bool = False,
-                     case_ids: np.ndarray | None = None, workers: int = 1) -> Classifier:
-    """Fit a classifier on feature rows ``x`` (N, D) and class indices ``y`` (N,).
-
-    The recurrent kind also needs ``case_ids`` (N,): the case of each row, each case's rows
-    in time order (padding at a case's end cannot reach its earlier samples: the GRU is causal).
-    An ensemble's members (``config.members``) are trained in up to ``workers`` processes
-    of one torch thread each; member i is the model of seed ``config.seed + i`` wherever it
-    is trained (up to the rounding of another thread count)."""
-    config = config or ClassifierConfig()
-    x = np.array(x, dtype=np.float32)
-    y = np.array(y, dtype=np.int64)
-    if x.ndim != 2 or len(x) != len(y) or x.shape[1] != len(features):
-        raise ValueError(f"features must be (N, {len(features)}) with N labels, got {x.shape} and {y.shape}")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("features hold non-finite values")
-    if config.kind == "recurrent" and case_ids is None:
-        raise ValueError("the recurrent classifier needs case_ids: the case of each feature row")
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers!r}")
-    mean = torch.as_tensor(x.mean(0))
-    std = torch.as_tensor(np.where(x.std(0) > 1e-9, x.std(0), 1.0).astype(np.float32))
-    xs = ((torch.as_tensor(x) - mean) / std).numpy()
-    counts = torch.bincount(torch.as_tensor(y), minlength=len(classes)).float()
-    # square-root class balancing: rare faults count more without flooding "none" with alarms
-    weights = torch.where(counts > 0, (counts.sum() / (len(classes) * counts.clamp(min=1))).sqrt(), torch.zeros_like(counts))
-    groups = _case_rows(case_ids, len(x)) if config.kind == "recurrent" else None
-    jobs = [(replace(config, seed=config.seed + i), xs, y, groups, weights.numpy(), len(classes),
-             progress and config.members == 1) for i in range(config.members)]
-    t0 = time.perf_counter()
-    if workers > 1 and config.members > 1:
-        with ProcessPoolExecutor(max_workers=min(workers, config.members), initializer=one_torch_thread) as pool:
-            results = list(tqdm(pool.map(_train_member, *zip(*jobs)), total=len(jobs), desc=f"train {config.kind}",
-                                disable=not progress, leave=False))
-    else:
-        results = [_train_member(*job) for job in tqdm(jobs, desc=f"train {config.kind}",
-                                                       disable=not progress or config.members == 1, leave=False)]
-    models = []
-    for state, _, _ in results:
-        m = _build(config, x.shape[1], len(classes))
-        m.load_state_dict(state)
-        models.append(m)
-    histories = [h for _, h, _ in results]
-    info = {"loss_history": np.mean(histories, axis=0).tolist(), "wall_time_s": time.perf_counter() - t0,
-            "n_samples": int(len(x)), "lr_final": results[0][2]}
-    if config.members > 1:
-        info["member_final_loss"] = [h[-1] for h in histories]
-    model = models[0] if config.members == 1 else Ensemble(models)
-    return Classifier(model.eval(), config, list(features), list(classes), mean, std, info, weights)
-
-
-def _train_member(config: ClassifierConfig, xs: np.ndarray, y: np.ndarray, groups: list[np.ndarray] | None,
-                  weights: np.ndarray, n_classes: int, progress: bool) -> tuple[dict, list[float], float]:
-    """One model on standardised rows ``xs``, seeded by ``config.seed``: its state, loss per
-    epoch and final learning rate."""
-    torch.manual_seed(config.seed)
-    gen = torch.Generator().manual_seed(config.seed)
-    xt = torch.as_tensor(xs)
-    yt = torch.as_tensor(y)
-    centres = None
-    if config.kind == "fuzzy":  # rules start on training samples, drawn per class
-        idx = []
-        present = [k for k in range(n_classes) if (y == k).any()]
-        for r in range(config.n_rules):
-            k = present[r % len(present)]
-            pool = np.flatnonzero(y == k)
-            idx.append(int(pool[torch.randint(len(pool), (1,), generator=gen)]))
-        centres = xt[idx]
-    model = _build(config, xt.shape[1], n_classes, centres)
-    w = torch.as_tensor(weights)
-    opt = torch.optim.Adam(model.parameters(), lr=config.lr)
-    schedule = (torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=config.epochs) if config.lr_schedule == "cosine"
-                else None)
-    if config.kind == "recurrent":
-        history = _fit_sequences(model, opt, xt, yt, groups, w, config, gen, progress, schedule)
-    else:
-        history = _fit_rows(model, opt, xt, yt, w, config, gen, progress, schedule)
-    return model.state_dict(), history, float(opt.param_groups[0]["lr"])
-
-
-def _fit_rows(model: nn.Module, opt: torch.optim.Optimizer, xt: Tensor, yt: Tensor, weights: Tensor,
-              config: ClassifierConfig, gen: torch.Generator, progress: bool,
-              schedule: torch.optim.lr_scheduler.LRScheduler | None = None) -> list[float]:
-    """Epochs of shuffled row batches (fuzzy, neural); the class-weighted cross-entropy.
-    ``schedule``, if given, is stepped once per epoch."""
-    loss_fn = nn.CrossEntropyLoss(weight=weights)
-    history = []
-    for _ in tqdm(range(config.epochs), desc=f"train {config.kind}", disable=not progress, leave=False):
-        perm = torch.randperm(len(xt), generator=gen)
-        total = 0.0
-        for i in range(0, len(xt), config.batch_size):
-            b = perm[i : i + config.batch_size]
-            opt.zero_grad()
-            loss = loss_fn(model(xt[b]), yt[b])
-            loss.backward()
-            opt.step()
-            total += float(loss.detach()) * len(b)
-        history.append(total / len(xt))
-        if schedule is not None:
-            schedule.step()
-    return history
-
-
-def _fit_sequences(model: nn.Module, opt: torch.optim.Optimizer, xt: Tensor, yt: Tensor, groups: list[np.ndarray],
-                   weights: Tensor, config: ClassifierConfig, gen: torch.Generator, progress: bool,
-                   schedule: torch.optim.lr_scheduler.LRScheduler | None = None) -> list[float]:
-    """Epochs of whole-case batches for the recurrent classifier; the class-weighted mean
-    cross-entropy over the real (unpadded) rows; gradients clipped to norm 1; ``schedule``,
-    if given, stepped once per epoch."""
-    seq, mask = _pad([xt[g] for g in groups])
-    labels, _ = _pad([yt[g].unsqueeze(-1) for g in groups])
-    labels = labels.squeeze(-1)
-    history = []
-    for _ in tqdm(range(config.epochs), desc="train recurrent", disable=not progress, leave=False):
-        perm = torch.randperm(len(groups), generator=gen)
-        total, rows = 0.0, 0
-        for i in range(0, len(groups), config.cases_per_batch):
-            b = perm[i : i + config.cases_per_batch]
-            m = mask[b].reshape(-1)
-            scores = model(seq[b]).reshape(-1, weights.numel())[m]
-            target = labels[b].reshape(-1)[m]
-            opt.zero_grad()
-            loss = nn.functional.cross_entropy(scores, target, weight=weights)
-            loss.backward()
-            nn.utils.clip_grad_norm_(model.parameters(), 1.0)
-            opt.step()
-            total += float(loss.detach()) * int(m.sum())
-            rows += int(m.sum())
-        history.append(total / rows)
-        if schedule is not None:
-            schedule.step()
-    return history
-
-
 def save_classifier(clf: Classifier, path: str | Path) -> Path:
+    """Write a classifier checkpoint atomically; returns its path."""
     payload = {
-        "format": FORMAT, "workbench_version": workbench.__version__, "config": asdict(clf.config),
+        "format": FORMAT, "workbench_version": __version__, "config": asdict(clf.config),
         "features": clf.features, "classes": clf.classes, "mean": clf.mean, "std": clf.std,
         "state_dict": clf.model.state_dict(), "info": clf.info, "class_weights": clf.class_weights,
     }
@@ -408,17 +271,18 @@ def load_classifier(path: str | Path) -> Classifier:
     payload = load_payload(path, FORMAT, "classifier")
     try:
         config = ClassifierConfig(**payload["config"])
-        models = [_build(config, len(payload["features"]), len(payload["classes"])) for _ in range(config.members)]
+        models = [build_model(config, len(payload["features"]), len(payload["classes"])) for _ in range(config.members)]
         model = models[0] if config.members == 1 else Ensemble(models)
         model.load_state_dict(payload["state_dict"])
         weights = payload.get("class_weights")
         if weights is not None and tuple(weights.shape) != (len(payload["classes"]),):
             raise ValueError(f"class_weights of shape {tuple(weights.shape)} for {len(payload['classes'])} classes")
     except (KeyError, TypeError, RuntimeError, ValueError, AttributeError) as exc:
-        raise ValueError(f"{path}: classifier does not match its configuration ({exc})") from exc
+        raise DataError(f"{path}: classifier does not match its configuration ({exc})") from exc
     return Classifier(model.eval(), config, list(payload["features"]), list(payload["classes"]),
                       payload["mean"], payload["std"], dict(payload.get("info", {})), weights)
 
 
-__all__ = ["FuzzyClassifier", "NeuralClassifier", "RecurrentClassifier", "Ensemble", "ClassifierConfig", "Classifier", "train_classifier",
-           "save_classifier", "load_classifier"]
+__all__ = ["FORMAT", "KINDS", "LR_SCHEDULES", "FuzzyClassifier", "NeuralClassifier", "RecurrentClassifier", "Ensemble",
+           "ClassifierConfig", "Classifier", "build_model", "case_rows", "pad_sequences", "save_classifier",
+           "load_classifier"]

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 from workbench.validation import require_positive
 
+__all__ = ["CusumConfig", "Cusum"]
+
 
 @dataclass(frozen=True)
 class CusumConfig:

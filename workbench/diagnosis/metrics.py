@@ -16,6 +16,8 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
+__all__ = ["macro_f1_interval", "classification_metrics", "detection_metrics"]
+
 
 def _macro_f1(cm: np.ndarray) -> np.ndarray:
     """Macro-F1 of confusion matrices (..., K, K) (true class by row), over the classes with

@@ -1,4 +1,4 @@
-"""Residuals from analytical redundancy (DESIGN.md §6).
+"""Residuals from analytical redundancy.
 
 Each residual compares a measurement with what an independent model says it should be;
 they react to different faults, so their pattern isolates them:
@@ -8,7 +8,7 @@ they react to different faults, so their pattern isolates them:
   the predicted standard deviation √S: jumps with an outlet-sensor fault, reacts to inlet
   sensor faults (Tin is a model input) and, slowly, to parameter faults;
 * ``energy_balance_c`` — outlet reading against a lumped energy-balance observer of the
-  field (C dT/dt = η0S·I − Hl(T̄ − Ta) − q·ρc·(T − Tin), literature coefficients) [°C];
+  field (:mod:`workbench.physics.lumped`, the literature's nominal coefficients) [°C];
 * ``flow_l_s`` — measured total flow against the pump model's response to the command
   [l/s]: actuator and flow-meter faults;
 * ``inlet_rate_c`` — change of the inlet reading over one sample [°C]: the tank cannot move
@@ -21,7 +21,18 @@ balances fits the outlet says whether the pump or the flow meter is at fault. An
 gave it (``raw_t_out_c``) rather than the supervisor's corrected one: while an outlet bias
 is being subtracted, whichever of the two fits the physics says whether the bias is real.
 
-``step`` takes the observation of sample k and the total flow commanded at k−1.
+``step`` takes the observation of sample k and the total flow commanded at k−1. The
+generator's models are given explicitly: the neural model, the lumped field and the pump's
+limits, all nominal (what a user of a real field knows), never the simulator's.
+
+Examples
+--------
+>>> from workbench.loop import Observation
+>>> from workbench.resources import DEFAULT_RESIDUAL_MODEL, shipped_checkpoint
+>>> gen = ResidualGenerator.from_checkpoint(shipped_checkpoint(DEFAULT_RESIDUAL_MODEL))
+>>> obs = Observation(43200.0, t_out_c=250.0, t_in_c=180.0, irradiance_w_m2=900.0, t_amb_c=28.0, flow_l_s=6.0)
+>>> sorted(gen.step(obs, 6.0))[:2]
+['energy_balance_c', 'energy_balance_cmd_c']
 """
 
 from __future__ import annotations
@@ -30,30 +41,36 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 
-from workbench.control.base import Observation
+from workbench.errors import DataError
 from workbench.estimation.dual_ukf import DualUKF, DualUKFConfig
-from workbench.model.checkpoint import load_checkpoint
+from workbench.loop import Observation
+from workbench.model.checkpoint import Checkpoint, load_checkpoint
 from workbench.model.features import InputMap
-from workbench.plant import oil
-from workbench.plant.actuators import Pump, PumpConfig
+from workbench.physics.field import N_LOOPS
+from workbench.physics.lumped import LUMPED_ACUREX, LumpedField
+from workbench.physics.pump import ACUREX_PUMP, PumpConfig, pump_response
+from workbench.signals import SIGNALS, HeldReadings
+from workbench.validation import require_positive, require_range
 
+__all__ = ["RESIDUALS", "EXTRA_RESIDUALS", "MEASURED", "ResidualConfig", "ResidualGenerator", "replay_residuals"]
+
+#: The residuals the detectors watch.
 RESIDUALS = ("innovation", "energy_balance_c", "flow_l_s", "inlet_rate_c")
-#: Model of the innovation residual, whatever the controller's model. The shipped fault sets'
-#: residuals, and so the classifiers trained on them, come from it: another one needs the
-#: fault sets regenerated and the classifiers retrained.
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics.pt"
+#: The two further energy balances (see the module docstring).
+EXTRA_RESIDUALS = ("energy_balance_cmd_c", "energy_balance_raw_c")
+#: The measured disturbances the models read.
 MEASURED = ("irradiance_w_m2", "t_in_c", "t_amb_c")
 
 
 @dataclass(frozen=True)
 class ResidualConfig:
-    """Attributes
+    """Settings of the residual generator.
+
+    Attributes
     ----------
-    optical_area_m2, loss_w_k, capacity_j_k : float
-        Lumped field model: η0·S [m²], Hl [W/K], heat capacity [J/K] (DESIGN.md §2: 1322 m²,
-        1.05 kW/K, 2267 kJ/K).
     observer_gain : float
         Correction of the lumped observer per sample [-]: small, so that slow mismatch is
         followed and sudden faults stand out.
@@ -62,56 +79,68 @@ class ResidualConfig:
         Measurement-noise variance of the frozen state filter [°C²].
     """
 
-    optical_area_m2: float = 1322.0
-    loss_w_k: float = 1050.0
-    capacity_j_k: float = 2.267e6
     observer_gain: float = 0.1
     sample_time_s: float = 15.0
     r_output: float = 4.0
 
+    def __post_init__(self) -> None:
+        require_range(self, "observer_gain", 0.0, 1.0)
+        require_positive(self, "sample_time_s", "r_output")
+
 
 class ResidualGenerator:
-    """``step(observation, flow_total_cmd_prev_l_s) -> dict`` of the residuals in :data:`RESIDUALS`."""
+    """``step(observation, flow_total_cmd_prev_l_s) -> dict`` of :data:`RESIDUALS` and
+    :data:`EXTRA_RESIDUALS`.
 
-    def __init__(self, checkpoint: str | Path | None = None, config: ResidualConfig | None = None,
-                 pump: PumpConfig | None = None) -> None:
+    Parameters
+    ----------
+    checkpoint : Checkpoint
+        The offline neural model of the innovation residual (copied into a frozen filter).
+    lumped : LumpedField
+        The lumped field model of the energy balances (nominal coefficients).
+    pump : PumpConfig
+        The pump's nominal limits, for the flow the command should deliver.
+    config : ResidualConfig, optional
+    """
+
+    def __init__(self, checkpoint: Checkpoint, lumped: LumpedField, pump: PumpConfig,
+                 config: ResidualConfig | None = None) -> None:
         self.config = config or ResidualConfig()
-        ckpt = load_checkpoint(checkpoint or DEFAULT_CHECKPOINT)
+        self.lumped = lumped
+        ckpt = checkpoint
         self.inputs = InputMap(ckpt.inputs, "flow_cmd_l_s", MEASURED)
         # robust: a reading beyond the innovation gate is not used to correct the state (once)
         self.filter = DualUKF(ckpt.model, DualUKFConfig(r_output=self.config.r_output, reject_gated=True))
         self.filter.freeze()
-        self.pump_config = pump or PumpConfig()
-        self._pump: Pump | None = None
+        self.pump_config = pump
+        self._pump_flow_l_s: float | None = None  # the pump model's delivered flow (None: unknown)
         self._inputs_prev = None
         self._t_lumped = float("nan")
         self._t_lumped_cmd = float("nan")
         self._t_lumped_raw = float("nan")
         self._t_in_prev = float("nan")
-        self._last: dict[str, float] = {}
+        self._held = HeldReadings("ResidualGenerator")
         self.y_pred_c = float("nan")  # ŷ(k|k−1)
         self.y_filt_c = float("nan")  # ŷ(k|k)
         self.y_prev_c = float("nan")  # ŷ(k−1|k−1)
         self.sigma_c = float("nan")
         self.delivered_l_s = float("nan")  # total flow the pump model says the last command delivered
 
-    def _held(self, obs: Observation) -> dict[str, float]:
-        out = {}
-        for name in MEASURED:
-            v = getattr(obs, name)
-            if math.isfinite(v):
-                self._last[name] = v
-            out[name] = self._last.get(name, float("nan"))
-        return out
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, lumped: LumpedField = LUMPED_ACUREX, pump: PumpConfig = ACUREX_PUMP,
+                        config: ResidualConfig | None = None) -> "ResidualGenerator":
+        """The generator on the neural model of a checkpoint file (nominal lumped model and pump
+        unless given)."""
+        return cls(load_checkpoint(path), lumped, pump, config)
+
+    def _readings(self, obs: Observation) -> dict[str, float]:
+        nan = float("nan")
+        return {name: self._held.hold(name, getattr(obs, name), default=nan) for name in MEASURED}
 
     def _lumped_step(self, t_c: float, flow_total_l_s: float, signals: dict[str, float]) -> float:
-        """One sample of C dT/dt = η0S·I − Hl(T̄ − Ta) − q·ρc·(T − Tin) from T = ``t_c`` [°C]."""
-        c = self.config
-        q_m3 = flow_total_l_s / 1000.0
-        t_in, t_amb, irr = signals["t_in_c"], signals["t_amb_c"], signals["irradiance_w_m2"]
-        power = (c.optical_area_m2 * max(irr, 0.0) - c.loss_w_k * (0.5 * (t_c + t_in) - t_amb)
-                 - q_m3 * float(oil.volumetric_heat_capacity_j_m3_k(0.5 * (t_c + t_in))) * (t_c - t_in))
-        return t_c + c.sample_time_s * power / c.capacity_j_k
+        """One sample of the lumped balance from T = ``t_c`` [°C]."""
+        return self.lumped.step_c(t_c, flow_total_l_s, signals["irradiance_w_m2"], signals["t_in_c"],
+                                  signals["t_amb_c"], self.config.sample_time_s)
 
     def step(self, obs: Observation, flow_total_cmd_prev_l_s: float, outlet_valid: bool = True,
              raw_t_out_c: float | None = None) -> dict[str, float]:
@@ -119,18 +148,18 @@ class ResidualGenerator:
         (when the supervisor knows it is faulty); the prediction is then the model's own.
         ``raw_t_out_c`` is the outlet reading before any correction (default: ``obs.t_out_c``)."""
         c = self.config
-        signals = self._held(obs)
+        signals = self._readings(obs)
         y = obs.t_out_c if outlet_valid else float("nan")
-        q_cmd = flow_total_cmd_prev_l_s / 10.0
+        q_cmd = flow_total_cmd_prev_l_s / N_LOOPS
         raw = obs.t_out_c if raw_t_out_c is None else raw_t_out_c
-        res = {name: 0.0 for name in (*RESIDUALS, "energy_balance_cmd_c", "energy_balance_raw_c")}
+        res = {name: 0.0 for name in (*RESIDUALS, *EXTRA_RESIDUALS)}
         if self._inputs_prev is None:
             if not math.isfinite(obs.t_out_c):
-                raise ValueError("ResidualGenerator: the first outlet reading must be finite")
+                raise DataError("ResidualGenerator: the first outlet reading must be finite")
             self.filter.initialise(torch.tensor([obs.t_out_c]))
-            self._pump = Pump(self.pump_config, initial_l_s=min(max(obs.flow_l_s, self.pump_config.min_total_l_s),
-                                                                 self.pump_config.max_total_l_s)
-                              if math.isfinite(obs.flow_l_s) else None)
+            # the pump model starts at the flow read, or at its minimum without a reading
+            self._pump_flow_l_s = (self.pump_config.clip(obs.flow_l_s) if math.isfinite(obs.flow_l_s)
+                                   else self.pump_config.min_total_l_s)
             self._t_lumped = self._t_lumped_cmd = obs.t_out_c
             self._t_lumped_raw = raw if math.isfinite(raw) else obs.t_out_c
             self.delivered_l_s = obs.flow_l_s
@@ -144,7 +173,9 @@ class ResidualGenerator:
             self.y_filt_c = float(est.y_filt[0])
             self.sigma_c = float(torch.sqrt(self.filter.xf.S[0, 0]) * self.filter.model.y_std[0]) if not est.skipped else self.sigma_c
             res["innovation"] = float(est.innovation[0] / self.sigma_c) if not est.skipped else 0.0
-            delivered = self._pump.step(flow_total_cmd_prev_l_s, c.sample_time_s).flow_total_l_s if self._pump else q_cmd * 10
+            delivered = pump_response(self._pump_flow_l_s, flow_total_cmd_prev_l_s, c.sample_time_s,
+                                      self.pump_config).flow_total_l_s
+            self._pump_flow_l_s = delivered
             # lumped energy-balance observer, driven by the measured flow and disturbances
             outlet_ok = outlet_valid and math.isfinite(obs.t_out_c)
             measured_l_s = obs.flow_l_s if math.isfinite(obs.flow_l_s) else flow_total_cmd_prev_l_s
@@ -168,3 +199,41 @@ class ResidualGenerator:
             self._t_in_prev = obs.t_in_c
         self._inputs_prev = self.inputs.values(signals, q_cmd)
         return res
+
+
+def replay_residuals(generator: ResidualGenerator, time_s: np.ndarray, readings: dict[str, np.ndarray],
+                     flow_total_cmd_l_s: np.ndarray) -> dict[str, np.ndarray]:
+    """The residuals of a logged run, sample by sample, as :meth:`ResidualGenerator.step` gives
+    them on the raw readings (no supervisor's corrections).
+
+    Parameters
+    ----------
+    generator : ResidualGenerator
+        A fresh generator (it keeps the run's state).
+    time_s : (K,)
+        Sample times [s of day].
+    readings : dict
+        Each name of :data:`workbench.signals.SIGNALS` → (K,) the readings.
+    flow_total_cmd_l_s : (K,)
+        Total flow commanded at each sample [l/s]; sample k's residuals take the command of
+        k−1 (at k = 0 the flow read, or 5 l/s without one).
+
+    Returns
+    -------
+    dict
+        Each of :data:`RESIDUALS` and :data:`EXTRA_RESIDUALS` → (K,).
+    """
+    k_total = len(time_s)
+    out = {name: np.empty(k_total) for name in (*RESIDUALS, *EXTRA_RESIDUALS)}
+    columns = {name: np.asarray(readings[name], dtype=float) for name in SIGNALS}
+    cmd = np.asarray(flow_total_cmd_l_s, dtype=float)
+    for k in range(k_total):
+        obs = Observation(float(time_s[k]), **{name: float(columns[name][k]) for name in SIGNALS})
+        if k > 0 and math.isfinite(cmd[k - 1]):
+            prev = float(cmd[k - 1])
+        else:
+            prev = obs.flow_l_s if math.isfinite(obs.flow_l_s) else 5.0
+        res = generator.step(obs, prev, outlet_valid=math.isfinite(obs.t_out_c))
+        for name, value in res.items():
+            out[name][k] = value
+    return out

@@ -29,7 +29,10 @@ from workbench.estimation.sigma_points import MerweScaledSigmaPoints
 from workbench.estimation.ukf import UnscentedKalmanFilter
 from workbench.model.nssnn import NSSNN, output_flat, step_flat
 from workbench.model.stability import Bound, project_flat
-from workbench.validation import require_positive
+from workbench.errors import ConfigError, DataError
+from workbench.validation import require_finite, require_positive, require_range
+
+__all__ = ["PRESETS", "DualUKFConfig", "preset", "DualEstimate", "DualUKF"]
 
 
 @dataclass(frozen=True)
@@ -89,11 +92,19 @@ class DualUKFConfig:
     def __post_init__(self) -> None:
         require_positive(self, "p_xx0", "p_ww0", "q_x", "r_output", "gate")
         if self.p_ww_max is not None and not (math.isfinite(self.p_ww_max) and self.p_ww_max > 0):
-            raise ValueError(f"DualUKFConfig.p_ww_max must be positive, got {self.p_ww_max!r}")
+            raise ConfigError(f"DualUKFConfig.p_ww_max must be positive, got {self.p_ww_max!r}")
         if not 0 < self.mu <= 1:
-            raise ValueError(f"DualUKFConfig.mu must be in (0, 1], got {self.mu!r}")
+            raise ConfigError(f"DualUKFConfig.mu must be in (0, 1], got {self.mu!r}")
         if not isinstance(self.settle_samples, int) or self.settle_samples < 0:
-            raise ValueError(f"DualUKFConfig.settle_samples must be an integer >= 0, got {self.settle_samples!r}")
+            raise ConfigError(f"DualUKFConfig.settle_samples must be an integer >= 0, got {self.settle_samples!r}")
+        require_range(self, "alpha", 0.0, 1.0, low_open=True)
+        require_positive(self, "beta", allow_zero=True)
+        require_finite(self, "kappa")
+        require_range(self, "margin", 0.0, 1.0, high_open=True)
+        if self.bound not in ("paper", "strict"):
+            raise ConfigError(f"DualUKFConfig.bound must be 'paper' or 'strict', got {self.bound!r}")
+        if not isinstance(self.reject_gated, bool):
+            raise ConfigError(f"DualUKFConfig.reject_gated must be true or false, got {self.reject_gated!r}")
 
 
 PRESETS: dict[str, DualUKFConfig] = {
@@ -105,7 +116,7 @@ PRESETS: dict[str, DualUKFConfig] = {
 def preset(name: str, **overrides: float | int | None) -> DualUKFConfig:
     """A preset by name ('paper-5.1', 'paper-5.2') with optional field overrides."""
     if name not in PRESETS:
-        raise ValueError(f"unknown dual-UKF preset {name!r}; available: {sorted(PRESETS)}")
+        raise ConfigError(f"unknown dual-UKF preset {name!r}; available: {sorted(PRESETS)}")
     return replace(PRESETS[name], **{k: v for k, v in overrides.items() if v is not None})
 
 
@@ -251,7 +262,7 @@ class DualUKF:
         dtype = m.theta.dtype
         u_s = m.scale_u(torch.as_tensor(u, dtype=dtype).reshape(-1))
         if not torch.isfinite(u_s).all():
-            raise ValueError(f"DualUKF.step: input u must be finite, got {torch.as_tensor(u).tolist()}")
+            raise DataError(f"DualUKF.step: input u must be finite, got {torch.as_tensor(u).tolist()}")
         y_phys = torch.as_tensor(y, dtype=dtype).reshape(-1)
         y_s = m.scale_y(y_phys)
         theta_prev = self.wf.x.clone()

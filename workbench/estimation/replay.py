@@ -21,12 +21,15 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 import torch
-from tqdm import tqdm
 
+from workbench.errors import ConfigError
 from workbench.estimation.dual_ukf import DualUKF, DualUKFConfig
 from workbench.model.data import Segment
 from workbench.model.evaluate import WARMUP_SAMPLES
 from workbench.model.nssnn import NSSNN
+from workbench.progress import ProgressCallback, report
+
+__all__ = ["ReplayResult", "replay"]
 
 
 @dataclass
@@ -46,14 +49,13 @@ class ReplayResult:
 
 
 def _run(model: NSSNN, config: DualUKFConfig, segments: Sequence[Segment], horizon: int, frozen: bool,
-         progress: bool) -> tuple[pd.DataFrame, dict]:
+         progress: ProgressCallback | None, done_before: int, total_all: int) -> tuple[pd.DataFrame, dict]:
     f = DualUKF(model, config)
     if frozen:
         f.freeze()
     rows = []
     gated = 0
-    total = sum(len(s) for s in segments)
-    bar = tqdm(total=total, desc="replay (frozen)" if frozen else "replay (adapted)", unit="sample", disable=not progress, leave=False)
+    done = done_before
     for si, seg in enumerate(segments):
         y = torch.as_tensor(seg.outputs, dtype=torch.float64)
         u = torch.as_tensor(seg.inputs, dtype=torch.float64)
@@ -71,9 +73,8 @@ def _run(model: NSSNN, config: DualUKFConfig, segments: Sequence[Segment], horiz
                 "y_pred_h": pred_h, "y_target_h": float(y[k + horizon, 0]) if k + horizon < len(seg) else float("nan"),
                 "nis": est.nis, "gated": est.gated, "skipped": est.skipped,
             })
-            bar.update(1)
-        bar.update(1)
-    bar.close()
+        done += len(seg)
+        report(progress, done, total_all)
     frame = pd.DataFrame(rows)
     scored = frame[frame["k"] >= WARMUP_SAMPLES]
     e1 = (scored["y_pred_1"] - scored["y"]).to_numpy()
@@ -90,13 +91,18 @@ def _run(model: NSSNN, config: DualUKFConfig, segments: Sequence[Segment], horiz
 
 
 def replay(model: NSSNN, segments: Sequence[Segment], config: DualUKFConfig | None = None, horizon: int = 10,
-           progress: bool = False) -> ReplayResult:
-    """Replay ``segments`` through the dual UKF, adapted and frozen (the model is not modified)."""
+           progress: ProgressCallback | None = None) -> ReplayResult:
+    """Replay ``segments`` through the dual UKF, adapted and frozen (the model is not modified).
+
+    ``progress(done, total)`` is called after each segment of each of the two passes, with
+    ``total`` the samples of both.
+    """
     if horizon < 1:
-        raise ValueError(f"horizon must be >= 1, got {horizon}")
+        raise ConfigError(f"horizon must be >= 1, got {horizon}")
     config = config or DualUKFConfig()
-    adapted_frame, adapted = _run(copy.deepcopy(model), config, segments, horizon, False, progress)
-    frozen_frame, frozen = _run(copy.deepcopy(model), config, segments, horizon, True, progress)
+    total = sum(len(s) for s in segments)
+    adapted_frame, adapted = _run(copy.deepcopy(model), config, segments, horizon, False, progress, 0, 2 * total)
+    frozen_frame, frozen = _run(copy.deepcopy(model), config, segments, horizon, True, progress, total, 2 * total)
     record = adapted_frame[["segment", "time_s", "k", "y"]].copy()
     for name, frame in (("adapted", adapted_frame), ("frozen", frozen_frame)):
         record[f"{name}_pred_1"] = frame["y_pred_1"].to_numpy()

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 import torch
 from torch import Tensor
 
+from workbench.errors import ConfigError
+
 
 def symmetrize(P: Tensor) -> Tensor:
     """(P + Pᵀ)/2 over the last two dimensions."""
@@ -69,12 +71,12 @@ class MerweScaledSigmaPoints:
 
     def __post_init__(self) -> None:
         if self.n < 1:
-            raise ValueError(f"n must be >= 1, got {self.n}")
+            raise ConfigError(f"n must be >= 1, got {self.n}")
         if not (0 < self.alpha <= 1):
-            raise ValueError(f"alpha must be in (0, 1], got {self.alpha}")
+            raise ConfigError(f"alpha must be in (0, 1], got {self.alpha}")
         lam = self.alpha**2 * (self.n + self.kappa) - self.n
         if self.n + lam <= 0:
-            raise ValueError(f"n + λ must be positive (n={self.n}, λ={lam})")
+            raise ConfigError(f"n + λ must be positive (n={self.n}, λ={lam})")
         self.lam = lam
         c = 0.5 / (self.n + lam)
         Wm = torch.full((2 * self.n + 1,), c, dtype=self.dtype)
@@ -104,7 +106,7 @@ class JulierSigmaPoints:
 
     def __post_init__(self) -> None:
         if self.n < 1 or self.n + self.kappa <= 0:
-            raise ValueError(f"need n >= 1 and n + kappa > 0, got n={self.n}, kappa={self.kappa}")
+            raise ConfigError(f"need n >= 1 and n + kappa > 0, got n={self.n}, kappa={self.kappa}")
         W = torch.full((2 * self.n + 1,), 0.5 / (self.n + self.kappa), dtype=self.dtype)
         W[0] = self.kappa / (self.n + self.kappa)
         self.Wm, self.Wc = W, W.clone()

@@ -23,6 +23,8 @@ from torch import Tensor
 
 from workbench.estimation.sigma_points import cross_covariance, symmetrize, unscented_transform
 
+__all__ = ["UnscentedKalmanFilter"]
+
 BatchFn = Callable[..., Tensor]
 
 

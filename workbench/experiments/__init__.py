@@ -1,1 +1,4 @@
-"""Closed-loop experiments: scenarios as data, one runner, metrics."""
+"""Experiments over the world and the agents: closed-loop runs by name, campaigns and their
+reports, run directories."""
+
+__all__: list[str] = []

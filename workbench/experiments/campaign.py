@@ -1,7 +1,7 @@
 """Campaigns: many closed-loop runs described as data, run in parallel, resumable.
 
-The spec and its expansion into jobs live in :mod:`workbench.experiments.campaign_spec`
-(re-exported here): every job is a pure function of its configuration and seed, so the
+The spec and its expansion into jobs live in :mod:`workbench.experiments.campaign_spec`:
+every job is a pure function of its configuration and seed, so the
 same campaign gives the same results on any backend, in any order.
 
 :func:`run_campaign` executes the jobs on a backend (a local process pool by default, or
@@ -11,7 +11,7 @@ Jobs whose ``result.json`` says ``ok`` are skipped on a rerun (resumption); a jo
 raises is stored with its error and traceback and does not stop the others; failed jobs
 run again on the next resume. Jobs of batchable controllers (``pi-ff`` without
 diagnosis, default settings) are simulated ``batch_size`` at a time on one batched plant
-(:func:`~workbench.experiments.runner.run_batch`), with identical results.
+(:func:`~workbench.sim.runner.run_batch`), with identical results.
 """
 
 from __future__ import annotations
@@ -29,24 +29,23 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 import pandas as pd
-from tqdm import tqdm
+import torch
 
-import workbench
-from workbench.control.base import Controller
-from workbench.control.registry import controller_from_options
-from workbench.experiments.campaign_spec import (  # noqa: F401 - the spec API, re-exported
-    BUILTIN_DIR,
-    CampaignSpec,
-    ControllerVariant,
-    RandomDays,
-    expand,
-    load_spec,
-    spec_from_dict,
-    tomllib,
-)
-from workbench.experiments.pool import one_torch_thread
-from workbench.experiments.scenarios import Scenario
-from workbench.io.atomic import atomic_directory, atomic_path
+from workbench._version import __version__
+from workbench.errors import ConfigError
+from workbench.experiments.campaign_spec import CampaignSpec, expand
+from workbench.experiments.closed_loop import build_controller as build_experiment_controller
+from workbench.io.atomic import atomic_directory
+from workbench.io.manifest import read_manifest, write_manifest
+from workbench.loop import Controller
+from workbench.parallel import one_torch_thread
+from workbench.progress import ProgressCallback, report
+from workbench.sim.runner import run_batch
+from workbench.sim.scenarios import Scenario
+from workbench.validation import split_settings
+
+__all__ = ["BACKENDS", "JOB_RESULT", "JOB_SIGNALS", "MANIFEST", "build_controller", "is_batchable", "JobOutcome",
+           "run_jobs", "chunks", "job_status", "run_campaign", "load_results"]
 
 BACKENDS = ("local", "ray")
 JOB_RESULT = "result.json"
@@ -55,20 +54,15 @@ MANIFEST = "campaign.json"
 
 
 # Running one job ----------------------------------------------------------------------------
-def build_controller(variant: dict[str, Any], sample_time_s: float) -> Controller:
-    """The controller of a job's ``controller`` entry, wrapped in the diagnosing supervisor
-    when ``diagnosis`` is set (``supervisor.*`` options go to it; errors name the option)."""
-    name, options = variant["name"], dict(variant.get("options", {}))
+def build_controller(variant: dict[str, Any], scenario: Scenario, seed: int) -> Controller:
+    """The controller of a job's ``controller`` entry for its scenario and seed, wrapped in the
+    diagnosing supervisor when ``diagnosis`` is set (``supervisor.*`` options go to it;
+    errors name the option)."""
+    name = variant["name"]
     where = f"controllers[{variant.get('label', name)!r}].options"
-    sup = {k.split(".", 1)[1]: options.pop(k) for k in list(options) if k.startswith("supervisor.")}
-    if sup and not variant.get("diagnosis"):
-        raise ValueError(f"{where}: supervisor settings need diagnosis = true")
-    ctrl = controller_from_options(name, options, sample_time_s, where)
-    if variant.get("diagnosis"):
-        from workbench.diagnosis.supervisor import Supervisor, SupervisorConfig
-
-        ctrl = Supervisor(ctrl, config=SupervisorConfig.from_settings(sup, where))
-    return ctrl
+    supervisor, options = split_settings(dict(variant.get("options", {})), "supervisor")
+    return build_experiment_controller(name, scenario, seed, options, bool(variant.get("diagnosis")),
+                                       supervisor, where=where)
 
 
 def is_batchable(job: dict[str, Any]) -> bool:
@@ -89,7 +83,7 @@ class JobOutcome:
 def _outcome(job: dict[str, Any], run: Any, wall_s: float, keep_signals: bool) -> JobOutcome:
     metrics = {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in run.metrics.items()}
     result = {"status": "ok", "job": job, "metrics": metrics, "wall_s": wall_s,
-              "workbench_version": workbench.__version__}
+              "workbench_version": __version__}
     blob = None
     if keep_signals:
         buf = io.BytesIO()
@@ -102,7 +96,7 @@ def _failure(job: dict[str, Any], exc: BaseException, wall_s: float) -> JobOutco
     return JobOutcome(job["job_id"], {
         "status": "failed", "job": job, "error": f"{type(exc).__name__}: {exc}",
         "traceback": "".join(traceback.format_exception(exc)), "wall_s": wall_s,
-        "workbench_version": workbench.__version__,
+        "workbench_version": __version__,
     })
 
 
@@ -112,13 +106,11 @@ def run_jobs(jobs: Sequence[dict[str, Any]], keep_signals: bool = True) -> list[
     A chunk of several jobs is simulated on one batched plant; if that raises, every job of
     the chunk is rerun alone, so the failure stays with the job that caused it.
     """
-    from workbench.experiments.runner import run_batch
-
     if len(jobs) > 1:
         started = time.perf_counter()
         try:
             scenarios = [Scenario.from_dict(j["scenario"]) for j in jobs]
-            ctrls = [build_controller(j["controller"], sc.sample_time_s) for j, sc in zip(jobs, scenarios)]
+            ctrls = [build_controller(j["controller"], sc, j["seed"]) for j, sc in zip(jobs, scenarios)]
             runs = run_batch(scenarios, ctrls, [j["seed"] for j in jobs])
         except Exception:  # noqa: BLE001 - isolate the failure below
             return [o for j in jobs for o in run_jobs([j], keep_signals)]
@@ -128,7 +120,7 @@ def run_jobs(jobs: Sequence[dict[str, Any]], keep_signals: bool = True) -> list[
     started = time.perf_counter()
     try:
         scenario = Scenario.from_dict(job["scenario"])
-        ctrl = build_controller(job["controller"], scenario.sample_time_s)
+        ctrl = build_controller(job["controller"], scenario, job["seed"])
         run = run_batch([scenario], [ctrl], [job["seed"]])[0]
     except Exception as exc:  # noqa: BLE001 - a failed job is recorded, not raised
         return [_failure(job, exc, time.perf_counter() - started)]
@@ -158,8 +150,6 @@ def chunks(jobs: Sequence[dict[str, Any]], batch_size: int, workers: int = 1) ->
 # Backends -----------------------------------------------------------------------------------
 def _local_backend(tasks: list[list[dict]], keep: bool, workers: int) -> Iterable[list[JobOutcome]]:
     if workers == 1:
-        import torch
-
         threads = torch.get_num_threads()
         one_torch_thread()  # as in the workers, so the results do not depend on the backend
         try:
@@ -180,7 +170,7 @@ def _ray_backend(tasks: list[list[dict]], keep: bool, workers: int, address: str
     try:
         import ray
     except ModuleNotFoundError as exc:
-        raise RuntimeError("the ray backend needs Ray: pip install 'workbench[ray]'") from exc
+        raise ConfigError("the ray backend needs Ray: pip install 'workbench[ray]'") from exc
     started_here = not ray.is_initialized()
     if started_here:
         if address:
@@ -228,9 +218,9 @@ def run_campaign(
     backend: str = "local",
     workers: int | None = None,
     address: str | None = None,
-    progress: bool = False,
     raw_spec: dict[str, Any] | None = None,
     on_outcome: Callable[[JobOutcome], None] | None = None,
+    progress: ProgressCallback | None = None,
 ) -> dict[str, Any]:
     """Run (or resume) a campaign into ``out_dir``; returns counts of what happened.
 
@@ -245,8 +235,10 @@ def run_campaign(
         Processes (local) or CPUs of a locally started Ray (default: all cores).
     address : str, optional
         Ray cluster address (``ray://host:10001`` or ``auto``); without it a local Ray starts.
-    progress : bool
-        A progress bar over jobs.
+    on_outcome : callable, optional
+        Called with each job's outcome as it is stored.
+    progress : callable, optional
+        ``progress(jobs done, jobs to run)``.
 
     Returns
     -------
@@ -258,41 +250,38 @@ def run_campaign(
     changing the workbench, run into a new ``out_dir`` rather than resuming an old one.
     """
     if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
+        raise ConfigError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
     if workers is None:
         workers = os.cpu_count() or 1
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
     out_dir = Path(out_dir)
     jobs = expand(spec)
-    manifest = {"kind": "workbench-campaign", "name": spec.name, "description": spec.description,
-                "spec": raw_spec if raw_spec is not None else {}, "workbench_version": workbench.__version__,
-                "job_ids": [j["job_id"] for j in jobs], "keep_signals": spec.keep_signals}
-    manifest_path = out_dir / MANIFEST
-    if manifest_path.exists():
-        old = json.loads(manifest_path.read_text())
-        if old.get("job_ids") != manifest["job_ids"]:
-            raise ValueError(f"{out_dir} holds another campaign ({old.get('name')!r}, {len(old.get('job_ids', []))} "
-                             "jobs, different configurations); choose another --out")
+    job_ids = [j["job_id"] for j in jobs]
+    if (out_dir / MANIFEST).exists():
+        old = read_manifest(out_dir, MANIFEST)
+        if old.get("job_ids") != job_ids:
+            raise ConfigError(f"{out_dir} holds another campaign ({old.get('name')!r}, {len(old.get('job_ids', []))} "
+                              "jobs, different configurations); choose another --out")
     else:
         out_dir.mkdir(parents=True, exist_ok=True)
-        with atomic_path(manifest_path) as tmp:
-            tmp.write_text(json.dumps(manifest, indent=1) + "\n")
+        write_manifest(out_dir, "workbench-campaign", {
+            "name": spec.name, "description": spec.description, "spec": raw_spec if raw_spec is not None else {},
+            "job_ids": job_ids, "keep_signals": spec.keep_signals}, name=MANIFEST)
     todo = [j for j in jobs if job_status(out_dir, j["job_id"]) != "ok"]
     tasks = chunks(todo, spec.batch_size, workers)
     counts = {"jobs": len(jobs), "skipped": len(jobs) - len(todo), "ran": 0, "ok": 0, "failed": 0}
     started = time.perf_counter()
     stream = (_local_backend(tasks, spec.keep_signals, workers) if backend == "local"
               else _ray_backend(tasks, spec.keep_signals, workers, address))
-    with tqdm(total=len(todo), desc=spec.name, unit="job", disable=not progress) as bar:
-        for outcomes in stream:
-            for o in outcomes:
-                _store(out_dir, o)
-                counts["ran"] += 1
-                counts[o.result["status"]] += 1
-                if on_outcome is not None:
-                    on_outcome(o)
-                bar.update(1)
+    for outcomes in stream:
+        for o in outcomes:
+            _store(out_dir, o)
+            counts["ran"] += 1
+            counts[o.result["status"]] += 1
+            if on_outcome is not None:
+                on_outcome(o)
+            report(progress, counts["ran"], len(todo))
     counts["wall_s"] = time.perf_counter() - started
     return counts
 
@@ -301,8 +290,8 @@ def load_results(out_dir: str | Path) -> pd.DataFrame:
     """One row per stored job: ids, controller label, fault kind, status, error and metrics."""
     out_dir = Path(out_dir)
     if not (out_dir / MANIFEST).exists():
-        raise ValueError(f"{out_dir} is not a campaign directory (no {MANIFEST})")
-    manifest = json.loads((out_dir / MANIFEST).read_text())
+        raise ConfigError(f"{out_dir} is not a campaign directory (no {MANIFEST})")
+    manifest = read_manifest(out_dir, MANIFEST)
     rows = []
     for job_id in manifest["job_ids"]:
         path = out_dir / "jobs" / job_id / JOB_RESULT

@@ -22,16 +22,20 @@ from typing import Any, Sequence
 import numpy as np
 
 from workbench.control.registry import CONTROLLER_NAMES
-from workbench.experiments.scenarios import Scenario, get_scenario
-from workbench.faults.library import FAULT_TYPES, fault_from_dict
+from workbench.datasets.random_day import DayDistribution, draw_day
+from workbench.datasets.random_fault import random_fault
+from workbench.errors import ConfigError, DataError
+from workbench.fault_kinds import FAULT_KINDS
+from workbench.resources import builtin_campaign, builtin_campaigns
+from workbench.sim.faults import fault_from_dict
+from workbench.sim.scenarios import Scenario, get_scenario
 
 try:  # Python >= 3.11
     import tomllib
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
-#: Built-in campaign specs shipped with the package (``workbench campaign mc-robustness``).
-BUILTIN_DIR = Path(__file__).with_name("campaigns")
+__all__ = ["RandomDays", "ControllerVariant", "CampaignSpec", "spec_from_dict", "load_spec", "expand"]
 
 
 # Spec ---------------------------------------------------------------------------------------
@@ -65,31 +69,24 @@ class RandomDays:
 
     def __post_init__(self) -> None:
         if not (isinstance(self.n, int) and self.n >= 1):
-            raise ValueError(f"scenarios.random_days must be an integer >= 1, got {self.n!r}")
+            raise ConfigError(f"scenarios.random_days must be an integer >= 1, got {self.n!r}")
         if np.datetime64(self.date_to) < np.datetime64(self.date_from):
-            raise ValueError(f"scenarios.date_to ({self.date_to}) is before date_from ({self.date_from})")
+            raise ConfigError(f"scenarios.date_to ({self.date_to}) is before date_from ({self.date_from})")
         if not (math.isfinite(self.reference_jitter_c) and self.reference_jitter_c >= 0):
-            raise ValueError(f"scenarios.reference_jitter_c must be >= 0, got {self.reference_jitter_c!r}")
+            raise ConfigError(f"scenarios.reference_jitter_c must be >= 0, got {self.reference_jitter_c!r}")
         lo, hi = self.t_in_start_range_c
         if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-            raise ValueError(f"scenarios.t_in_start_range_c must be an increasing pair, got {self.t_in_start_range_c!r}")
+            raise ConfigError(f"scenarios.t_in_start_range_c must be an increasing pair, got {self.t_in_start_range_c!r}")
 
     def draw(self, rng: np.random.Generator) -> list[Scenario]:
+        """The ``n`` days, drawn in order from ``rng``."""
         base = get_scenario(self.template)
-        span = int((np.datetime64(self.date_to) - np.datetime64(self.date_from)) / np.timedelta64(1, "D"))
-        out = []
-        for i in range(self.n):
-            date = str(np.datetime64(self.date_from) + np.timedelta64(int(rng.integers(0, span + 1)), "D"))
-            weather = replace(base.weather, t_in_start_c=float(rng.uniform(*self.t_in_start_range_c)),
-                              **({"cloudiness": self.cloudiness} if self.cloudiness else {}))
-            top = base.t_out_max_c - 15.0
-            reference = tuple(
-                (t, float(min(top, round(2 * (v + rng.uniform(-1, 1) * self.reference_jitter_c)) / 2)))
-                for t, v in base.reference
-            )
-            out.append(replace(base, name=f"{base.name}-day{i:03d}", date=date, weather=weather, reference=reference,
-                               description=f"random day {i} from {base.name}"))
-        return out
+        if self.cloudiness:
+            base = replace(base, weather=replace(base.weather, cloudiness=self.cloudiness))
+        days = DayDistribution(date_from=self.date_from, date_to=self.date_to, t_in_start_c=self.t_in_start_range_c,
+                               reference_jitter_c=self.reference_jitter_c)
+        return [draw_day(rng, days, base, name="{template}-day{index:03d}",
+                         description="random day {index} from {template}", index=i) for i in range(self.n)]
 
 
 @dataclass(frozen=True)
@@ -122,17 +119,17 @@ class ControllerVariant:
 
     def __post_init__(self) -> None:
         if self.name not in CONTROLLER_NAMES:
-            raise ValueError(f"controllers[{self.label!r}].name must be one of {list(CONTROLLER_NAMES)}, got {self.name!r}")
+            raise ConfigError(f"controllers[{self.label!r}].name must be one of {list(CONTROLLER_NAMES)}, got {self.name!r}")
         for key, values in self.sweep.items():
             if isinstance(values, dict):
                 if set(values) - {"uniform", "log_uniform"} or len(values) != 1:
-                    raise ValueError(f"controllers[{self.label!r}].sweep.{key} must be a list, {{uniform=[a,b]}} "
+                    raise ConfigError(f"controllers[{self.label!r}].sweep.{key} must be a list, {{uniform=[a,b]}} "
                                      f"or {{log_uniform=[a,b]}}, got {values!r}")
                 (lo, hi), = values.values()
                 if not (lo < hi) or ("log_uniform" in values and lo <= 0):
-                    raise ValueError(f"controllers[{self.label!r}].sweep.{key} needs 0 < a < b (log) or a < b, got {values!r}")
+                    raise ConfigError(f"controllers[{self.label!r}].sweep.{key} needs 0 < a < b (log) or a < b, got {values!r}")
             elif not (isinstance(values, list) and values):
-                raise ValueError(f"controllers[{self.label!r}].sweep.{key} must be a non-empty list, got {values!r}")
+                raise ConfigError(f"controllers[{self.label!r}].sweep.{key} must be a non-empty list, got {values!r}")
 
 
 @dataclass(frozen=True)
@@ -173,7 +170,7 @@ class CampaignSpec:
     scenarios: tuple[str, ...] = ()
     random_days: RandomDays | None = None
     faults: tuple[Any, ...] = ("none",)
-    random_fault_kinds: tuple[str, ...] = tuple(FAULT_TYPES)
+    random_fault_kinds: tuple[str, ...] = FAULT_KINDS
     seeds: tuple[int, ...] | None = None
     replicates: int = 1
     sampling: str = "grid"
@@ -183,35 +180,35 @@ class CampaignSpec:
 
     def __post_init__(self) -> None:
         if not self.controllers:
-            raise ValueError("campaign needs at least one [[controllers]] entry")
+            raise ConfigError("campaign needs at least one [[controllers]] entry")
         labels = [c.label for c in self.controllers]
         if len(set(labels)) != len(labels):
-            raise ValueError(f"controllers[].label must be unique, got {labels}")
+            raise ConfigError(f"controllers[].label must be unique, got {labels}")
         if not self.scenarios and self.random_days is None:
-            raise ValueError("campaign needs scenarios.names or scenarios.random_days")
+            raise ConfigError("campaign needs scenarios.names or scenarios.random_days")
         for s in self.scenarios:
             get_scenario(s)
         for f in self.faults:
             if isinstance(f, dict):
                 fault_from_dict(f)
             elif f not in ("none", "random"):
-                raise ValueError(f"faults.cases entries must be 'none', 'random' or a fault table, got {f!r}")
-        bad = set(self.random_fault_kinds) - set(FAULT_TYPES)
+                raise ConfigError(f"faults.cases entries must be 'none', 'random' or a fault table, got {f!r}")
+        bad = set(self.random_fault_kinds) - set(FAULT_KINDS)
         if bad or not self.random_fault_kinds:
-            raise ValueError(f"faults.random_kinds must be non-empty kinds of {sorted(FAULT_TYPES)}, got {sorted(bad)}")
+            raise ConfigError(f"faults.random_kinds must be non-empty kinds of {sorted(FAULT_KINDS)}, got {sorted(bad)}")
         if not (isinstance(self.replicates, int) and self.replicates >= 1):
-            raise ValueError(f"replicates must be an integer >= 1, got {self.replicates!r}")
+            raise ConfigError(f"replicates must be an integer >= 1, got {self.replicates!r}")
         if self.sampling not in ("grid", "random"):
-            raise ValueError(f"sampling must be 'grid' or 'random', got {self.sampling!r}")
+            raise ConfigError(f"sampling must be 'grid' or 'random', got {self.sampling!r}")
         if self.sampling == "random" and not (isinstance(self.n_jobs, int) and self.n_jobs >= 1):
-            raise ValueError(f"sampling = 'random' needs n_jobs >= 1, got {self.n_jobs!r}")
+            raise ConfigError(f"sampling = 'random' needs n_jobs >= 1, got {self.n_jobs!r}")
         if self.sampling == "grid":
             for c in self.controllers:
                 for key, values in c.sweep.items():
                     if isinstance(values, dict):
-                        raise ValueError(f"controllers[{c.label!r}].sweep.{key}: distributions need sampling = 'random'")
+                        raise ConfigError(f"controllers[{c.label!r}].sweep.{key}: distributions need sampling = 'random'")
         if not (isinstance(self.batch_size, int) and self.batch_size >= 1):
-            raise ValueError(f"batch_size must be an integer >= 1, got {self.batch_size!r}")
+            raise ConfigError(f"batch_size must be an integer >= 1, got {self.batch_size!r}")
 
 
 def _resolve(name: str, base_dir: Path | None) -> str:
@@ -237,7 +234,7 @@ def spec_from_dict(data: dict[str, Any], base_dir: str | Path | None = None) -> 
     faults = d.pop("faults", {})
     ctrls = d.pop("controllers", [])
     if not isinstance(ctrls, list):
-        raise ValueError("controllers must be an array of tables ([[controllers]])")
+        raise ConfigError("controllers must be an array of tables ([[controllers]])")
     random_days = None
     if "random_days" in scen:
         rd = {"n": scen.pop("random_days")}
@@ -249,24 +246,24 @@ def spec_from_dict(data: dict[str, Any], base_dir: str | Path | None = None) -> 
         random_days = RandomDays(**rd)
     names = tuple(scen.pop("names", ()))
     if scen:
-        raise ValueError(f"unknown key(s) in [scenarios]: {sorted(scen)}")
+        raise ConfigError(f"unknown key(s) in [scenarios]: {sorted(scen)}")
     fault_cases = tuple(faults.pop("cases", ("none",)))
-    kinds = tuple(faults.pop("random_kinds", FAULT_TYPES))
+    kinds = tuple(faults.pop("random_kinds", FAULT_KINDS))
     if faults:
-        raise ValueError(f"unknown key(s) in [faults]: {sorted(faults)}")
+        raise ConfigError(f"unknown key(s) in [faults]: {sorted(faults)}")
     variants = []
     cknown = {f.name for f in fields(ControllerVariant)}
     for i, c in enumerate(ctrls):
         if set(c) - cknown:
-            raise ValueError(f"unknown key(s) in controllers[{i}]: {sorted(set(c) - cknown)}; known: {sorted(cknown)}")
+            raise ConfigError(f"unknown key(s) in controllers[{i}]: {sorted(set(c) - cknown)}; known: {sorted(cknown)}")
         c.setdefault("label", c.get("name", f"controller-{i}"))
         variants.append(ControllerVariant(**c))
     known = {f.name for f in fields(CampaignSpec)} - {"controllers", "scenarios", "random_days", "faults",
                                                        "random_fault_kinds"}
     if set(d) - known:
-        raise ValueError(f"unknown top-level key(s) {sorted(set(d) - known)}; known: {sorted(known)}")
+        raise ConfigError(f"unknown top-level key(s) {sorted(set(d) - known)}; known: {sorted(known)}")
     if "name" not in d:
-        raise ValueError("campaign spec needs a top-level name")
+        raise ConfigError("campaign spec needs a top-level name")
     if d.get("seeds") is not None:
         d["seeds"] = tuple(int(s) for s in d["seeds"])
     return CampaignSpec(controllers=tuple(variants), scenarios=names, random_days=random_days, faults=fault_cases,
@@ -276,22 +273,20 @@ def spec_from_dict(data: dict[str, Any], base_dir: str | Path | None = None) -> 
 def load_spec(name_or_path: str | Path) -> tuple[CampaignSpec, dict[str, Any]]:
     """A spec from a TOML file, or a built-in one by name; returns (spec, raw TOML data)."""
     path = Path(name_or_path)
-    if not path.exists() and (BUILTIN_DIR / f"{name_or_path}.toml").exists():
-        path = BUILTIN_DIR / f"{name_or_path}.toml"
+    if not path.exists() and builtin_campaign(str(name_or_path)) is not None:
+        path = builtin_campaign(str(name_or_path))  # type: ignore[assignment]
     if not path.exists():
-        builtin = sorted(p.stem for p in BUILTIN_DIR.glob("*.toml"))
-        raise ValueError(f"campaign spec {str(name_or_path)!r} is neither a file nor a built-in spec {builtin}")
+        raise ConfigError(f"campaign spec {str(name_or_path)!r} is neither a file nor a built-in spec "
+                          f"{sorted(builtin_campaigns())}")
     try:
         data = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML ({exc})") from exc
+        raise DataError(f"{path}: not valid TOML ({exc})") from exc
     return spec_from_dict(data, base_dir=path.parent), data
 
 
 # Expansion ----------------------------------------------------------------------------------
 def _random_fault(rng: np.random.Generator, scenario: Scenario, kinds: Sequence[str]) -> dict[str, Any]:
-    from workbench.diagnosis.faultset import random_fault
-
     fault = random_fault(rng, scenario.start_s, scenario.end_s, kinds=kinds)
     assert fault is not None
     return fault.to_dict()
@@ -362,5 +357,5 @@ def expand(spec: CampaignSpec) -> list[dict[str, Any]]:
         jobs = [jobs[i] for i in keep]
     ids = [j["job_id"] for j in jobs]
     if len(set(ids)) != len(ids):
-        raise ValueError("campaign has duplicate jobs (identical configuration); check scenarios, faults and seeds")
+        raise ConfigError("campaign has duplicate jobs (identical configuration); check scenarios, faults and seeds")
     return jobs

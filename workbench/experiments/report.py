@@ -19,6 +19,8 @@ import pandas as pd
 from workbench.experiments.campaign import MANIFEST, load_results
 from workbench.io.atomic import atomic_path
 
+__all__ = ["REPORT_METRICS", "ALL_KINDS", "campaign_report", "report_markdown", "pivot_markdown", "write_report"]
+
 #: Metrics reported, with their units, in the order of the tables.
 REPORT_METRICS = {
     "iae_c_h": "°C·h",

@@ -1,1 +1,3 @@
-"""Input and output: MCAP logs, tables, figures, run directories."""
+"""Input and output: MCAP logs, tables, figures, manifests, checkpoint files, atomic writes."""
+
+__all__: list[str] = []

@@ -9,6 +9,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+__all__ = ["atomic_path", "atomic_directory"]
+
 
 def _umask() -> int:
     mask = os.umask(0)

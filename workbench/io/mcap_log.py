@@ -1,4 +1,4 @@
-"""MCAP logs with JSON-schema channels, playable in Foxglove (DESIGN.md §7).
+"""MCAP logs with JSON-schema channels, playable in Foxglove.
 
 A log holds one message per sample on each topic; topics group the columns of a signal
 table. ``log_time`` is the real clock time of the sample in nanoseconds since the Unix
@@ -19,9 +19,32 @@ import pandas as pd
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-import workbench
+from workbench._version import __version__
+from workbench.errors import DataError
 from workbench.io.atomic import atomic_path
-from workbench.plant.sun import PSA, Site, local_times
+from workbench.physics.sun import PSA, Site, local_times
+
+__all__ = ["TOPICS", "topics_for", "epoch_ns", "write_mcap", "read_mcap"]
+
+
+#: How the runner's columns are grouped into MCAP topics.
+TOPICS = {
+    "/reference": ["reference_c"],
+    "/plant/truth": ["t_out_true_c", "t_in_true_c", "irradiance_true_w_m2", "t_amb_true_c", "flow_true_l_s", "power_w", "loops_open"],
+    "/sensors": ["t_out_c", "t_in_c", "irradiance_w_m2", "t_amb_c", "flow_l_s"],
+    "/control": ["flow_cmd_l_s", "flow_total_cmd_l_s"],
+    "/actuator": ["flow_total_l_s", "loop_flow_l_s", "pump_saturated", "pump_rate_limited"],
+    "/faults": ["faults"],
+    "/timing": ["sample_wall_ms"],
+}
+
+
+def topics_for(columns: list[str]) -> dict[str, list[str]]:
+    """:data:`TOPICS` plus the controller's diagnostics and the loop outlets found in ``columns``."""
+    topics = {k: [c for c in v if c in columns] for k, v in TOPICS.items()}
+    topics["/control"] += [c for c in columns if c.startswith("ctrl_")]
+    topics["/plant/loops"] = [c for c in columns if c.startswith("loop") and c.endswith("_t_out_c")]
+    return {k: v for k, v in topics.items() if v}
 
 
 def _json_type(series: pd.Series) -> str:
@@ -69,11 +92,11 @@ def write_mcap(
         Metadata record name → JSON-serialisable dict (stored as JSON string values).
     """
     if "time_s" not in signals:
-        raise ValueError("write_mcap: signals need a 'time_s' column")
+        raise DataError("write_mcap: signals need a 'time_s' column")
     covered = {c for cols in topics.values() for c in cols}
     missing = covered - set(signals.columns)
     if missing:
-        raise ValueError(f"write_mcap: topic columns not in the table: {sorted(missing)}")
+        raise DataError(f"write_mcap: topic columns not in the table: {sorted(missing)}")
     rest = [c for c in signals.columns if c not in covered and c != "time_s"]
     all_topics = dict(topics)
     if rest:
@@ -81,7 +104,7 @@ def write_mcap(
     stamps = epoch_ns(date, signals["time_s"].to_numpy())
     with atomic_path(path) as tmp, open(tmp, "wb") as stream:
         writer = Writer(stream)
-        writer.start(profile="", library=f"workbench/{workbench.__version__}")
+        writer.start(profile="", library=f"workbench/{__version__}")
         channels: dict[str, int] = {}
         for topic, cols in all_topics.items():
             schema = {

@@ -14,6 +14,8 @@ import pandas as pd  # noqa: E402
 
 from workbench.io.atomic import atomic_path  # noqa: E402
 
+__all__ = ["plot_run", "plot_replay", "plot_confusion", "plot_campaign"]
+
 
 def plot_run(
     signals: pd.DataFrame,

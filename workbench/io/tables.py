@@ -8,6 +8,8 @@ import pandas as pd
 
 from workbench.io.atomic import atomic_path
 
+__all__ = ["write_table"]
+
 
 def write_table(frame: pd.DataFrame, path: str | Path) -> None:
     """Write ``frame`` as parquet (``.parquet``) or CSV (anything else), atomically."""

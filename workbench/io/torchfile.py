@@ -7,7 +7,10 @@ from typing import Any
 
 import torch
 
+from workbench.errors import DataError
 from workbench.io.atomic import atomic_path
+
+__all__ = ["save_payload", "load_payload"]
 
 
 def save_payload(payload: dict[str, Any], path: str | Path) -> Path:
@@ -31,7 +34,7 @@ def load_payload(path: str | Path, fmt: str, what: str) -> dict[str, Any]:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for damaged files
-        raise ValueError(f"{path}: not a readable {what} ({type(exc).__name__}: {exc})") from exc
+        raise DataError(f"{path}: not a readable {what} ({type(exc).__name__}: {exc})") from exc
     if not isinstance(payload, dict) or payload.get("format") != fmt:
-        raise ValueError(f"{path}: not a {fmt} {what}")
+        raise DataError(f"{path}: not a {fmt} {what}")
     return payload

@@ -16,9 +16,14 @@ from typing import Any
 
 import torch
 
-import workbench
+from workbench._version import __version__
+from workbench.errors import DataError
 from workbench.io.torchfile import load_payload, save_payload
 from workbench.model.nssnn import NSSNN, NSSNNConfig
+
+__all__ = [
+    "FORMAT", "FORMAT_VERSION", "REQUIRED", "guess_unit", "Checkpoint", "save_checkpoint", "load_checkpoint"
+]
 
 FORMAT = "workbench-nssnn"
 FORMAT_VERSION = 1
@@ -66,7 +71,7 @@ def save_checkpoint(ckpt: Checkpoint, path: str | Path) -> Path:
     payload = {
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
-        "workbench_version": workbench.__version__,
+        "workbench_version": __version__,
         "model_config": m.config.to_dict(),
         "theta": m.theta.detach().to(torch.float64).clone(),
         "scaling": {k: getattr(m, k).detach().to(torch.float64).clone() for k in ("u_mean", "u_std", "y_mean", "y_std")},
@@ -94,30 +99,30 @@ def load_checkpoint(path: str | Path, expect_config: NSSNNConfig | None = None) 
     payload = load_payload(path, FORMAT, "checkpoint")
     missing = [k for k in REQUIRED if k not in payload]
     if missing:
-        raise ValueError(f"{path}: checkpoint lacks {missing}")
+        raise DataError(f"{path}: checkpoint lacks {missing}")
     if payload["format_version"] != FORMAT_VERSION:
-        raise ValueError(f"{path}: checkpoint format version {payload['format_version']} (this workbench reads {FORMAT_VERSION})")
+        raise DataError(f"{path}: checkpoint format version {payload['format_version']} (this workbench reads {FORMAT_VERSION})")
     try:
         config = NSSNNConfig(**payload["model_config"])
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"{path}: bad model_config {payload['model_config']!r}: {exc}") from exc
+        raise DataError(f"{path}: bad model_config {payload['model_config']!r}: {exc}") from exc
     if expect_config is not None and config != expect_config:
-        raise ValueError(f"{path}: checkpoint model is {config}, expected {expect_config}")
+        raise DataError(f"{path}: checkpoint model is {config}, expected {expect_config}")
     theta = payload["theta"]
     if not isinstance(theta, torch.Tensor) or theta.shape != (config.n_weights,):
         shape = tuple(theta.shape) if isinstance(theta, torch.Tensor) else type(theta).__name__
-        raise ValueError(f"{path}: theta has shape {shape}, the configuration needs ({config.n_weights},)")
+        raise DataError(f"{path}: theta has shape {shape}, the configuration needs ({config.n_weights},)")
     if not torch.isfinite(theta).all():
-        raise ValueError(f"{path}: theta holds non-finite values")
+        raise DataError(f"{path}: theta holds non-finite values")
     inputs, outputs = list(payload["inputs"]), list(payload["outputs"])
     if len(inputs) != config.n_inputs or len(outputs) != config.n_outputs:
-        raise ValueError(
+        raise DataError(
             f"{path}: {len(inputs)} input and {len(outputs)} output names for a model of "
             f"{config.n_inputs} inputs and {config.n_outputs} outputs"
         )
     ts = float(payload["sample_time_s"])
     if not (math.isfinite(ts) and ts > 0):
-        raise ValueError(f"{path}: sample_time_s must be positive, got {ts}")
+        raise DataError(f"{path}: sample_time_s must be positive, got {ts}")
     model = NSSNN(config, dtype=torch.float64, seed=None)
     model.load_flat_weights(theta)
     s = payload["scaling"]

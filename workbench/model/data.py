@@ -23,6 +23,14 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
+from workbench.errors import ConfigError, DataError
+from workbench.io.mcap_log import read_mcap
+
+__all__ = [
+    "Segment", "SegmentSummary", "parse_column_spec", "read_log", "make_columns", "load_segments", "windows",
+    "files_hash"
+]
+
 
 @dataclass(frozen=True)
 class Segment:
@@ -64,7 +72,7 @@ def parse_column_spec(spec: str) -> tuple[str, str | None]:
         name, expr = spec.split("=", 1)
         name, expr = name.strip(), expr.strip()
         if not name.isidentifier() or not expr:
-            raise ValueError(f"column spec {spec!r} must be NAME or NAME=EXPRESSION")
+            raise ConfigError(f"column spec {spec!r} must be NAME or NAME=EXPRESSION")
         return name, expr
     return spec.strip(), None
 
@@ -76,20 +84,18 @@ def read_log(path: str | Path) -> pd.DataFrame:
         raise FileNotFoundError(f"no such data file: {path}")
     suffix = path.suffix.lower()
     if suffix == ".mcap":
-        from workbench.io.mcap_log import read_mcap
-
         return read_mcap(path)[0]
     if suffix in (".parquet", ".pq"):
         try:
             return pd.read_parquet(path)
         except Exception as exc:
-            raise ValueError(f"{path}: not a readable parquet file ({exc})") from exc
+            raise DataError(f"{path}: not a readable parquet file ({exc})") from exc
     if suffix in (".csv", ".txt"):
         try:
             return pd.read_csv(path)
         except Exception as exc:
-            raise ValueError(f"{path}: not a readable CSV file ({exc})") from exc
-    raise ValueError(f"{path}: unknown data format {suffix!r} (use .csv, .parquet or .mcap)")
+            raise DataError(f"{path}: not a readable CSV file ({exc})") from exc
+    raise DataError(f"{path}: unknown data format {suffix!r} (use .csv, .parquet or .mcap)")
 
 
 def make_columns(frame: pd.DataFrame, specs: Sequence[str], source: str) -> pd.DataFrame:
@@ -99,18 +105,18 @@ def make_columns(frame: pd.DataFrame, specs: Sequence[str], source: str) -> pd.D
         name, expr = parse_column_spec(spec)
         if expr is None:
             if name not in frame.columns:
-                raise ValueError(f"{source}: missing column {name!r} (has {list(frame.columns)})")
+                raise DataError(f"{source}: missing column {name!r} (has {list(frame.columns)})")
             values = frame[name]
         else:
             try:
                 values = frame.eval(expr, engine="python")
             except Exception as exc:
-                raise ValueError(f"{source}: cannot evaluate column {name}={expr!r}: {exc}") from exc
+                raise DataError(f"{source}: cannot evaluate column {name}={expr!r}: {exc}") from exc
         numeric = pd.to_numeric(values, errors="coerce")
         bad = numeric.isna() & values.notna()
         if bad.any():
             i = int(np.flatnonzero(bad.to_numpy())[0])
-            raise ValueError(f"{source}: column {name!r} has non-numeric data at row {i}: {values.iloc[i]!r}")
+            raise DataError(f"{source}: column {name!r} has non-numeric data at row {i}: {values.iloc[i]!r}")
         out[name] = numeric.astype(float)
     return out
 
@@ -151,9 +157,9 @@ def load_segments(
         ``where`` expression, or no segment of at least ``min_samples`` samples.
     """
     if not (math.isfinite(ts_s) and ts_s > 0):
-        raise ValueError(f"ts must be positive, got {ts_s!r}")
+        raise ConfigError(f"ts must be positive, got {ts_s!r}")
     if not inputs or not outputs:
-        raise ValueError("at least one input and one output column are needed")
+        raise ConfigError("at least one input and one output column are needed")
     max_gap_s = 2.0 * ts_s if max_gap_s is None else max_gap_s
     segments: list[Segment] = []
     summary = SegmentSummary()
@@ -163,23 +169,23 @@ def load_segments(
         summary.files.append(source)
         summary.rows_read += len(frame)
         if time_col not in frame.columns:
-            raise ValueError(f"{source}: missing time column {time_col!r} (has {list(frame.columns)})")
+            raise DataError(f"{source}: missing time column {time_col!r} (has {list(frame.columns)})")
         t = pd.to_numeric(frame[time_col], errors="coerce").to_numpy(dtype=float)
         if np.isnan(t).any():
             i = int(np.flatnonzero(np.isnan(t))[0])
-            raise ValueError(f"{source}: time column {time_col!r} has non-numeric data at row {i}: {frame[time_col].iloc[i]!r}")
+            raise DataError(f"{source}: time column {time_col!r} has non-numeric data at row {i}: {frame[time_col].iloc[i]!r}")
         if len(t) > 1 and np.any(np.diff(t) <= 0):
             i = int(np.flatnonzero(np.diff(t) <= 0)[0])
-            raise ValueError(f"{source}: time column {time_col!r} must increase; row {i + 1} ({t[i + 1]}) follows {t[i]}")
+            raise DataError(f"{source}: time column {time_col!r} must increase; row {i + 1} ({t[i + 1]}) follows {t[i]}")
         cols = make_columns(frame, [*inputs, *outputs], source)
         keep = np.isfinite(cols.to_numpy()).all(axis=1)
         if where:
             try:
                 selected = frame.eval(where, engine="python")
             except Exception as exc:
-                raise ValueError(f"{source}: cannot evaluate --where {where!r}: {exc}") from exc
+                raise ConfigError(f"{source}: cannot evaluate --where {where!r}: {exc}") from exc
             if getattr(selected, "dtype", None) != bool or len(selected) != len(frame):
-                raise ValueError(f"--where {where!r} must give one true/false per row")
+                raise ConfigError(f"--where {where!r} must give one true/false per row")
             keep &= selected.to_numpy()
         summary.rows_selected += int(keep.sum())
         gap_break = np.concatenate([[False], np.diff(t) > max_gap_s])
@@ -201,7 +207,7 @@ def load_segments(
                     summary.segments_kept += 1
                     summary.samples_kept += len(seg)
     if not segments:
-        raise ValueError(
+        raise DataError(
             f"too little data: no contiguous segment of at least {min_samples} samples at ts={ts_s} s in "
             f"{[str(f) for f in files]} ({summary.rows_selected} of {summary.rows_read} rows selected)"
         )
@@ -216,7 +222,7 @@ def windows(segments: Sequence[Segment], length: int, stride: int) -> tuple[np.n
             us.append(seg.inputs[start : start + length])
             ys.append(seg.outputs[start : start + length])
     if not us:
-        raise ValueError(f"too little data: no segment holds a window of {length} samples")
+        raise DataError(f"too little data: no segment holds a window of {length} samples")
     return np.stack(us), np.stack(ys)
 
 

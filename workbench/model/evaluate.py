@@ -14,8 +14,11 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from workbench.errors import DataError, DivergenceError
 from workbench.model.data import Segment
 from workbench.model.nssnn import NSSNN
+
+__all__ = ["WARMUP_SAMPLES", "initial_state_guess", "estimate_initial_state", "free_run", "evaluate"]
 
 WARMUP_SAMPLES = 20
 
@@ -72,7 +75,7 @@ def evaluate(model: NSSNN, segments: Sequence[Segment], warmup: int = WARMUP_SAM
     errors, per_segment = [], []
     for seg in segments:
         if len(seg) <= warmup:
-            raise ValueError(f"segment of {len(seg)} samples from {seg.source} is not longer than the warm-up ({warmup})")
+            raise DataError(f"segment of {len(seg)} samples from {seg.source} is not longer than the warm-up ({warmup})")
         pred = free_run(model, seg, warmup)
         err = (pred - seg.outputs)[warmup:]
         errors.append(err)
@@ -80,7 +83,7 @@ def evaluate(model: NSSNN, segments: Sequence[Segment], warmup: int = WARMUP_SAM
                             "free_run_rmse": float(np.sqrt(np.mean(err**2)))})
     e = np.concatenate(errors)
     if not np.all(np.isfinite(e)):
-        raise FloatingPointError("the free run produced non-finite outputs")
+        raise DivergenceError("the free run produced non-finite outputs")
     return {
         "free_run_rmse": float(np.sqrt(np.mean(e**2))),
         "free_run_mae": float(np.mean(np.abs(e))),

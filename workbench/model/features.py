@@ -17,7 +17,10 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
+from workbench.errors import ConfigError
 from workbench.model.data import parse_column_spec
+
+__all__ = ["expression_names", "InputMap"]
 
 _BINARY: dict[type, Callable[[float, float], float]] = {
     ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
@@ -49,7 +52,7 @@ def _compile(expr: str) -> Callable[[Mapping[str, float]], float]:
                 and len(node.args) == 1 and not node.keywords):
             fn, arg = _FUNCTIONS[node.func.id], build(node.args[0])
             return lambda env: fn(arg(env))
-        raise ValueError(f"expression {expr!r}: {ast.dump(node)[:60]} is not allowed (arithmetic, names, "
+        raise ConfigError(f"expression {expr!r}: {ast.dump(node)[:60]} is not allowed (arithmetic, names, "
                          f"numbers and {sorted(_FUNCTIONS)} only)")
 
     return build(tree)
@@ -80,7 +83,7 @@ class InputMap:
             names = {name} if expr is None else expression_names(expr)
             missing = names - known
             if missing:
-                raise ValueError(f"model input {spec!r} needs {sorted(missing)}, not signals the controller has "
+                raise ConfigError(f"model input {spec!r} needs {sorted(missing)}, not signals the controller has "
                                  f"({sorted(known)})")
             self._fns.append((lambda env, n=name: env[n]) if expr is None else _compile(expr))
             uses.append(names)
@@ -88,7 +91,7 @@ class InputMap:
         self.needed = sorted(set().union(*uses) - {flow})
         self.depends_on_flow = [flow in names for names in uses]
         if not any(self.depends_on_flow):
-            raise ValueError(f"no model input depends on the flow {flow!r}: {self.specs}")
+            raise ConfigError(f"no model input depends on the flow {flow!r}: {self.specs}")
 
     def values(self, signals: Mapping[str, float], flow: float) -> np.ndarray:
         env = dict(signals)

@@ -39,6 +39,10 @@ from dataclasses import asdict, dataclass
 import torch
 from torch import Tensor, nn
 
+from workbench.errors import ConfigError, DataError
+
+__all__ = ["NSSNNConfig", "unflatten", "volume_fraction", "step_flat", "output_flat", "NSSNN"]
+
 
 @dataclass(frozen=True)
 class NSSNNConfig:
@@ -77,15 +81,15 @@ class NSSNNConfig:
         for name in ("n_inputs", "n_states", "n_outputs"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
-                raise ValueError(f"NSSNNConfig.{name} must be a positive integer, got {v!r}")
+                raise ConfigError(f"NSSNNConfig.{name} must be a positive integer, got {v!r}")
         if self.n_hidden is not None and (not isinstance(self.n_hidden, int) or self.n_hidden < 1):
-            raise ValueError(f"NSSNNConfig.n_hidden must be a positive integer or None, got {self.n_hidden!r}")
+            raise ConfigError(f"NSSNNConfig.n_hidden must be a positive integer or None, got {self.n_hidden!r}")
         v = self.volume_input
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < self.n_inputs):
-            raise ValueError(f"NSSNNConfig.volume_input must be None or an input index in [0, {self.n_inputs - 1}], got {v!r}")
+            raise ConfigError(f"NSSNNConfig.volume_input must be None or an input index in [0, {self.n_inputs - 1}], got {v!r}")
         scale = tuple(float(c) for c in self.volume_scale)
         if len(scale) != 2 or not all(math.isfinite(c) for c in scale) or scale[1] <= 0:
-            raise ValueError(f"NSSNNConfig.volume_scale must be two finite numbers (c0, c1 > 0), got {self.volume_scale!r}")
+            raise ConfigError(f"NSSNNConfig.volume_scale must be two finite numbers (c0, c1 > 0), got {self.volume_scale!r}")
         object.__setattr__(self, "volume_scale", scale)
 
     @property
@@ -201,9 +205,9 @@ class NSSNN(nn.Module):
                            ("y_mean", y_mean, self.config.n_outputs), ("y_std", y_std, self.config.n_outputs)):
             v = torch.as_tensor(v, dtype=self.theta.dtype).reshape(-1)
             if v.shape != (n,) or not torch.isfinite(v).all():
-                raise ValueError(f"scaling {name} must be {n} finite values, got {v.tolist()}")
+                raise DataError(f"scaling {name} must be {n} finite values, got {v.tolist()}")
             if name.endswith("std") and not (v > 0).all():
-                raise ValueError(f"scaling {name} must be positive, got {v.tolist()}")
+                raise DataError(f"scaling {name} must be positive, got {v.tolist()}")
             getattr(self, name).copy_(v)
 
     def scale_u(self, u_phys: Tensor) -> Tensor:

@@ -17,7 +17,10 @@ from typing import Literal
 import torch
 from torch import Tensor
 
+from workbench.errors import ConfigError
 from workbench.model.nssnn import NSSNN, NSSNNConfig, unflatten
+
+__all__ = ["DEFAULT_MARGIN", "stability_bound", "model_bound", "is_stable", "project", "project_flat"]
 
 Bound = Literal["paper", "strict"]
 DEFAULT_MARGIN = 0.01
@@ -36,7 +39,7 @@ def stability_bound(w_a: Tensor, w_d: Tensor, w_e: Tensor, kind: Bound = "paper"
         return _spectral(w_a) + w_e.abs().amax(dim=(-2, -1)) * _spectral(w_d)
     if kind == "strict":
         return _spectral(w_a) + _spectral(w_d) * _spectral(w_e)
-    raise ValueError(f"stability bound kind must be 'paper' or 'strict', got {kind!r}")
+    raise ConfigError(f"stability bound kind must be 'paper' or 'strict', got {kind!r}")
 
 
 def model_bound(model: NSSNN, kind: Bound = "paper") -> float:
@@ -51,7 +54,7 @@ def is_stable(model: NSSNN, kind: Bound = "paper") -> bool:
 def project(model: NSSNN, kind: Bound = "paper", margin: float = DEFAULT_MARGIN) -> float:
     """Project the model's weights onto {bound ≤ 1 − margin} in place; return the scale s ≤ 1."""
     if not 0.0 < margin < 1.0:
-        raise ValueError(f"margin must be in (0, 1), got {margin!r}")
+        raise ConfigError(f"margin must be in (0, 1), got {margin!r}")
     b = model_bound(model, kind)
     if b <= (1.0 - margin) * (1.0 + _TOLERANCE):
         return 1.0

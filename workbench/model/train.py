@@ -35,12 +35,15 @@ from typing import Sequence
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
+from workbench.errors import ConfigError, DataError, DivergenceError
 from workbench.model.data import Segment, windows
 from workbench.model.evaluate import evaluate, initial_state_guess
 from workbench.model.nssnn import NSSNN, NSSNNConfig, unflatten
 from workbench.model.stability import Bound, project
+from workbench.progress import ProgressCallback, report
+
+__all__ = ["TrainConfig", "TrainResult", "fit_scaling", "level_augmented", "train"]
 
 
 @dataclass(frozen=True)
@@ -99,25 +102,25 @@ class TrainConfig:
         for name in ("window", "stride", "iterations", "eval_every", "patience"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
-                raise ValueError(f"TrainConfig.{name} must be a positive integer, got {v!r}")
+                raise ConfigError(f"TrainConfig.{name} must be a positive integer, got {v!r}")
         if not (math.isfinite(self.lr) and self.lr > 0):
-            raise ValueError(f"TrainConfig.lr must be positive, got {self.lr!r}")
+            raise ConfigError(f"TrainConfig.lr must be positive, got {self.lr!r}")
         if not isinstance(self.linear_warmup, int) or self.linear_warmup < 0:
-            raise ValueError(f"TrainConfig.linear_warmup must be an integer >= 0, got {self.linear_warmup!r}")
+            raise ConfigError(f"TrainConfig.linear_warmup must be an integer >= 0, got {self.linear_warmup!r}")
         if self.nonlinear_lr is not None and not (
                 isinstance(self.nonlinear_lr, (int, float)) and math.isfinite(self.nonlinear_lr) and self.nonlinear_lr > 0):
-            raise ValueError(f"TrainConfig.nonlinear_lr must be positive or None, got {self.nonlinear_lr!r}")
+            raise ConfigError(f"TrainConfig.nonlinear_lr must be positive or None, got {self.nonlinear_lr!r}")
         if self.nonlinear_lr is not None and self.linear_warmup == 0:
-            raise ValueError("TrainConfig.nonlinear_lr needs linear_warmup > 0: it is the learning rate after the warm-up")
+            raise ConfigError("TrainConfig.nonlinear_lr needs linear_warmup > 0: it is the learning rate after the warm-up")
         if self.bound not in ("paper", "strict"):
-            raise ValueError(f"TrainConfig.bound must be 'paper' or 'strict', got {self.bound!r}")
+            raise ConfigError(f"TrainConfig.bound must be 'paper' or 'strict', got {self.bound!r}")
         shifts, levels = tuple(self.level_shifts_c), tuple(self.level_inputs)
         if not all(isinstance(d, (int, float)) and math.isfinite(d) for d in shifts):
-            raise ValueError(f"TrainConfig.level_shifts_c must be finite numbers [°C], got {self.level_shifts_c!r}")
+            raise ConfigError(f"TrainConfig.level_shifts_c must be finite numbers [°C], got {self.level_shifts_c!r}")
         if not all(isinstance(i, int) and i >= 0 for i in levels):
-            raise ValueError(f"TrainConfig.level_inputs must be input indices (integers >= 0), got {self.level_inputs!r}")
+            raise ConfigError(f"TrainConfig.level_inputs must be input indices (integers >= 0), got {self.level_inputs!r}")
         if shifts and not levels:
-            raise ValueError("TrainConfig.level_shifts_c needs level_inputs: the inputs that are temperatures "
+            raise ConfigError("TrainConfig.level_shifts_c needs level_inputs: the inputs that are temperatures "
                              "(e.g. the inlet's), shifted with the outputs")
         object.__setattr__(self, "level_shifts_c", tuple(float(d) for d in shifts))
         object.__setattr__(self, "level_inputs", levels)
@@ -165,7 +168,7 @@ def fit_scaling(model: NSSNN, segments: Sequence[Segment]) -> None:
     if j is not None:
         flow_ref = float(u[:, j].max())
         if not flow_ref > 0:
-            raise ValueError(f"volume input {j}: the training data's largest flow must be positive, got {flow_ref}")
+            raise DataError(f"volume input {j}: the training data's largest flow must be positive, got {flow_ref}")
     model.set_scaling(torch.tensor(u.mean(0)), torch.tensor(u_std), torch.tensor(y.mean(0)), torch.tensor(y_std))
     if j is not None:
         model.config = replace(model.config, volume_scale=(float(u[:, j].mean()) / flow_ref, float(u_std[j]) / flow_ref))
@@ -178,7 +181,7 @@ def level_augmented(u: np.ndarray, y: np.ndarray, shifts_c: Sequence[float],
     n_inputs = u.shape[-1]
     bad = [i for i in level_inputs if not 0 <= i < n_inputs]
     if bad:
-        raise ValueError(f"TrainConfig.level_inputs {bad} out of range for {n_inputs} inputs")
+        raise ConfigError(f"TrainConfig.level_inputs {bad} out of range for {n_inputs} inputs")
     us, ys = [u], [y]
     for d in shifts_c:
         shifted = u.copy()
@@ -193,14 +196,15 @@ def _adam_step(opt: torch.optim.Optimizer, loss_fn, model: NSSNN, config: TrainC
     opt.zero_grad()
     loss = loss_fn()
     if not torch.isfinite(loss):
-        raise FloatingPointError(f"training loss became {loss.item()} at iteration {iteration}")
+        raise DivergenceError(f"training loss became {loss.item()} at iteration {iteration}")
     loss.backward()
     opt.step()
     project(model, config.bound, config.margin)
     return loss
 
 
-def _fit_linear_part(model: NSSNN, x0: torch.Tensor, loss_fn, config: TrainConfig, progress: bool) -> None:
+def _fit_linear_part(model: NSSNN, x0: torch.Tensor, loss_fn, config: TrainConfig,
+                     progress: ProgressCallback | None, total: int) -> None:
     """``config.linear_warmup`` Adam steps on W_A, W_B, W_C and ``x0`` with W_D held at 0."""
     with torch.no_grad():
         model.weights()["W_D"].zero_()
@@ -209,11 +213,33 @@ def _fit_linear_part(model: NSSNN, x0: torch.Tensor, loss_fn, config: TrainConfi
     hook = model.theta.register_hook(lambda grad: grad * keep)
     opt = torch.optim.Adam([model.theta, x0], lr=config.lr)
     try:
-        for it in tqdm(range(1, config.linear_warmup + 1), desc="linear warm-up", unit="it",
-                       disable=not progress, leave=False):
+        for it in range(1, config.linear_warmup + 1):
             _adam_step(opt, loss_fn, model, config, it)
+            report(progress, it, total)
     finally:
         hook.remove()
+
+
+def _polish_lbfgs(model: NSSNN, x0: torch.Tensor, loss_fn, config: TrainConfig, val: Sequence[Segment],
+                  result: "TrainResult", best_state: dict) -> None:
+    """L-BFGS iterations from the best Adam state, kept only if they validate better."""
+    lbfgs = torch.optim.LBFGS([model.theta, x0], lr=0.5, max_iter=config.lbfgs_iterations, line_search_fn="strong_wolfe")
+
+    def closure() -> torch.Tensor:
+        lbfgs.zero_grad()
+        value = loss_fn()
+        value.backward()
+        return value
+
+    lbfgs.step(closure)
+    project(model, config.bound, config.margin)
+    rmse = evaluate(model, val)["free_run_rmse"]
+    result.history.append({"iteration": config.iterations + 1, "train_loss": float(loss_fn().item()),
+                           "val_free_run_rmse": rmse})
+    if rmse < result.best_val_rmse:
+        result.best_val_rmse, result.best_iteration = rmse, config.iterations + 1
+    else:
+        model.load_state_dict(best_state)
 
 
 def train(
@@ -221,10 +247,13 @@ def train(
     model_config: NSSNNConfig,
     config: TrainConfig | None = None,
     val_segments: Sequence[Segment] | None = None,
-    progress: bool = False,
+    progress: ProgressCallback | None = None,
     model: NSSNN | None = None,
 ) -> TrainResult:
     """Train an NSSNN on ``segments`` (validation on ``val_segments``, else on ``segments``).
+
+    ``progress(done, total)`` is called after each Adam iteration (warm-up included); training
+    may stop early, before ``done`` reaches ``total``.
 
     A given ``model`` is trained further (its scaling kept); otherwise a new one is made with
     ``model_config`` and scaling fitted to the data.
@@ -251,10 +280,11 @@ def train(
         return ((model(x0, u) - y) ** 2).mean()
 
     result = TrainResult(model=model, config=config)
+    total_iterations = config.linear_warmup + config.iterations
     best_state = copy.deepcopy(model.state_dict())
     lr = config.lr
     if config.linear_warmup > 0:
-        _fit_linear_part(model, x0, loss_fn, config, progress)
+        _fit_linear_part(model, x0, loss_fn, config, progress, total_iterations)
         lr = config.nonlinear_lr or config.lr
         with torch.no_grad():
             loss = loss_fn()
@@ -263,13 +293,12 @@ def train(
         best_state = copy.deepcopy(model.state_dict())
     opt = torch.optim.Adam([model.theta, x0], lr=lr)
     stale = 0
-    bar = tqdm(range(1, config.iterations + 1), desc="train", unit="it", disable=not progress, leave=False)
-    for it in bar:
+    for it in range(1, config.iterations + 1):
         loss = _adam_step(opt, loss_fn, model, config, it)
+        report(progress, config.linear_warmup + it, total_iterations)
         if it % config.eval_every == 0 or it == config.iterations:
             rmse = evaluate(model, val)["free_run_rmse"]
             result.history.append({"iteration": it, "train_loss": float(loss.item()), "val_free_run_rmse": rmse})
-            bar.set_postfix(loss=f"{loss.item():.4g}", val_rmse=f"{rmse:.3g}")
             if rmse < result.best_val_rmse:
                 result.best_val_rmse, result.best_iteration = rmse, it
                 best_state = copy.deepcopy(model.state_dict())
@@ -280,21 +309,6 @@ def train(
                     break
     model.load_state_dict(best_state)
     if config.lbfgs_iterations > 0:
-        lbfgs = torch.optim.LBFGS([model.theta, x0], lr=0.5, max_iter=config.lbfgs_iterations, line_search_fn="strong_wolfe")
-
-        def closure() -> torch.Tensor:
-            lbfgs.zero_grad()
-            value = loss_fn()
-            value.backward()
-            return value
-
-        lbfgs.step(closure)
-        project(model, config.bound, config.margin)
-        rmse = evaluate(model, val)["free_run_rmse"]
-        result.history.append({"iteration": config.iterations + 1, "train_loss": float(loss_fn().item()), "val_free_run_rmse": rmse})
-        if rmse < result.best_val_rmse:
-            result.best_val_rmse, result.best_iteration = rmse, config.iterations + 1
-        else:
-            model.load_state_dict(best_state)
+        _polish_lbfgs(model, x0, loss_fn, config, val, result, best_state)
     result.wall_time_s = time.perf_counter() - started
     return result

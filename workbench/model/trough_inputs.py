@@ -26,6 +26,12 @@ The coefficients are literature values, not fitted to the logs.
 
 from __future__ import annotations
 
+__all__ = [
+    "IAM_EUROTROUGH", "SYLTHERM800_CP", "EFFECTIVE_IRRADIANCE", "IAM_IRRADIANCE", "RISE_TERM",
+    "EFFECTIVE_RISE_TERM", "PSA_INPUTS", "PSA_RISE_INPUTS", "PSA_PHYSICS_INPUTS", "PSA_LEVEL_SHIFTS_C",
+    "PSA_PHYSICS_LEVEL_INPUTS", "PSA_OPERATING"
+]
+
 _THETA_DEG = "(incidence_rad*57.29577951308232)"
 #: Incidence-angle modifier of the EuroTrough (θ from ``incidence_rad``) [-].
 IAM_EUROTROUGH = f"(1-5.25097e-4*{_THETA_DEG}-2.859621e-5*{_THETA_DEG}**2)"

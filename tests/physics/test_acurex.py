@@ -1,0 +1,153 @@
+"""Physics and numerics of the field simulator."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from workbench.physics import oil
+from workbench.physics.field import CALIBRATED_OPTICAL_EFFICIENCY, FieldParameters
+from workbench.physics.steady_state import calibrate_optical_efficiency, steady_state_flow_l_s, steady_state_outlet_c
+from workbench.sim.field import AcurexField
+
+ANCHOR = dict(irradiance_w_m2=920.0, t_in_c=185.0, t_amb_c=25.0)
+
+
+def run_to_steady(field: AcurexField, flow: float, samples: int = 80, **kw) -> float:
+    out = None
+    for _ in range(samples):
+        out = field.step(flow, **kw)
+    return float(out.t_out_c[0])
+
+
+def test_geometry_matches_design_values():
+    p = FieldParameters()
+    assert np.isclose(p.fluid_area_m2, 5.07e-4, rtol=2e-3)
+    assert np.isclose(p.metal_area_m2, 2.48e-4, rtol=2e-3)
+    assert np.isclose(p.loop_volume_m3 * 1000, 87.0, rtol=0.01)  # DESIGN.md §2: 87 l per loop
+
+
+def test_calibration_anchor_flow_in_range():
+    # Lumped ACUREX model of the literature: about 7 l/s at the anchor (issue: 6–8.5 l/s)
+    q = steady_state_flow_l_s(FieldParameters(), t_out_c=260.0, **ANCHOR)
+    assert 6.0 <= q <= 8.5
+    assert calibrate_optical_efficiency() == pytest.approx(CALIBRATED_OPTICAL_EFFICIENCY, abs=1e-4)
+
+
+def test_simulator_steady_state_matches_analytic_energy_balance():
+    p = FieldParameters()
+    f = AcurexField(p, t_init_c=185.0)
+    t_out = run_to_steady(f, 7.0, **ANCHOR)
+    t_exact = steady_state_outlet_c(p, 920.0, 185.0, 25.0, 7.0)
+    assert abs((t_out - 185.0) / (t_exact - 185.0) - 1) < 0.01
+    # and the collected power equals absorbed minus losses integrated over the field (1 %)
+    out = f.step(7.0, **ANCHOR)
+    tm = f.t_metal_c[0]
+    absorbed = p.optical_efficiency * p.aperture_width_m * 920.0 * p.dx_m * tm.size
+    lost = (p.aperture_width_m * oil.thermal_loss_coefficient_w_m2_k(tm, 25.0) * (tm - 25.0)).sum() * p.dx_m
+    passive = (p.passive_loss_w_m_k * (f.t_fluid_c[0, :, p.n_active_cells:] - 25.0)).sum() * p.dx_m
+    assert out.power_w[0] == pytest.approx(absorbed - lost - passive, rel=0.01)
+
+
+def test_grid_convergence_halving_cells():
+    outs = []
+    for dx in (2.0, 1.0):
+        p = dataclasses.replace(FieldParameters(), cell_length_m=dx)
+        f = AcurexField(p)
+        f.set_steady_state(920.0, 185.0, 25.0, 7.0)
+        outs.append(run_to_steady(f, 7.0, samples=40, **ANCHOR))
+    assert abs(outs[0] - outs[1]) < 0.1
+
+
+def _inlet_step_response(p: FieldParameters, q_total: float) -> tuple[np.ndarray, np.ndarray]:
+    f = AcurexField(p, t_init_c=150.0)
+    t = np.arange(1, 201) * 5.0
+    y = np.array([f.step(q_total, 0.0, 200.0, 150.0, dt_s=5.0).t_out_c[0] for _ in t])
+    return t, y
+
+
+def test_inlet_front_travels_at_wall_corrected_residence_time():
+    # No sun: an inlet step travels the active tube at v·Cf/(Cf+Cm) (the wall takes its share
+    # of the heat, closed form for fast exchange) and the passive pipe at v.
+    p = FieldParameters()
+    q_total = 5.0
+    t, y = _inlet_step_response(p, q_total)
+    t50 = np.interp(175.0, y, t)
+    v = q_total / p.n_loops / 1000 / p.fluid_area_m2
+    c_metal = p.metal_density_kg_m3 * p.metal_heat_capacity_j_kg_k * p.metal_area_m2
+    c_fluid = oil.volumetric_heat_capacity_j_m3_k(175.0) * p.fluid_area_m2
+    expected = p.active_length_m / v * (1 + c_metal / c_fluid) + p.n_passive_cells * p.dx_m / v
+    assert t50 == pytest.approx(expected, rel=0.03)
+    # the front's spread (10–90 %) is physical (finite wall exchange), not numerical: it
+    # changes by under 5 % when the cells are halved
+    t_fine, y_fine = _inlet_step_response(dataclasses.replace(p, cell_length_m=1.0), q_total)
+    rise = np.interp(195.0, y, t) - np.interp(155.0, y, t)
+    rise_fine = np.interp(195.0, y_fine, t_fine) - np.interp(155.0, y_fine, t_fine)
+    assert abs(rise / rise_fine - 1) < 0.05
+
+
+def test_flow_step_settles_in_about_one_residence_time():
+    p = FieldParameters()
+    f = AcurexField(p)
+    f.set_steady_state(900.0, 180.0, 25.0, 5.0)
+    before = steady_state_outlet_c(p, 900.0, 180.0, 25.0, 5.0)
+    after = steady_state_outlet_c(p, 900.0, 180.0, 25.0, 7.0)
+    t = np.arange(1, 201) * 5.0
+    y = np.array([f.step(7.0, 900.0, 180.0, 25.0, dt_s=5.0).t_out_c[0] for _ in t])
+    frac = (before - y) / (before - after)
+    residence = p.loop_volume_m3 / (0.7e-3)
+    t50 = np.interp(0.5, frac, t)
+    assert 0.7 * residence < t50 < 1.4 * residence
+    assert abs(frac[-1] - 1) < 0.01
+
+
+def test_disconnecting_two_loops_at_constant_pump_flow_lowers_outlet():
+    p = FieldParameters()
+    f = AcurexField(p)
+    f.set_steady_state(850.0, 180.0, 25.0, 6.0)
+    t_all = run_to_steady(f, 6.0, samples=5, irradiance_w_m2=850.0, t_in_c=180.0, t_amb_c=25.0)
+    open_ = np.ones(10, dtype=bool)
+    open_[[3, 5]] = False
+    t_fault = run_to_steady(f, 6.0, samples=60, irradiance_w_m2=850.0, t_in_c=180.0, t_amb_c=25.0, loop_open=open_)
+    assert t_fault < t_all - 5.0
+    # the stagnant loops cool, and flushing them on reconnection dips the outlet further
+    assert np.all(f.t_fluid_c[0, [3, 5], -1] < t_fault)
+
+
+def test_batch_equals_one_by_one():
+    """A field's trajectory does not depend on the batch: identical to the same field alone.
+
+    The flows span the range where the CFL condition asks for more sub-steps than the
+    minimum, so the batch mixes fields with different sub-step counts.
+    """
+    rng = np.random.default_rng(3)
+    b = 4
+    irr = rng.uniform(500, 950, (30, b))
+    flow = rng.uniform(3, 14, (30, b))
+    batch = AcurexField(batch_size=b, t_init_c=170.0)
+    singles = [AcurexField(t_init_c=170.0) for _ in range(b)]
+    counts = set()
+    for k in range(30):
+        ob = batch.step(flow[k], irr[k], 180.0, 25.0)
+        for i, s in enumerate(singles):
+            os_ = s.step(flow[k, i], irr[k, i], 180.0, 25.0)
+            counts.add(s.substeps_last)
+            assert os_.t_out_c[0] == ob.t_out_c[i]
+    assert len(counts) > 1
+    for i, s in enumerate(singles):
+        np.testing.assert_array_equal(s.t_fluid_c[0], batch.t_fluid_c[i])
+        np.testing.assert_array_equal(s.t_metal_c[0], batch.t_metal_c[i])
+
+
+def test_bad_inputs_are_rejected_with_the_field_named():
+    f = AcurexField()
+    with pytest.raises(ValueError, match="irradiance_w_m2"):
+        f.step(5.0, float("nan"), 180.0, 25.0)
+    with pytest.raises(ValueError, match="flow_total_l_s"):
+        f.step(-1.0, 800.0, 180.0, 25.0)
+    with pytest.raises(ValueError, match="t_in_c"):
+        f.step(5.0, 800.0, np.inf, 25.0)
+    with pytest.raises(ValueError, match="cell_length_m"):
+        FieldParameters(cell_length_m=0.0)
+    with pytest.raises(ValueError, match="not reachable"):
+        steady_state_flow_l_s(FieldParameters(), 50.0, 185.0, 25.0, 300.0)

@@ -1,0 +1,48 @@
+"""The ``workbench`` command.
+
+Every command has ``--help``; those that report have ``--json`` (the same object on stdout,
+nothing else there). A mistake of the user's (a :class:`~workbench.errors.WorkbenchError`
+or a missing file) goes to stderr as ``workbench: error: ...`` with exit code 2; any other
+exception is a bug and keeps its traceback (exit code 1); exit code 0 means success.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Sequence
+
+from workbench import __version__
+from workbench.cli import campaign, diagnosis, model, plant, run
+from workbench.errors import WorkbenchError
+
+__all__ = ["EXIT_USAGE", "build_parser", "main"]
+
+#: Exit code of a user's mistake (as argparse's).
+EXIT_USAGE = 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command (each module of this package adds its own)."""
+    parser = argparse.ArgumentParser(
+        prog="workbench", description="Learning-based, fault-tolerant control of the ACUREX solar field."
+    )
+    parser.add_argument("--version", action="version", version=f"workbench {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for module in (run, plant, model, diagnosis, campaign):
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (WorkbenchError, FileNotFoundError) as exc:
+        print(f"workbench: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("workbench: interrupted", file=sys.stderr)
+        return 130

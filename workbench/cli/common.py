@@ -1,0 +1,65 @@
+"""What every command shares: output options, JSON and table printing, progress bars."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from contextlib import contextmanager
+from typing import Any, Iterator
+
+from tqdm import tqdm
+
+from workbench.progress import ProgressCallback
+
+__all__ = ["output_options", "print_json", "print_table", "progress_bar"]
+
+
+def output_options(p: argparse.ArgumentParser, progress: bool = True) -> None:
+    """``--json`` on every reporting command, and ``--no-progress`` on the long ones."""
+    if progress:
+        p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def _strict(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _strict(x) for k, x in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(x) for x in value]
+    return value
+
+
+def print_json(obj: Any) -> None:
+    """Strict JSON on stdout: non-finite numbers become null."""
+    print(json.dumps(_strict(obj), indent=2, allow_nan=False, default=str))
+
+
+def print_table(rows: dict[str, Any]) -> None:
+    """``key  value`` lines, numbers to four significant digits."""
+    width = max(len(k) for k in rows)
+    for k, v in rows.items():
+        print(f"  {k:<{width}}  {v:.4g}" if isinstance(v, float) else f"  {k:<{width}}  {v}")
+
+
+@contextmanager
+def progress_bar(enabled: bool, desc: str, unit: str) -> Iterator[ProgressCallback | None]:
+    """A tqdm bar with ETA on stderr fed by a ``progress(done, total)`` callback, or None
+    when disabled."""
+    if not enabled:
+        yield None
+        return
+    bar = tqdm(desc=desc, unit=unit, leave=False, file=sys.stderr)
+
+    def update(done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.refresh()
+
+    try:
+        yield update
+    finally:
+        bar.close()

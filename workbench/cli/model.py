@@ -1,0 +1,248 @@
+"""Commands on plant models: ``make-dataset``, ``train``, ``evaluate`` and ``adapt``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any, Sequence
+
+from workbench.cli.common import output_options, print_json, print_table, progress_bar
+from workbench.datasets.identification import make_dataset
+from workbench.errors import ConfigError
+from workbench.estimation.dual_ukf import preset
+from workbench.estimation.replay import replay
+from workbench.io.atomic import atomic_directory
+from workbench.io.mcap_log import write_mcap
+from workbench.io.plots import plot_replay
+from workbench.model.checkpoint import Checkpoint, guess_unit, load_checkpoint, save_checkpoint
+from workbench.model.data import files_hash, load_segments, parse_column_spec
+from workbench.model.evaluate import WARMUP_SAMPLES, evaluate
+from workbench.model.nssnn import NSSNNConfig
+from workbench.model.train import TrainConfig, train
+
+__all__ = ["register"]
+
+
+def cmd_make_dataset(args: argparse.Namespace) -> int:
+    if args.days < 1:
+        raise ConfigError(f"--days must be >= 1, got {args.days}")
+    with progress_bar(not args.no_progress, "days", "day") as progress:
+        manifest = make_dataset(args.days, args.seed, args.out, batch_size=args.batch_size, progress=progress)
+    report = {"out": str(args.out), "days": args.days, "seed": args.seed, "content_hash": manifest["content_hash"],
+              "files": sorted(manifest["files"])}
+    if args.json:
+        print_json(report)
+    else:
+        print(f"{args.days} simulated day(s) -> {args.out}/ (content hash {manifest['content_hash'][:12]})")
+    return 0
+
+
+def _data_hash_and_manifests(files: Sequence[Path]) -> tuple[str, dict[str, Any]]:
+    manifests = {}
+    for parent in sorted({f.parent for f in files}):
+        m = parent / "manifest.json"
+        if m.exists():
+            manifests[str(parent)] = json.loads(m.read_text()).get("content_hash", "")
+    return files_hash(files), manifests
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    names_in = [parse_column_spec(c)[0] for c in args.inputs]
+    unknown = [c for c in args.level_input if c not in names_in]
+    if unknown:
+        raise ConfigError(f"--level-input {unknown} not among the --inputs names {names_in}")
+    if args.volume_step is not None and args.volume_step not in names_in:
+        raise ConfigError(f"--volume-step {args.volume_step!r} not among the --inputs names {names_in}")
+    config = TrainConfig(iterations=args.iterations, window=args.window, stride=max(1, args.window // 4),
+                         lr=args.lr, lbfgs_iterations=args.lbfgs, bound=args.bound, seed=args.seed,
+                         level_shifts_c=tuple(args.level_shift), level_inputs=tuple(names_in.index(c) for c in args.level_input),
+                         linear_warmup=args.linear_warmup, nonlinear_lr=args.nonlinear_lr)
+    outputs = [args.output]
+    segments, summary = load_segments(args.data, args.inputs, outputs, args.time_col, args.ts, args.where)
+    val = None
+    if args.val_data:
+        val, _ = load_segments(args.val_data, args.inputs, outputs, args.time_col, args.ts, args.where)
+    model_config = NSSNNConfig(n_inputs=len(args.inputs), n_states=args.states, n_outputs=1,
+                               n_hidden=args.hidden, input_in_tanh=args.input_in_tanh,
+                               volume_input=None if args.volume_step is None else names_in.index(args.volume_step))
+    with progress_bar(not args.no_progress, "train", "it") as progress:
+        result = train(segments, model_config, config, val_segments=val, progress=progress)
+    train_metrics = evaluate(result.model, segments)
+    val_metrics = evaluate(result.model, val) if val else None
+    data_hash, manifests = _data_hash_and_manifests(args.data)
+    names = [parse_column_spec(c)[0] for c in [*args.inputs, *outputs]]
+    ckpt = Checkpoint(
+        model=result.model, inputs=list(args.inputs), outputs=outputs, sample_time_s=args.ts,
+        units={n: guess_unit(n) for n in names}, data_hash=data_hash,
+        info={"data_files": [str(f) for f in args.data], "data_manifests": manifests, "where": args.where or "",
+              "time_col": args.time_col, "train": result.to_dict(),
+              "train_free_run_rmse": train_metrics["free_run_rmse"],
+              "val_free_run_rmse": val_metrics["free_run_rmse"] if val_metrics else None},
+    )
+    save_checkpoint(ckpt, args.out)
+    report = {
+        "out": str(args.out), "model": result.model.config.to_dict(), "n_weights": model_config.n_weights,
+        "segments": summary.segments_kept, "samples": summary.samples_kept,
+        "train_free_run_rmse": train_metrics["free_run_rmse"],
+        "val_free_run_rmse": val_metrics["free_run_rmse"] if val_metrics else None,
+        "best_iteration": result.best_iteration, "wall_time_s": result.wall_time_s,
+    }
+    if args.json:
+        print_json(report)
+    else:
+        print(f"trained {model_config.n_weights} weights on {summary.samples_kept} samples -> {args.out}")
+        print_table({k: v for k, v in report.items() if k not in ("model", "out") and v is not None})
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    ckpt = load_checkpoint(args.checkpoint)
+    time_col = args.time_col or ckpt.info.get("time_col", "time_s")
+    segments, summary = load_segments(args.data, ckpt.inputs, ckpt.outputs, time_col, ckpt.sample_time_s, args.where)
+    metrics = evaluate(ckpt.model, segments)
+    unit = ckpt.units.get(ckpt.outputs[0], "")
+    report = {"checkpoint": str(args.checkpoint), "output": ckpt.outputs[0], "unit": unit,
+              "free_run_rmse": metrics["free_run_rmse"], "free_run_mae": metrics["free_run_mae"],
+              "n_samples": metrics["n_samples"], "segments": metrics["segments"]}
+    if args.json:
+        print_json(report)
+    else:
+        print(f"{args.checkpoint} on {len(segments)} segment(s):")
+        print_table({"free_run_rmse": metrics["free_run_rmse"], "free_run_mae": metrics["free_run_mae"],
+                      "n_samples": metrics["n_samples"]})
+    return 0
+
+
+def cmd_adapt(args: argparse.Namespace) -> int:
+    config = preset(args.preset, mu=args.mu, p_ww0=args.pww, p_xx0=args.pxx, r_output=args.r_output, q_x=args.q_x,
+                    settle_samples=WARMUP_SAMPLES if args.settle is None else args.settle)
+    ckpt = load_checkpoint(args.checkpoint)
+    time_col = args.time_col or ckpt.info.get("time_col", "time_s")
+    segments, _ = load_segments(args.data, ckpt.inputs, ckpt.outputs, time_col, ckpt.sample_time_s, args.where)
+    with progress_bar(not args.no_progress, "replay", "sample") as progress:
+        result = replay(ckpt.model, segments, config, horizon=args.horizon, progress=progress)
+    unit = ckpt.units.get(ckpt.outputs[0], "")
+    report = {"checkpoint": str(args.checkpoint), "preset": args.preset, "unit": unit, **result.metrics,
+              "config": {k: getattr(config, k) for k in config.__dataclass_fields__}}
+    if args.out:
+
+        with atomic_directory(args.out) as tmp:
+            record = result.record
+            write_mcap(tmp / "log.mcap", record, {
+                "/replay/measured": ["segment", "k", "y"],
+                "/replay/adapted": ["adapted_pred_1", "adapted_pred_h", "adapted_error_h", "adapted_nis"],
+                "/replay/frozen": ["frozen_pred_1", "frozen_pred_h", "frozen_error_h", "frozen_nis"],
+            }, args.date, metadata={"replay": {"metrics": result.metrics, "checkpoint": str(args.checkpoint)}})
+            record.to_parquet(tmp / "replay.parquet", index=False)
+            plot_replay(record, tmp / "figure.png", args.horizon, f"{ckpt.outputs[0]} [{unit}]")
+            (tmp / "metrics.json").write_text(json.dumps(report, indent=2, default=str) + "\n")
+        report["out"] = str(args.out)
+    if args.json:
+        print_json(report)
+    else:
+        print(f"{args.checkpoint}: dual-UKF replay of {len(segments)} segment(s), horizon {args.horizon} samples")
+        for mode in ("adapted", "frozen"):
+            m = result.metrics[mode]
+            print(f"  {mode:<8} one_step_rmse {m['one_step_rmse']:.4g} {unit}   horizon_rmse {m['horizon_rmse']:.4g} {unit}")
+        print(f"  jitter repairs {result.metrics['jitter_repairs']}, skipped {result.metrics['skipped_samples']}, "
+              f"gated {result.metrics['gated_samples']}")
+    return 0
+
+
+def _register_training(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "make-dataset", help="simulate logged field days for model training",
+        description="Simulate identification days of the ACUREX field (feedforward operating points plus "
+        "flow steps, clouds) and write them as MCAP logs and parquet tables with a manifest.",
+    )
+    p.add_argument("--days", type=int, required=True, help="number of days")
+    p.add_argument("--seed", type=int, default=0, help="seed (days, clouds, excitation, noise)")
+    p.add_argument("--batch-size", type=int, default=8,
+                   help="days simulated at once on the batched plant (default 8; the days do not depend on it)")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    output_options(p)
+    p.set_defaults(func=cmd_make_dataset)
+
+    p = sub.add_parser(
+        "train", help="train a neural state-space model (eq. 7) from logged data",
+        description="Train the neural state-space model of the paper by backprop-through-time on the free-run "
+        "error of logged data (CSV, parquet or MCAP). Columns are names or NAME=EXPRESSION (pandas).",
+    )
+    p.add_argument("--data", type=Path, nargs="+", required=True, help="training files")
+    p.add_argument("--inputs", nargs="+", required=True, help="input columns (NAME or NAME=EXPR)")
+    p.add_argument("--output", required=True, help="output column")
+    p.add_argument("--time-col", default="time_s", help="time column in seconds (default time_s)")
+    p.add_argument("--ts", type=float, default=15.0, help="model sample time [s] (default 15)")
+    p.add_argument("--where", help="pandas query selecting operating rows, e.g. 'focus > 0.5'")
+    p.add_argument("--val-data", type=Path, nargs="+", help="validation files (early stopping)")
+    p.add_argument("--states", type=int, default=2, help="hyperstate dimension (paper: 2)")
+    p.add_argument("--hidden", type=int, help="tanh width (default: = states, the paper)")
+    p.add_argument("--input-in-tanh", action="store_true", help="inputs also inside the tanh (not in the paper)")
+    p.add_argument("--volume-step", metavar="FLOW_COL", default=None,
+                   help="the input (by name) whose pumped volume sets each sample's step: the state advances by "
+                        "the fraction flow/max training flow of eq. (7)'s step (not in the paper; "
+                        "workbench.model.nssnn)")
+    p.add_argument("--iterations", type=int, default=600, help="Adam iterations at most (default 600)")
+    p.add_argument("--window", type=int, default=120, help="multiple-shooting window [samples] (default 120)")
+    p.add_argument("--lr", type=float, default=0.01, help="Adam learning rate")
+    p.add_argument("--lbfgs", type=int, default=0, help="L-BFGS polish iterations (default 0)")
+    p.add_argument("--bound", choices=["paper", "strict"], default="paper", help="stability bound to enforce")
+    p.add_argument("--level-shift", type=float, nargs="+", default=[], metavar="DELTA_C",
+                   help="level augmentation: also train on copies of the data with the output and the "
+                        "--level-input columns shifted by each DELTA_C [°C] (e.g. -50 -100)")
+    p.add_argument("--level-input", nargs="+", default=[], metavar="NAME",
+                   help="input names shifted with the output by --level-shift (e.g. t_in_c)")
+    p.add_argument("--linear-warmup", type=int, default=0, metavar="N",
+                   help="first fit the linear part alone (W_D held at 0) for N Adam iterations (default 0: none)")
+    p.add_argument("--nonlinear-lr", type=float, metavar="LR",
+                   help="Adam learning rate of the full model after --linear-warmup (default: --lr)")
+    p.add_argument("--seed", type=int, default=0, help="seed")
+    p.add_argument("--out", type=Path, required=True, help="checkpoint file (.pt)")
+    output_options(p)
+    p.set_defaults(func=cmd_train)
+
+
+def _register_use(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "evaluate", help="free-run error of a checkpoint on logged data",
+        description="Simulate each contiguous segment free-running from an initial state estimated on its first "
+        "20 samples; report free_run_rmse, free_run_mae (output unit) and n_samples over the rest.",
+    )
+    p.add_argument("--checkpoint", type=Path, required=True, help="checkpoint file")
+    p.add_argument("--data", type=Path, nargs="+", required=True, help="data files")
+    p.add_argument("--where", help="pandas query selecting operating rows")
+    p.add_argument("--time-col", help="time column (default: the one used in training)")
+    output_options(p, progress=False)
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser(
+        "adapt", help="replay logged data through the dual UKF (online adaptation)",
+        description="Replay logged data through the paper's dual unscented Kalman filter and report, for the "
+        "adapted and the frozen model, one_step_rmse and horizon_rmse (prediction HORIZON samples ahead from "
+        "the filtered state with the logged future inputs), plus jitter repairs and skipped samples.",
+    )
+    p.add_argument("--checkpoint", type=Path, required=True, help="checkpoint file")
+    p.add_argument("--data", type=Path, nargs="+", required=True, help="data files")
+    p.add_argument("--where", help="pandas query selecting operating rows")
+    p.add_argument("--time-col", help="time column (default: the one used in training)")
+    p.add_argument("--horizon", type=int, default=10, help="prediction horizon [samples] (default 10)")
+    p.add_argument("--preset", default="paper-5.1", choices=["paper-5.1", "paper-5.2"], help="filter settings")
+    p.add_argument("--mu", type=float, help="forgetting factor (overrides the preset)")
+    p.add_argument("--pww", type=float, help="initial weight covariance Pww(0) = PWW·I")
+    p.add_argument("--pxx", type=float, help="initial state covariance Pxx(0) = PXX·I")
+    p.add_argument("--r-output", type=float, help="measurement noise variance [output unit²]")
+    p.add_argument("--q-x", type=float, help="state process noise variance (scaled units)")
+    p.add_argument("--settle", type=int, metavar="N",
+                   help="hold the weights for the first N samples of each segment while the state filter "
+                        "settles (default: the unscored warm-up, 20 samples; 0 = adapt from the first sample)")
+    p.add_argument("--date", default="2000-01-01", help="date of the log for MCAP timestamps (default 2000-01-01)")
+    p.add_argument("--out", type=Path, help="write log.mcap, replay.parquet, figure.png, metrics.json here")
+    output_options(p)
+    p.set_defaults(func=cmd_adapt)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the commands of this module to the ``workbench`` parser."""
+    _register_training(sub)
+    _register_use(sub)

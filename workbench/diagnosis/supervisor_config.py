@@ -1,0 +1,126 @@
+"""Thresholds of the supervisor's detection, isolation and accommodation rules
+(:mod:`workbench.diagnosis.supervisor` describes the rules they set).
+
+Examples
+--------
+>>> SupervisorConfig().inlet_jump_c
+4.0
+>>> SupervisorConfig(stuck_samples=0)
+Traceback (most recent call last):
+...
+workbench.errors.ConfigError: SupervisorConfig.stuck_samples must be a positive integer, got 0
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+from workbench.diagnosis.detectors import CusumConfig
+from workbench.errors import ConfigError
+
+__all__ = ["SupervisorConfig"]
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    """Thresholds of detection and isolation (see the module docstring).
+
+    Attributes
+    ----------
+    inlet_jump_c : float
+        Inlet step per sample taken as a sensor fault [°C].
+    outlet_jump_sigma, outlet_jump_min_c : float
+        Outlet step: innovation in predicted standard deviations, and in °C.
+    stuck_samples : int
+        Consecutive samples with an identical outlet reading after which the sensor is
+        taken as stuck (the simulated sensor has 0.1 °C of noise; a quantised one needs a
+        longer count).
+    outlet_trend_c : float
+        An outlet step must also differ from the reading's previous one-sample change by
+        this much [°C] (0 disables): a sensor steps out of the trend, while a fast real rise
+        under the closed loop changes by similar amounts sample after sample.
+    bias_clear_c : float
+        |bias| below which a sensor counts as healthy again [°C].
+    confirm_samples, confirm_sigma : int, float
+        An outlet step is tentative for this many samples and is withdrawn if the corrected
+        reading then leaves the model by more than ``confirm_sigma`` predicted standard
+        deviations (a real sudden change, such as stagnant oil flushed on reconnection).
+    verify_samples, verify_ratio : int, float
+        Window [samples] and ratio of the check of a subtracted outlet bias (see 4.): when
+        loops are reconnected, the flush of their stagnant oil looks like a sensor step, and
+        without the check it would be subtracted for the rest of the day.
+    cloud_step_w_m2, cloud_hold_samples : float, int
+        An irradiance change beyond ``cloud_step_w_m2`` in one sample (a cloud edge) pauses
+        the slow-fault CUSUMs of the energy-balance and innovation residuals for
+        ``cloud_hold_samples`` samples: the models' transient errors after a cloud edge are
+        expected, not a fault (the price: slow faults that start under clouds are found later).
+    low_sun_w_m2 : float
+        Below this irradiance [W/m²] the same CUSUMs are paused too (0 disables): under deep
+        clouds at minimum flow both models drift from the plant for minutes, while the heat a
+        parameter fault removes, and so the evidence for it, shrinks with the sun.
+    transient_step_c : float
+        Likewise, a change of the (corrected) outlet reading beyond this in one sample [°C]
+        pauses them: the lumped energy balance has no transport delay, so it is wrong
+        during fast closed-loop transients (set to inf to disable).
+    flow_isolation_samples : int
+        Samples after a flow alarm over which the two energy balances are compared: the
+        lumped balances have no transport delay, so too short a window takes pump faults for
+        flow-meter faults, and too long a one starts the correction late (docs/diagnosis.md).
+    actuator_gain, actuator_limit_l_s : float
+        Per-sample gain [-] of the pump-error estimate that corrects the command, and its
+        limit [l/s] (reached: the pump is taken as stuck and the correction dropped).
+    defocus_above_c, refocus_below_c, defocus_step : float
+        The overheating interlock (see 7.): outlet temperature [°C] above which collectors
+        are defocused, below which they are refocused, and the share of the field moved per
+        sample [-]. ``defocus_step`` = 0 disables it.
+    energy, innovation, flow : CusumConfig
+        CUSUMs of the energy-balance [°C], normalised innovation [-] and flow [l/s] residuals.
+        The neural model's innovation is biased under passing clouds, so its CUSUM's high
+        threshold only catches gross model failures; slow faults are found by the energy
+        balance.
+
+    The defaults of ``transient_step_c``, ``outlet_trend_c``, ``low_sun_w_m2`` and the energy
+    threshold come from a sweep over random cloudy days, checked on other days by the
+    shipped campaign ``diagnosis-tuning`` (docs/diagnosis.md); ``workbench campaign
+    diagnosis-tuning`` reruns the comparison.
+    """
+
+    inlet_jump_c: float = 4.0
+    outlet_jump_sigma: float = 3.0
+    outlet_jump_min_c: float = 5.0
+    outlet_trend_c: float = 5.0
+    stuck_samples: int = 3
+    bias_clear_c: float = 1.5
+    confirm_samples: int = 4
+    confirm_sigma: float = 3.0
+    verify_samples: int = 40
+    verify_ratio: float = 0.25
+    cloud_step_w_m2: float = 40.0
+    cloud_hold_samples: int = 12
+    low_sun_w_m2: float = 500.0
+    transient_step_c: float = 3.0
+    flow_isolation_samples: int = 20
+    actuator_gain: float = 0.3
+    actuator_limit_l_s: float = 3.0
+    defocus_above_c: float = 300.0
+    refocus_below_c: float = 290.0
+    defocus_step: float = 0.1
+    energy: CusumConfig = CusumConfig(sigma=3.0, drift=1.5, threshold=50.0)
+    innovation: CusumConfig = CusumConfig(sigma=2.0, drift=1.5, threshold=200.0)
+    flow: CusumConfig = CusumConfig(sigma=0.05, drift=2.0, threshold=15.0)
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, CusumConfig):
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or v < 0:
+                raise ConfigError(f"SupervisorConfig.{f.name} must be a number >= 0, got {v!r}")
+        if self.refocus_below_c >= self.defocus_above_c or self.defocus_step > 1.0:
+            raise ConfigError(f"SupervisorConfig: refocus_below_c ({self.refocus_below_c}) must be below "
+                             f"defocus_above_c ({self.defocus_above_c}) and defocus_step ({self.defocus_step}) at most 1")
+        for name in ("stuck_samples", "verify_samples", "flow_isolation_samples"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or v < 1:
+                raise ConfigError(f"SupervisorConfig.{name} must be a positive integer, got {v!r}")

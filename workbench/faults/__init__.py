@@ -1,1 +1,0 @@
-"""Fault injection: fault types (:mod:`.library`) and timed schedules (:mod:`.schedule`)."""

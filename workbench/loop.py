@@ -1,0 +1,131 @@
+"""The one step signature every loop component follows, and what flows through it.
+
+``component.step(observation, reference_c) -> ControlAction`` once per sample: the
+controllers, the exact-model bound and the diagnosing supervisor that wraps any of them.
+The output ``u`` is the flow per loop as if all loops were open [l/s]; the pump delivers
+``N_LOOPS · u`` in total (:data:`workbench.physics.field.N_LOOPS`), so a disconnected loop
+raises the flow in the others.
+
+``reference_c`` is the set point now, r(k) [°C]. A controller that plans ahead may ask for
+the known future set points with an attribute ``preview_samples = n`` > 0; the runner then
+passes the array [r(k), r(k+1), …, r(k+n)] instead (the scenario's schedule, which an
+operator's set-point programme makes known in advance). :func:`reference_now` and
+:func:`reference_ahead` read either form.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol, Sequence, Union
+
+import numpy as np
+
+from workbench.errors import ConfigError, DivergenceError
+from workbench.signals import SIGNALS
+
+__all__ = ["Reference", "Observation", "ControlAction", "Controller", "reference_now", "reference_ahead"]
+
+#: r(k) [°C], or [r(k), r(k+1), …, r(k+n)] for a controller with ``preview_samples = n``.
+Reference = Union[float, Sequence[float], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Readings of one sample as the controller sees them (NaN = missing sample).
+
+    Attributes
+    ----------
+    time_s : seconds of the local day [s].
+    t_out_c, t_in_c : field outlet and inlet oil temperature [°C].
+    irradiance_w_m2 : effective direct irradiance [W/m²].
+    t_amb_c : ambient temperature [°C].
+    flow_l_s : measured total field flow [l/s].
+
+    Examples
+    --------
+    >>> obs = Observation.from_readings(43200.0, {"t_out_c": 250.0, "t_in_c": 180.0,
+    ...     "irradiance_w_m2": 900.0, "t_amb_c": 28.0, "flow_l_s": 6.0})
+    >>> obs.t_out_c - obs.t_in_c
+    70.0
+    """
+
+    time_s: float
+    t_out_c: float
+    t_in_c: float
+    irradiance_w_m2: float
+    t_amb_c: float
+    flow_l_s: float
+
+    @classmethod
+    def from_readings(cls, time_s: float, readings: dict[str, float]) -> "Observation":
+        """The observation of a dict of readings holding every name of :data:`SIGNALS`."""
+        return cls(time_s=time_s, **{name: float(readings[name]) for name in SIGNALS})
+
+
+@dataclass
+class ControlAction:
+    """A controller's decision.
+
+    Attributes
+    ----------
+    flow_per_loop_l_s : float
+        u: commanded flow per loop as if all loops were open [l/s].
+    info : dict
+        Diagnostics of the step (floats or bools), logged under /control.
+    focus : float
+        Share of the collectors kept focused on the sun [0, 1]; below 1 the rest is
+        defocused (the field's protection against overheating). Default 1.
+    """
+
+    flow_per_loop_l_s: float
+    info: dict[str, float] = field(default_factory=dict)
+    focus: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not math.isfinite(self.flow_per_loop_l_s):
+            raise DivergenceError(f"ControlAction.flow_per_loop_l_s must be finite, got {self.flow_per_loop_l_s!r}")
+        if not (0.0 <= self.focus <= 1.0):
+            raise ValueError(f"ControlAction.focus must be in [0, 1], got {self.focus!r}")
+
+
+def reference_now(reference_c: Reference) -> float:
+    """r(k) [°C] of a scalar reference or of a preview array; a clear error if not finite.
+
+    Examples
+    --------
+    >>> reference_now([250.0, 260.0])
+    250.0
+    """
+    r = np.asarray(reference_c, dtype=float).reshape(-1)
+    if r.size == 0 or not np.isfinite(r).all():
+        raise ConfigError(f"reference_c must be finite (a number or a non-empty array), got {reference_c!r}")
+    return float(r[0])
+
+
+def reference_ahead(reference_c: Reference, n: int) -> np.ndarray:
+    """r(k+1), …, r(k+n) [°C]: the preview as far as given, then its last value held.
+
+    A scalar reference (no preview) gives r(k) held over all n samples.
+
+    Examples
+    --------
+    >>> reference_ahead([250.0, 260.0], 3).tolist()
+    [260.0, 260.0, 260.0]
+    """
+    r = np.asarray(reference_c, dtype=float).reshape(-1)
+    reference_now(r)
+    if n < 1:
+        raise ConfigError(f"reference_ahead: n must be a positive integer, got {n!r}")
+    ahead = r[1 : n + 1]
+    if ahead.size < n:
+        ahead = np.concatenate([ahead, np.full(n - ahead.size, r[-1])])
+    return ahead
+
+
+class Controller(Protocol):
+    """What the runner needs of a controller (optionally also ``preview_samples: int``)."""
+
+    name: str
+
+    def step(self, observation: Observation, reference_c: Reference) -> ControlAction: ...

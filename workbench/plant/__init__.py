@@ -1,1 +1,0 @@
-"""The plant: the ACUREX distributed solar collector field, its sun, weather, sensors and pump."""

@@ -1,0 +1,92 @@
+"""Closed-loop performance metrics of a run.
+
+Tracking metrics use the *true* outlet temperature of the plant (``t_out_true_c``), not the
+reading: a faulty or noisy sensor must not flatter the controller.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["SETTLE_AFTER_S", "compute_metrics"]
+
+#: Time after a reference step or a fault change from which the error counts as settled [s].
+SETTLE_AFTER_S = 600.0
+
+
+def compute_metrics(
+    signals: pd.DataFrame,
+    sample_time_s: float,
+    change_times_s: list[float],
+    t_out_max_c: float = 305.0,
+    flow_limits_l_s: tuple[float, float] | None = None,
+) -> dict[str, float]:
+    """Metrics of a run.
+
+    Parameters
+    ----------
+    signals : DataFrame
+        The runner's table: needs ``time_s``, ``reference_c``, ``t_out_true_c``, ``power_w``,
+        ``flow_total_l_s``.
+    sample_time_s : float
+        Ts [s].
+    change_times_s : list of float
+        Reference steps and fault onsets/ends [s of day]; ``settled_mae_c`` averages only the
+        samples at least 10 min after the latest of these (and after the start).
+    t_out_max_c : float
+        Outlet limit [°C] for ``time_above_305_s``.
+    flow_limits_l_s : (float, float), optional
+        The pump's total-flow range [l/s]; with it, ``iae_at_flow_limit_c_h`` is reported.
+
+    Returns
+    -------
+    dict with ``iae_c_h`` (∫|r − T| dt [°C·h]), ``rmse_c`` [°C], ``max_t_out_c`` [°C],
+    ``time_above_305_s`` [s], ``energy_mwh`` (heat collected [MWh]),
+    ``flow_total_variation_l_s`` (Σ|Δq| of the delivered total flow [l/s]), ``settled_mae_c``
+    [°C] (NaN when no sample qualifies), ``settled_samples``, ``sensor_fault_true_mae_c``
+    (mean |r − true outlet| while a sensor fault is active; NaN without one),
+    ``pump_saturated_fraction``, ``iae_at_flow_limit_c_h`` (the part of ``iae_c_h`` accrued
+    while the delivered flow sat at a limit of the pump, where no controller could have done
+    more at that instant; needs ``flow_limits_l_s``) and ``n_samples``. Runs with the
+    diagnosing supervisor (``ctrl_diag_alarm`` logged) add ``false_alarm_fraction`` (alarmed share of the samples
+    before the first fault, all samples of a fault-free run; after a fault, an alarm may
+    rightly outlast it) and ``fault_detected`` (1 if an alarm was raised while a fault was
+    active, 0 if not, NaN without a fault).
+    """
+    t = signals["time_s"].to_numpy(dtype=float)
+    err = signals["reference_c"].to_numpy(dtype=float) - signals["t_out_true_c"].to_numpy(dtype=float)
+    abs_err = np.abs(err)
+    changes = np.array(sorted([t[0], *[c for c in change_times_s if c <= t[-1]]]))
+    last_change = changes[np.searchsorted(changes, t, side="right") - 1]
+    settled = (t - last_change) >= SETTLE_AFTER_S
+    flow = signals["flow_total_l_s"].to_numpy(dtype=float)
+    t_out = signals["t_out_true_c"].to_numpy(dtype=float)
+    metrics = {
+        "iae_c_h": float(abs_err.sum() * sample_time_s / 3600.0),
+        "rmse_c": float(np.sqrt(np.mean(err**2))),
+        "max_t_out_c": float(t_out.max()),
+        "time_above_305_s": float((t_out > t_out_max_c).sum() * sample_time_s),
+        "energy_mwh": float(signals["power_w"].to_numpy(dtype=float).sum() * sample_time_s / 3.6e9),
+        "flow_total_variation_l_s": float(np.abs(np.diff(flow)).sum()),
+        "settled_mae_c": float(abs_err[settled].mean()) if settled.any() else float("nan"),
+        "settled_samples": int(settled.sum()),
+        "n_samples": int(len(t)),
+    }
+    if "faults" in signals:
+        sensor = signals["faults"].astype(str).str.contains("sensor_").to_numpy()
+        metrics["sensor_fault_true_mae_c"] = float(abs_err[sensor].mean()) if sensor.any() else float("nan")
+    if "ctrl_diag_alarm" in signals and "faults" in signals:
+        alarm = signals["ctrl_diag_alarm"].to_numpy(dtype=float) > 0.5
+        faulty = signals["faults"].astype(str).str.len().to_numpy() > 0
+        before = np.cumsum(faulty) == 0
+        metrics["false_alarm_fraction"] = float(alarm[before].mean()) if before.any() else float("nan")
+        metrics["fault_detected"] = float(alarm[faulty].any()) if faulty.any() else float("nan")
+    if "pump_saturated" in signals:
+        metrics["pump_saturated_fraction"] = float(signals["pump_saturated"].to_numpy(dtype=float).mean())
+    if flow_limits_l_s is not None:
+        lo, hi = flow_limits_l_s
+        tol = 1e-6 * (hi - lo)
+        at_limit = (flow <= lo + tol) | (flow >= hi - tol)
+        metrics["iae_at_flow_limit_c_h"] = float(abs_err[at_limit].sum() * sample_time_s / 3600.0)
+    return metrics

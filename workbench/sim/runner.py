@@ -1,0 +1,311 @@
+"""The closed-loop runner: one loop that composes plant, faults, sensors, controller and pump.
+
+Each sample k at time t_k:
+
+1. disturbances d(k) from the scenario's profile; parameter/process faults act on them;
+2. the instruments read the plant's true outputs; sensor faults act on the readings;
+3. ``controller.step(observation, r(k)) -> u(k)`` (flow per loop, all-loops-open basis, and
+   the share of the collectors kept focused, which scales their optical efficiency);
+4. the pump saturates and rate-limits the command N_LOOPS·u(k); actuator faults act on the
+   flow it delivers;
+5. ``plant.step(...)`` integrates the field PDE over [t_k, t_k + Ts].
+
+The controller is any object with the step signature of :mod:`workbench.loop`; the runner
+knows no controller by name (:mod:`workbench.experiments.closed_loop` builds them).
+
+Row k of the result holds what was true and measured at t_k and what was decided then;
+``sample_wall_ms`` is the wall time of the whole sample (steps 1–5; in a batch, the run's
+own work plus its share of the batched plant step).
+
+Examples
+--------
+>>> from dataclasses import replace
+>>> from workbench.loop import ControlAction
+>>> from workbench.sim.scenarios import get_scenario
+>>> class Constant:
+...     name = "constant"
+...     def step(self, observation, reference_c):
+...         return ControlAction(0.6)
+>>> scenario = replace(get_scenario("paper-5.1"), end="12:05")
+>>> result = run_scenario(scenario, Constant(), seed=0)
+>>> len(result.signals), float(result.signals["flow_total_l_s"].iloc[-1])
+(20, 6.0)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+import pandas as pd
+
+from workbench._version import __version__
+from workbench.errors import ConfigError, DivergenceError
+from workbench.loop import Controller, Observation
+from workbench.physics.field import NOMINAL_FIELD, FieldParameters
+from workbench.physics.pump import ACUREX_PUMP, PumpConfig
+from workbench.physics.steady_state import steady_flow_in_pump_range
+from workbench.progress import ProgressCallback, report
+from workbench.signals import DisturbanceProfile
+from workbench.sim.fault_schedule import FaultSchedule
+from workbench.sim.faults import ProcessInputs
+from workbench.sim.field import AcurexField
+from workbench.sim.metrics import compute_metrics
+from workbench.sim.pump import Pump
+from workbench.sim.scenarios import Scenario
+from workbench.sim.sensors import SensorSuite, SensorSuiteConfig
+from workbench.sim.weather import make_profile
+
+__all__ = ["TRUE_COLUMNS", "RunResult", "wall_time_columns", "scenario_profile", "run_scenario", "run_batch"]
+
+
+#: Column of the true (unfaulted, noise-free) value of each measured signal.
+TRUE_COLUMNS = {
+    "t_out_c": "t_out_true_c",
+    "t_in_c": "t_in_true_c",
+    "irradiance_w_m2": "irradiance_true_w_m2",
+    "t_amb_c": "t_amb_true_c",
+    "flow_l_s": "flow_true_l_s",
+}
+
+
+def wall_time_columns(signals: pd.DataFrame) -> list[str]:
+    """The columns that hold wall-clock timings (``*_ms``): the only ones that differ between
+    two runs of the same scenario, controller and seed."""
+    return [c for c in signals.columns if c.endswith("_ms")]
+
+
+@dataclass
+class RunResult:
+    """Everything a run produced.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    controller : str
+    seed : int
+    signals : DataFrame, one row per sample (see module docstring)
+    metrics : dict of float
+    config : dict, JSON-serialisable description of the run (for logs and metadata)
+    """
+
+    scenario: Scenario
+    controller: str
+    seed: int
+    signals: pd.DataFrame
+    metrics: dict[str, float]
+    config: dict[str, Any] = field(default_factory=dict)
+
+
+def _run_rngs(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """The weather's and the instruments' random generators of a run with ``seed``."""
+    rng = np.random.default_rng(seed)
+    weather_rng, sensor_rng = (np.random.default_rng(s) for s in rng.integers(0, 2**63 - 1, size=2))
+    return weather_rng, sensor_rng
+
+
+def scenario_profile(scenario: Scenario, seed: int) -> DisturbanceProfile:
+    """The true disturbances at the samples of a run of ``scenario`` with ``seed``: the same
+    clouds, inlet and ambient temperatures as :func:`run_scenario` gives the plant (before
+    any process fault)."""
+    weather_rng, _ = _run_rngs(seed)
+    return make_profile(scenario.weather, scenario.date, scenario.times_s(), weather_rng)
+
+
+def run_scenario(
+    scenario: Scenario,
+    controller: Controller,
+    seed: int = 0,
+    params: FieldParameters | None = None,
+    sensors: SensorSuiteConfig | None = None,
+    pump: PumpConfig | None = None,
+    progress: ProgressCallback | None = None,
+) -> RunResult:
+    """Run ``scenario`` in closed loop with ``controller``.
+
+    The seed fixes clouds and measurement noise. The field starts in the steady state of
+    the first reference (as it would after the morning start-up). ``params`` and ``pump``
+    describe the simulated plant (default: as designed); ``progress(k, K)`` is called after
+    each sample.
+    """
+    return run_batch([scenario], [controller], [seed], params, sensors, pump, progress)[0]
+
+
+def run_batch(
+    scenarios: Sequence[Scenario],
+    controllers: Sequence[Controller],
+    seeds: Sequence[int],
+    params: FieldParameters | None = None,
+    sensors: SensorSuiteConfig | None = None,
+    pump: PumpConfig | None = None,
+    progress: ProgressCallback | None = None,
+) -> list[RunResult]:
+    """Run several scenarios at once, each on its own field of one batched plant.
+
+    Every run keeps its own weather, instruments, faults, controller and pump; only the
+    PDE integration is vectorised over the fields. A field's trajectory does not depend on
+    the batch (see :func:`workbench.physics.distributed.advance`), so each result equals
+    :func:`run_scenario` of the same scenario, controller and seed. The scenarios must share
+    the sample time and the number of samples.
+    """
+    n = len(scenarios)
+    if n == 0:
+        raise ValueError("run_batch needs at least one scenario")
+    if len(controllers) != n or len(seeds) != n:
+        raise ValueError(f"run_batch: {n} scenarios but {len(controllers)} controllers and {len(seeds)} seeds")
+    ts = scenarios[0].sample_time_s
+    n_samples = len(scenarios[0].times_s())
+    for sc in scenarios:
+        if sc.sample_time_s != ts or len(sc.times_s()) != n_samples:
+            raise ConfigError(
+                f"run_batch: scenario {sc.name!r} has Ts={sc.sample_time_s} s and {len(sc.times_s())} samples; "
+                f"the batch needs Ts={ts} s and {n_samples} samples"
+            )
+    params = params or NOMINAL_FIELD
+    pump_config = pump or ACUREX_PUMP
+    runs = [
+        _FieldRun(sc, ctrl, seed, params, sensors or SensorSuiteConfig(), pump_config)
+        for sc, ctrl, seed in zip(scenarios, controllers, seeds)
+    ]
+    plant = AcurexField(params, batch_size=n)
+    plant.set_steady_state(
+        [r.profile.irradiance_w_m2[0] for r in runs], [r.profile.t_in_c[0] for r in runs],
+        [r.profile.t_amb_c[0] for r in runs], [r.q0 for r in runs],
+    )
+    t_out = plant.t_fluid_c[:, 0, -1].copy()
+    loop_out = plant.t_fluid_c[:, :, -1].copy()
+    power = np.zeros(n)
+    for k in range(n_samples):
+        inputs = [r.decide(k, float(t_out[i]), loop_out[i], float(power[i])) for i, r in enumerate(runs)]
+        started = time.perf_counter()
+        out = plant.step(
+            [u.flow_total_l_s for u in inputs], [u.irradiance_w_m2 for u in inputs], [u.t_in_c for u in inputs],
+            [u.t_amb_c for u in inputs], loop_open=np.stack([u.loop_open for u in inputs]),
+            optical_factor=np.stack([u.optical_factor for u in inputs]), dt_s=ts,
+        )
+        plant_share_ms = (time.perf_counter() - started) * 1e3 / n
+        for r in runs:  # a sample's wall time includes its field's share of the plant step
+            r.rows[-1]["sample_wall_ms"] += plant_share_ms
+        t_out, loop_out, power = out.t_out_c, out.loop_t_out_c, out.power_w
+        bad = ~np.isfinite(t_out)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise DivergenceError(
+                f"plant outlet temperature of {scenarios[i].name!r} became {t_out[i]} at "
+                f"t={runs[i].times[k] + ts:.0f} s"
+            )
+        report(progress, k + 1, n_samples)
+    return [r.result() for r in runs]
+
+
+@dataclass
+class _PlantInputs:
+    flow_total_l_s: float
+    irradiance_w_m2: float
+    t_in_c: float
+    t_amb_c: float
+    loop_open: np.ndarray
+    optical_factor: np.ndarray
+
+
+class _FieldRun:
+    """One scenario's loop around its field: disturbances, faults, instruments, controller, pump."""
+
+    def __init__(self, scenario: Scenario, controller: Controller, seed: int,
+                 params: FieldParameters, sensors: SensorSuiteConfig, pump: PumpConfig) -> None:
+        self.scenario = scenario
+        self.seed = seed
+        self.params = params
+        self.pump_config = pump
+        self.ts = scenario.sample_time_s
+        if not callable(getattr(controller, "step", None)):
+            raise TypeError(f"the runner needs a controller object with a step method, got {controller!r}")
+        ctrl = controller
+        self.ctrl = ctrl
+        weather_rng, sensor_rng = _run_rngs(seed)
+        self.times = scenario.times_s()
+        if len(self.times) < 2:
+            raise ConfigError(f"scenario {scenario.name!r} has fewer than two samples")
+        self.profile = make_profile(scenario.weather, scenario.date, self.times, weather_rng)
+        # a controller that plans ahead gets the schedule's next set points, past the end too
+        self.preview_samples = int(getattr(ctrl, "preview_samples", 0) or 0)
+        ahead = self.times[-1] + self.ts * np.arange(1, self.preview_samples + 1)
+        self.reference_ext = scenario.reference_c(np.concatenate([self.times, ahead]))
+        self.reference = self.reference_ext[: len(self.times)]
+        p0 = self.profile
+        self.q0 = steady_flow_in_pump_range(params, pump, p0.irradiance_w_m2[0], p0.t_in_c[0], p0.t_amb_c[0],
+                                            float(self.reference[0]))
+        self.actuator = Pump(pump, initial_l_s=self.q0)
+        self.instruments = SensorSuite(sensors, sensor_rng)
+        self.schedule = FaultSchedule(scenario.faults)
+        self.flow_delivered = self.q0
+        self.rows: list[dict[str, Any]] = []
+
+    def decide(self, k: int, t_out_true: float, loop_out: np.ndarray, power_w: float) -> _PlantInputs:
+        """Sample k: read the plant (after the previous step), decide, return the plant's inputs."""
+        n_loops = self.params.n_loops
+        t = float(self.times[k])
+        started = time.perf_counter()
+        profile, schedule = self.profile, self.schedule
+        process = ProcessInputs(
+            t_in_c=float(profile.t_in_c[k]), loop_open=np.ones(n_loops, dtype=bool), optical_factor=np.ones(n_loops)
+        )
+        schedule.apply_process(t, process)
+        true = {
+            "t_out_c": t_out_true,
+            "t_in_c": process.t_in_c,
+            "irradiance_w_m2": float(profile.irradiance_w_m2[k]),
+            "t_amb_c": float(profile.t_amb_c[k]),
+            "flow_l_s": self.flow_delivered,
+        }
+        readings = schedule.apply_measurement(t, self.instruments.measure(true))
+        n = self.preview_samples
+        reference = float(self.reference[k]) if n == 0 else self.reference_ext[k : k + n + 1].copy()
+        action = self.ctrl.step(Observation.from_readings(t, readings), reference)
+        command_total = n_loops * action.flow_per_loop_l_s
+        pump_out = self.actuator.step(command_total, self.ts)
+        # actuator faults act on the flow the pump delivers, after its limits (a worn pump
+        # delivers less than the 2 l/s minimum it is asked for); it cannot run backwards or
+        # beyond its capacity
+        flow_total = min(max(schedule.apply_flow(t, pump_out.flow_total_l_s), 0.0), self.pump_config.max_total_l_s)
+        self.rows.append({
+            "time_s": t,
+            "reference_c": float(self.reference[k]),
+            **{TRUE_COLUMNS[name]: v for name, v in true.items()},
+            **{name: v for name, v in readings.items()},
+            "flow_cmd_l_s": action.flow_per_loop_l_s,
+            "flow_total_cmd_l_s": command_total,
+            "flow_total_l_s": flow_total,
+            "pump_saturated": pump_out.saturated,
+            "pump_rate_limited": pump_out.rate_limited,
+            "loops_open": int(process.loop_open.sum()),
+            "power_w": power_w,
+            "faults": "|".join(schedule.active_labels(t)),
+            **{f"ctrl_{key}": float(v) for key, v in action.info.items()},
+            **{f"loop{i + 1}_t_out_c": float(loop_out[i]) for i in range(n_loops)},
+            "sample_wall_ms": (time.perf_counter() - started) * 1e3,
+        })
+        self.flow_delivered = flow_total
+        return _PlantInputs(flow_total, true["irradiance_w_m2"], process.t_in_c, true["t_amb_c"],
+                            process.loop_open, process.optical_factor * action.focus)
+
+    def result(self) -> RunResult:
+        scenario, params, pump_config = self.scenario, self.params, self.pump_config
+        signals = pd.DataFrame(self.rows)
+        signals["loop_flow_l_s"] = signals["flow_total_l_s"] / signals["loops_open"].clip(lower=1)
+        change_times = scenario.reference_step_times_s() + self.schedule.change_times_s()
+        metrics = compute_metrics(signals, self.ts, change_times, scenario.t_out_max_c,
+                                  (self.pump_config.min_total_l_s, self.pump_config.max_total_l_s))
+        config = {
+            "scenario": scenario.to_dict(),
+            "controller": self.ctrl.name,
+            "seed": self.seed,
+            "initial_flow_total_l_s": self.q0,
+            "workbench_version": __version__,
+            "plant": {k: getattr(params, k) for k in params.__dataclass_fields__},
+            "pump": {k: getattr(pump_config, k) for k in pump_config.__dataclass_fields__},
+        }
+        return RunResult(scenario=scenario, controller=self.ctrl.name, seed=self.seed, signals=signals,
+                         metrics=metrics, config=config)

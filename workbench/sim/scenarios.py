@@ -1,0 +1,208 @@
+"""Scenarios as data: the paper's three field experiments and a cloudy day.
+
+A :class:`Scenario` says *what* happens — date, local start and end, reference steps,
+weather, faults, default controller — and nothing of how; one runner
+(:mod:`workbench.sim.runner`) executes any of them. Scenarios round-trip through
+plain dicts (JSON), so users can write their own files.
+
+The paper (Cardoso et al.) gives the dates and the fault times; it does not tabulate its
+reference profiles, so these are steps in the 200–300 °C band like those of its figures.
+
+Examples
+--------
+>>> s = get_scenario("paper-5.3")
+>>> s.date, len(s.times_s()), len(s.faults)
+('2002-07-31', 960, 5)
+>>> Scenario.from_dict(s.to_dict()) == s
+True
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from workbench.errors import ConfigError, DataError
+from workbench.signals import clock_s
+from workbench.sim.fault_schedule import paper_5_3_faults
+from workbench.sim.faults import Fault, fault_from_dict
+from workbench.sim.weather import WeatherSpec
+
+__all__ = ["Scenario", "SCENARIOS", "get_scenario"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop experiment.
+
+    Attributes
+    ----------
+    name : str
+    description : str
+    date : str
+        ISO date of the day (local, Europe/Madrid).
+    start, end : str
+        Local clock times 'HH:MM' of the first sample and the end of the run.
+    reference : tuple of (str, float)
+        Outlet temperature reference steps: (local clock time, value [°C]); the first must be
+        at or before ``start``.
+    weather : WeatherSpec
+    faults : tuple of Fault
+    controller : str
+        Default controller name.
+    sample_time_s : float
+        Ts [s]; 15 s in the field tests.
+    t_out_max_c : float
+        Outlet limit [°C] that must never be exceeded (305 °C for the oil).
+    """
+
+    name: str
+    description: str
+    date: str
+    start: str
+    end: str
+    reference: tuple[tuple[str, float], ...]
+    weather: WeatherSpec = WeatherSpec()
+    faults: tuple[Fault, ...] = ()
+    controller: str = "pi-ff"
+    sample_time_s: float = 15.0
+    t_out_max_c: float = 305.0
+
+    def __post_init__(self) -> None:
+        start, end = clock_s(self.start), clock_s(self.end)
+        if end <= start:
+            raise ConfigError(f"Scenario.end ({self.end}) must be after start ({self.start})")
+        if not (math.isfinite(self.sample_time_s) and self.sample_time_s > 0):
+            raise ConfigError(f"Scenario.sample_time_s must be positive, got {self.sample_time_s!r}")
+        if not self.reference:
+            raise ConfigError("Scenario.reference needs at least one (time, value) step")
+        times = [clock_s(t) for t, _ in self.reference]
+        if times[0] > start:
+            raise ConfigError(f"Scenario.reference starts at {self.reference[0][0]}, after the run start {self.start}")
+        if any(b <= a for a, b in zip(times, times[1:])):
+            raise ConfigError(f"Scenario.reference times must increase, got {[t for t, _ in self.reference]}")
+        for t, v in self.reference:
+            if not (math.isfinite(v) and 0 < v < self.t_out_max_c):
+                raise ConfigError(f"Scenario.reference value at {t} must be in (0, {self.t_out_max_c}) °C, got {v!r}")
+
+    @property
+    def start_s(self) -> float:
+        return clock_s(self.start)
+
+    @property
+    def end_s(self) -> float:
+        return clock_s(self.end)
+
+    def times_s(self) -> np.ndarray:
+        """Sample times, seconds of the local day."""
+        n = int(math.floor((self.end_s - self.start_s) / self.sample_time_s))
+        return self.start_s + self.sample_time_s * np.arange(n)
+
+    def reference_c(self, time_s: np.ndarray) -> np.ndarray:
+        """Reference [°C] at the given times (piecewise constant)."""
+        times = np.array([clock_s(t) for t, _ in self.reference])
+        values = np.array([v for _, v in self.reference])
+        idx = np.searchsorted(times, np.asarray(time_s, dtype=float), side="right") - 1
+        return values[np.clip(idx, 0, len(values) - 1)]
+
+    def reference_step_times_s(self) -> list[float]:
+        return [clock_s(t) for t, _ in self.reference[1:]]
+
+    # Serialisation ------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "description": self.description,
+            "date": self.date,
+            "start": self.start,
+            "end": self.end,
+            "reference": [[t, v] for t, v in self.reference],
+            "weather": asdict(self.weather),
+            "faults": [f.to_dict() for f in self.faults],
+            "controller": self.controller,
+            "sample_time_s": self.sample_time_s,
+            "t_out_max_c": self.t_out_max_c,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "Scenario":
+        """Build a scenario from a dict; unknown keys are errors."""
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ConfigError(f"unknown scenario key(s) {sorted(unknown)}; known: {sorted(known)}")
+        d = dict(data)
+        weather = d.get("weather", {})
+        wknown = {f.name for f in fields(WeatherSpec)}
+        if set(weather) - wknown:
+            raise ConfigError(f"unknown weather key(s) {sorted(set(weather) - wknown)}; known: {sorted(wknown)}")
+        d["weather"] = WeatherSpec(**weather)
+        d["reference"] = tuple((str(t), float(v)) for t, v in d.get("reference", ()))
+        d["faults"] = tuple(fault_from_dict(f) for f in d.get("faults", ()))
+        return cls(**d)
+
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario(
+            name="paper-5.1",
+            description="Paper experiment 5.1 (17 July 2002): adaptive NMPC on a clear day, reference steps",
+            date="2002-07-17",
+            start="12:00",
+            end="16:00",
+            reference=(("12:00", 240.0), ("12:40", 260.0), ("13:30", 280.0), ("14:20", 250.0), ("15:10", 270.0)),
+            weather=WeatherSpec(cloudiness="clear", t_in_start_c=165.0),
+        ),
+        Scenario(
+            name="paper-5.2",
+            description="Paper experiment 5.2 (23 July 2002): adaptive NMPC with offset compensation",
+            date="2002-07-23",
+            start="12:00",
+            end="16:00",
+            reference=(("12:00", 250.0), ("12:50", 270.0), ("13:40", 240.0), ("14:30", 265.0), ("15:20", 280.0)),
+            weather=WeatherSpec(cloudiness="scattered", t_in_start_c=170.0),
+        ),
+        Scenario(
+            name="paper-5.3",
+            description=(
+                "Paper experiment 5.3 (31 July 2002): loops 6 and 4 disconnected 13:03/13:07 to 13:53, inlet "
+                "perturbation 14:36-15:03, outlet sensor +10 °C 15:10 (16 min), inlet sensor +10 °C 15:37 (9 min)"
+            ),
+            date="2002-07-31",
+            start="12:30",
+            end="16:30",
+            reference=(("12:30", 255.0), ("14:10", 265.0)),
+            weather=WeatherSpec(cloudiness="clear", t_in_start_c=170.0),
+            faults=paper_5_3_faults(),
+        ),
+        Scenario(
+            name="cloudy-day",
+            description="A cloudy July day with frequent fast cloud passages (robustness check)",
+            date="2002-07-20",
+            start="12:00",
+            end="16:00",
+            reference=(("12:00", 250.0), ("13:00", 265.0), ("14:30", 245.0)),
+            weather=WeatherSpec(cloudiness="cloudy", t_in_start_c=165.0),
+        ),
+    )
+}
+
+
+def get_scenario(name_or_path: str) -> Scenario:
+    """A built-in scenario by name, or one read from a JSON file."""
+    if name_or_path in SCENARIOS:
+        return SCENARIOS[name_or_path]
+    path = Path(name_or_path)
+    if path.suffix == ".json" and path.exists():
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise DataError(f"{path}: not valid JSON ({exc})") from exc
+        return Scenario.from_dict(data)
+    raise ConfigError(f"unknown scenario {name_or_path!r}; built-in: {sorted(SCENARIOS)} (or a .json file)")

@@ -79,7 +79,7 @@ def test_steady_state_both_ways(capsys):
           "--out", "m.pt"], "--volume-step 'flow_l_s' not among the --inputs names ['flow', 't_in_c']"),
         (["adapt", "--checkpoint", "c.pt", "--data", "d.csv", "--settle", "-3"],
          "settle_samples must be an integer >= 0, got -3"),
-        (["run", "paper-5.3", "--controller", "oracle", "--no-progress"], "the oracle needs a fault-free scenario"),
+        (["run", "paper-5.3", "--controller", "oracle", "--no-progress"], "needs a fault-free scenario"),
     ],
 )
 def test_bad_input_exit_code_and_message(capsys, tmp_path, argv, message):

@@ -97,7 +97,7 @@ class DisturbanceProfile:
     --------
     >>> p = DisturbanceProfile(np.array([0.0, 15.0]), np.array([900.0, 880.0]),
     ...                        np.array([180.0, 180.5]), np.array([25.0, 25.0]))
-    >>> p.t_in_c[1]
+    >>> float(p.t_in_c[1])
     180.5
     """
 

@@ -2,6 +2,7 @@ import math
 
 import pytest
 
+from workbench.errors import DivergenceError
 from workbench.loop import ControlAction, Observation
 from workbench.control.baselines import FeedforwardConfig, PIFeedforward, PIFeedforwardConfig
 from workbench.sim.field import AcurexField
@@ -46,7 +47,7 @@ def test_missing_reading_falls_back_and_bad_reference_rejected():
     assert math.isfinite(a.flow_per_loop_l_s)
     with pytest.raises(ValueError, match="reference_c"):
         ctrl.step(obs(250.0), float("inf"))
-    with pytest.raises(ValueError, match="flow_per_loop_l_s"):
+    with pytest.raises(DivergenceError, match="flow_per_loop_l_s"):
         ControlAction(float("nan"))
     with pytest.raises(ValueError, match="no finite t_out_c"):
         PIFeedforward().step(obs(float("nan")), 250.0)

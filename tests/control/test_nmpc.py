@@ -7,16 +7,16 @@ import pytest
 import torch
 
 from workbench.control.nmpc import NeuralMPC
-from workbench.control.registry import CONTROLLER_NAMES, make_controller
-from workbench.experiments.closed_loop import run_experiment
+from workbench.control.registry import CONTROLLER_NAMES, EXACT_MODEL_BOUNDS, make_controller
+from workbench.experiments.closed_loop import build_controller, run_experiment
 from workbench.sim.scenarios import SCENARIOS
 
 SHORT = dataclasses.replace(SCENARIOS["paper-5.1"], start="12:30", end="12:50")
 
 
-@pytest.mark.parametrize("name", CONTROLLER_NAMES)
+@pytest.mark.parametrize("name", [n for n in CONTROLLER_NAMES if n not in EXACT_MODEL_BOUNDS])
 def test_each_controller_closes_the_loop(name):
-    ctrl = make_controller(name)
+    ctrl = build_controller(name, SHORT, 0)
     theta0 = ctrl.model.theta.detach().clone() if isinstance(ctrl, NeuralMPC) else None
     r = run_experiment(SHORT, ctrl, seed=0)
     s = r.signals
@@ -38,7 +38,7 @@ def test_controller_rejects_a_checkpoint_it_cannot_serve(tmp_path):
     path = save_checkpoint(Checkpoint(NSSNN(NSSNNConfig(n_inputs=2)), ["flow_cmd_l_s", "wind_m_s"], ["t_out_c"], 15.0),
                            tmp_path / "m.pt")
     with pytest.raises(ValueError, match="wind_m_s"):
-        NeuralMPC(path)
+        NeuralMPC.from_checkpoint(path)
 
 
 def test_a_non_physical_adapted_model_is_reset_to_the_offline_weights():

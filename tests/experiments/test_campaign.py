@@ -12,12 +12,16 @@ import pytest
 
 from workbench.cli import main
 from workbench.experiments import campaign as C
+from workbench.experiments import campaign_spec as S
 from workbench.experiments.report import campaign_report
 from workbench.experiments.closed_loop import run_experiment
 from workbench.control.registry import make_controller
 from workbench.sim.runner import run_batch, wall_time_columns
 from workbench.sim.scenarios import SCENARIOS
 from workbench.sim.faults import SensorOffset
+
+#: A day for building controllers outside a campaign.
+DAY = SCENARIOS["paper-5.1"]
 
 
 def _tiny_template(tmp_path: Path, minutes: int = 20) -> Path:
@@ -57,9 +61,9 @@ def _assert_same(a: dict, b: dict) -> None:
 
 
 def test_expansion_is_deterministic_and_paired(tmp_path):
-    spec = C.spec_from_dict(_spec(tmp_path))
-    jobs = C.expand(spec)
-    assert [j["job_id"] for j in jobs] == [j["job_id"] for j in C.expand(C.spec_from_dict(_spec(tmp_path)))]
+    spec = S.spec_from_dict(_spec(tmp_path))
+    jobs = S.expand(spec)
+    assert [j["job_id"] for j in jobs] == [j["job_id"] for j in S.expand(S.spec_from_dict(_spec(tmp_path)))]
     # 2 days x 2 fault entries x 1 seed = 4 cases, each run by both controllers
     assert len(jobs) == 8
     by_case: dict[int, list[dict]] = {}
@@ -74,13 +78,13 @@ def test_expansion_is_deterministic_and_paired(tmp_path):
 
 
 def test_grid_and_random_sweeps(tmp_path):
-    grid = C.spec_from_dict(_spec(tmp_path, controllers=[{"name": "pi-ff", "sweep": {"kp": [0.3, 0.5, 0.7]}}]))
-    jobs = C.expand(grid)
+    grid = S.spec_from_dict(_spec(tmp_path, controllers=[{"name": "pi-ff", "sweep": {"kp": [0.3, 0.5, 0.7]}}]))
+    jobs = S.expand(grid)
     assert len(jobs) == 4 * 3
     assert sorted({j["controller"]["options"]["kp"] for j in jobs}) == [0.3, 0.5, 0.7]
-    rand = C.spec_from_dict(_spec(tmp_path, sampling="random", n_jobs=3,
+    rand = S.spec_from_dict(_spec(tmp_path, sampling="random", n_jobs=3,
                                   controllers=[{"name": "pi-ff", "sweep": {"ti_s": {"log_uniform": [100.0, 400.0]}}}]))
-    jobs = C.expand(rand)
+    jobs = S.expand(rand)
     assert len(jobs) == 3
     assert all(100.0 <= j["controller"]["options"]["ti_s"] <= 400.0 for j in jobs)
 
@@ -96,7 +100,7 @@ def test_grid_and_random_sweeps(tmp_path):
 ])
 def test_bad_specs_name_the_field(tmp_path, change, message):
     with pytest.raises(ValueError, match=message):
-        C.spec_from_dict(_spec(tmp_path, **change))
+        S.spec_from_dict(_spec(tmp_path, **change))
 
 
 def test_batched_runs_equal_one_by_one(tmp_path):
@@ -125,7 +129,7 @@ def test_batched_runs_reject_mismatched_lengths():
 
 
 def test_resumption_runs_only_what_is_missing(tmp_path):
-    spec = C.spec_from_dict(_spec(tmp_path))
+    spec = S.spec_from_dict(_spec(tmp_path))
     out = tmp_path / "out"
     first = C.run_campaign(spec, out, workers=1)
     assert first["ok"] == first["jobs"] == 8 and first["skipped"] == 0
@@ -144,21 +148,21 @@ def test_resumption_runs_only_what_is_missing(tmp_path):
 
 def test_a_directory_of_another_campaign_is_refused(tmp_path):
     out = tmp_path / "out"
-    C.run_campaign(C.spec_from_dict(_spec(tmp_path, faults={"cases": ["none"]})), out, workers=1)
+    C.run_campaign(S.spec_from_dict(_spec(tmp_path, faults={"cases": ["none"]})), out, workers=1)
     with pytest.raises(ValueError, match="another campaign"):
-        C.run_campaign(C.spec_from_dict(_spec(tmp_path, seed=6)), out, workers=1)
+        C.run_campaign(S.spec_from_dict(_spec(tmp_path, seed=6)), out, workers=1)
 
 
 def test_a_failing_job_is_recorded_and_the_others_finish(tmp_path, monkeypatch):
     real = C.build_controller
 
-    def build(variant, ts):
+    def build(variant, scenario, seed):
         if variant["label"] == "pi-ff-soft" and variant["options"].get("kp") == 0.3:
             raise RuntimeError("injected controller failure")
-        return real(variant, ts)
+        return real(variant, scenario, seed)
 
     monkeypatch.setattr(C, "build_controller", build)
-    spec = C.spec_from_dict(_spec(tmp_path))
+    spec = S.spec_from_dict(_spec(tmp_path))
     out = tmp_path / "out"
     counts = C.run_campaign(spec, out, workers=1)  # inline: the monkeypatch reaches the jobs
     assert counts["failed"] == 4 and counts["ok"] == 4
@@ -177,7 +181,7 @@ def test_a_failing_job_is_recorded_and_the_others_finish(tmp_path, monkeypatch):
 
 
 def test_batching_does_not_change_results(tmp_path):
-    spec = C.spec_from_dict(_spec(tmp_path))
+    spec = S.spec_from_dict(_spec(tmp_path))
     C.run_campaign(spec, tmp_path / "batched", workers=1)
     C.run_campaign(dataclasses.replace(spec, batch_size=1), tmp_path / "single", workers=1)
     _assert_same(_stored(tmp_path / "batched"), _stored(tmp_path / "single"))
@@ -185,14 +189,14 @@ def test_batching_does_not_change_results(tmp_path):
 
 def test_local_and_ray_give_the_same_results(tmp_path):
     pytest.importorskip("ray")
-    spec = C.spec_from_dict(_spec(tmp_path))
+    spec = S.spec_from_dict(_spec(tmp_path))
     C.run_campaign(spec, tmp_path / "local", workers=2)
     C.run_campaign(spec, tmp_path / "ray", backend="ray", workers=2)
     _assert_same(_stored(tmp_path / "local"), _stored(tmp_path / "ray"))
 
 
 def test_report_percentiles_match_numpy(tmp_path):
-    spec = C.spec_from_dict(_spec(tmp_path, scenarios={"random_days": 5, "template": str(_tiny_template(tmp_path))},
+    spec = S.spec_from_dict(_spec(tmp_path, scenarios={"random_days": 5, "template": str(_tiny_template(tmp_path))},
                                   faults={"cases": ["none"]}, controllers=[{"name": "pi-ff"}]))
     out = tmp_path / "out"
     C.run_campaign(spec, out, workers=1)
@@ -239,21 +243,21 @@ def test_supervisor_settings_reach_the_supervisor():
     from workbench.diagnosis.supervisor import Supervisor
 
     ctrl = C.build_controller({"label": "d", "name": "pi-ff", "diagnosis": True,
-                               "options": {"supervisor.energy.threshold": 50.0, "supervisor.transient_step_c": 3.0}}, 15.0)
+                               "options": {"supervisor.energy.threshold": 50.0, "supervisor.transient_step_c": 3.0}}, DAY, 0)
     assert isinstance(ctrl, Supervisor)
     assert ctrl.config.energy.threshold == 50.0 and ctrl.config.transient_step_c == 3.0
     with pytest.raises(ValueError, match="need diagnosis = true"):
-        C.build_controller({"label": "d", "name": "pi-ff", "options": {"supervisor.transient_step_c": 3.0}}, 15.0)
-    with pytest.raises(ValueError, match="unknown supervisor setting"):
-        C.build_controller({"label": "d", "name": "pi-ff", "diagnosis": True, "options": {"supervisor.gain": 1.0}}, 15.0)
-    with pytest.raises(ValueError, match="CUSUM field"):
-        C.build_controller({"label": "d", "name": "pi-ff", "diagnosis": True, "options": {"supervisor.energy": 1.0}}, 15.0)
-    with pytest.raises(ValueError, match="unknown pi-ff setting"):
-        C.build_controller({"label": "d", "name": "pi-ff", "options": {"kq": 1.0}}, 15.0)
+        C.build_controller({"label": "d", "name": "pi-ff", "options": {"supervisor.transient_step_c": 3.0}}, DAY, 0)
+    with pytest.raises(ValueError, match="unknown setting 'gain'"):
+        C.build_controller({"label": "d", "name": "pi-ff", "diagnosis": True, "options": {"supervisor.gain": 1.0}}, DAY, 0)
+    with pytest.raises(ValueError, match="'energy' needs a field"):
+        C.build_controller({"label": "d", "name": "pi-ff", "diagnosis": True, "options": {"supervisor.energy": 1.0}}, DAY, 0)
+    with pytest.raises(ValueError, match="unknown setting 'kq'"):
+        C.build_controller({"label": "d", "name": "pi-ff", "options": {"kq": 1.0}}, DAY, 0)
 
 
 def test_report_names_swept_variants(tmp_path):
-    spec = C.spec_from_dict(_spec(tmp_path, scenarios={"random_days": 1, "template": str(_tiny_template(tmp_path))},
+    spec = S.spec_from_dict(_spec(tmp_path, scenarios={"random_days": 1, "template": str(_tiny_template(tmp_path))},
                                   faults={"cases": ["none"]},
                                   controllers=[{"name": "pi-ff", "options": {"ti_s": 250.0}, "sweep": {"kp": [0.3, 0.6]}}]))
     C.run_campaign(spec, tmp_path / "out", workers=1)
@@ -264,13 +268,13 @@ def test_report_names_swept_variants(tmp_path):
 def test_the_readme_example_and_the_shipped_specs_expand():
     import re
 
-    tomllib = C.tomllib  # tomllib, or tomli on Python 3.10
+    tomllib = S.tomllib  # tomllib, or tomli on Python 3.10
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     block = re.search(r"## Campaigns.*?```toml\n(.*?)```", readme, re.S).group(1)
-    jobs = C.expand(C.spec_from_dict(tomllib.loads(block)))
+    jobs = S.expand(S.spec_from_dict(tomllib.loads(block)))
     # 2 scenarios x 2 fault entries, each run by 3 pi-ff gains and the diagnosing nmpc-oc
     assert len(jobs) == 2 * 2 * 4
-    C.build_controller(next(j for j in jobs if j["controller"]["label"] == "nmpc-oc+diag")["controller"], 15.0)
+    C.build_controller(next(j for j in jobs if j["controller"]["label"] == "nmpc-oc+diag")["controller"], DAY, 0)
     for name in ("mc-robustness", "diagnosis-tuning", "actuator-accommodation", "parameter-faults"):
-        spec, _ = C.load_spec(name)
-        assert len(C.expand(spec)) > 0
+        spec, _ = S.load_spec(name)
+        assert len(S.expand(spec)) > 0

@@ -1,6 +1,11 @@
 """The shipped simulated sets are reproducible from their manifests, and batching does not
-change them (issue 7 item 3): the reference values are the shipped files themselves
-(datasets/acurex-sim, seed 2002; datasets/faultset-sim, seed 2002)."""
+change them: the reference values are the shipped files themselves (datasets/acurex-sim,
+seed 2002; datasets/faultset-sim, seed 2002).
+
+Batched and one-by-one runs agree exactly. Against the shipped files the comparison allows
+1e-6 relative and 1e-5 absolute: the files were made with other releases of the numerical
+libraries, whose steady-state integration (scipy's DOP853) differs in the ninth digit; the
+largest difference seen is 7e-7 °C. Labels and readings' structure must agree exactly."""
 
 from __future__ import annotations
 
@@ -29,16 +34,23 @@ def test_batched_identification_days_equal_the_shipped_ones(tmp_path):
     for stem in ("day_000", "day_001"):
         want = _without_timing(pd.read_parquet(shipped / f"{stem}.parquet"))
         got = _without_timing(pd.read_parquet(tmp_path / "ds" / f"{stem}.parquet"))
-        pd.testing.assert_frame_equal(got, want, check_exact=True)
+        pd.testing.assert_frame_equal(got, want, check_exact=False, rtol=1e-6, atol=1e-5)
 
 
-@pytest.mark.parametrize("batched", [True, False])
-def test_fault_cases_equal_the_shipped_rows(batched):
+def test_fault_cases_equal_the_shipped_rows():
     shipped = DATASETS / "faultset-sim"
     manifest = json.loads((shipped / "manifest.json").read_text())
     cases = [Case(c["case_id"], c["seed"], c["scenario"]) for c in manifest["cases"][:3]]
-    frames = run_cases(cases) if batched else [run_case(c) for c in cases]
+    frames = run_cases(cases)
     table = pd.read_parquet(shipped / "faultset.parquet")
     for case, got in zip(cases, frames):
         want = table[table["case_id"] == case.case_id].reset_index(drop=True)
-        pd.testing.assert_frame_equal(got.reset_index(drop=True), want, check_exact=True)
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), want, check_exact=False, rtol=1e-6, atol=1e-5)
+        assert got["label"].tolist() == want["label"].tolist()
+
+
+def test_batched_cases_equal_the_cases_run_alone():
+    manifest = json.loads((DATASETS / "faultset-sim" / "manifest.json").read_text())
+    cases = [Case(c["case_id"], c["seed"], c["scenario"]) for c in manifest["cases"][:3]]
+    for batched, alone in zip(run_cases(cases), [run_case(c) for c in cases]):
+        pd.testing.assert_frame_equal(batched.reset_index(drop=True), alone.reset_index(drop=True), check_exact=True)

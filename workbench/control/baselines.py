@@ -18,7 +18,7 @@ Examples
 >>> obs = Observation(43200.0, t_out_c=250.0, t_in_c=180.0, irradiance_w_m2=900.0, t_amb_c=28.0, flow_l_s=6.0)
 >>> action = ctrl.step(obs, 250.0)  # on the set point: the feedforward alone
 >>> round(action.flow_per_loop_l_s, 3)
-0.663
+0.729
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Steady-state offset compensator (paper eq. 6, described there in words; DESIGN.md §5).
+"""Steady-state offset compensator (paper eq. 6, described there in words; docs/control.md).
 
     e(k) = r(k) − y(k),   α(e) = exp(−κ e²),   ε(k) = ε(k−1) + g·α(e(k))·e(k),   |ε| ≤ ε_max
 
@@ -6,6 +6,12 @@ and the MPC receives r(k) + ε(k). Near the set point α ≈ 1 and ε integrates
 removing a constant model–plant mismatch; far from it (a reference step, a transient)
 α ≈ 0 and ε holds, which prevents wind-up. With κ = 0.005 °C⁻², α(10 °C) = 0.61 and
 α(30 °C) = 0.011.
+
+Examples
+--------
+>>> oc = OffsetCompensator()
+>>> round(oc.step(250.0, 248.0), 3)  # 2 °C below: ε grows by g·α(2)·2
+250.059
 """
 
 from __future__ import annotations
@@ -20,15 +26,16 @@ __all__ = ["OffsetConfig", "OffsetCompensator"]
 
 @dataclass(frozen=True)
 class OffsetConfig:
-    """Attributes
+    """Settings of the offset compensator.
+
+    Attributes
     ----------
     kappa : float
         κ [1/°C²]: width of the region where ε integrates (paper reading: 0.005).
     gain : float
         Integration gain g per sample [-]. The paper's words give none (g = 1); at Ts = 15 s
-        g = 1 is an integrator far faster than the field's minutes-long response and, measured
-        on paper-5.1 with nmpc-fixed + compensator, g = 1, 0.3, 0.1, 0.03 gave IAE 25.6, 16.0,
-        5.9, 2.1 °C·h (1 h 30 min): 0.03 is the default.
+        g = 1 is an integrator far faster than the field's minutes-long response, and slower
+        gains track better (docs/control.md): 0.03 is the default.
     max_offset_c : float
         Bound on |ε| [°C].
     """

@@ -1,58 +1,40 @@
 """The supervisor: detect, isolate and accommodate faults around any controller.
 
-Each sample, before the controller sees the readings:
+Each sample, before the controller sees the readings (each rule is one method; the full
+account is in docs/diagnosis.md):
 
-1. **inlet sensor** — a jump of the inlet reading larger than ``inlet_jump_c`` in one sample
-   (the tank cannot do that) is taken as a sensor step; its size is added to the inlet
-   bias estimate, and the controller (and the residual model) get reading − bias;
+1. **inlet sensor** — a jump of the inlet reading beyond ``inlet_jump_c`` in one sample (the
+   tank cannot do that) is a sensor step: its size goes into the inlet bias, and the
+   controller and the residual models get reading − bias;
 2. **residuals** — :class:`~workbench.diagnosis.residuals.ResidualGenerator` on the corrected
-   readings. An outlet reading that is missing, or has not changed by a single bit for
-   ``stuck_samples`` samples (a live sensor always moves with its noise), is not used:
-   the model runs on without it and the controller controls on the model's estimate
-   until the sensor is back (a controller with its own model, ``predicts_without_outlet``,
-   as the neural MPC, is handed no reading and controls on its own estimate);
-3. **outlet sensor** — a one-sample change of the reading of over ``outlet_jump_min_c`` °C
-   that also exceeds the model's predicted change and the reading's own previous change
-   by as much (a step out of the trend, not a fast real rise), with an innovation beyond ``outlet_jump_sigma``
-   standard deviations and an independent energy-balance residual of the same sign, is a
-   sensor step; the excess (the model's estimate of the step) is added to the bias, and the
-   controller controls on reading − bias;
-   The step stays tentative for ``confirm_samples`` samples and is withdrawn if the corrected
-   reading then departs from the model (a real sudden change);
-4. a bias back within ``bias_clear_c`` of zero (the opposite step at the fault's end)
-   clears that sensor; and an outlet bias is checked for as long as it is subtracted: the
-   energy-balance observer fed with the raw reading runs beside the one fed with the
-   corrected reading, and if over ``verify_samples`` samples the raw one fits the physics
-   much better (mean squared residual below ``verify_ratio`` times the other's), the step
-   was real (stagnant oil flushed when loops are reconnected, say) and the bias is withdrawn;
-5. **actuator / parameter faults** — CUSUMs on the flow residual and on the energy-balance
-   and innovation residuals raise an alarm for slow faults (loop disconnection, soiling, a
-   pump bias). A flow alarm is isolated over ``flow_isolation_samples`` samples by which of
-   two energy balances fits the outlet, one driven by the measured flow and one by the
-   flow the pump model says the command delivered: the first means the pump is at fault
-   (**actuator**), the second the flow meter (**flow sensor**). An actuator fault is
-   accommodated: the commanded flow is corrected by a running estimate of the pump's
-   error (measured − modelled flow), so the pump delivers what the controller asked;
-   if that estimate runs to its limit the pump is not responding (stuck) and the
-   correction is dropped. A flow-meter fault is accommodated by handing the controller
-   the pump model's flow instead of the reading. Parameter faults are not accommodated, but
+   readings. An outlet reading that is missing, or unchanged to the bit for
+   ``stuck_samples`` samples, is not used: the controller controls on the model's estimate
+   (a controller with its own model, ``predicts_without_outlet``, gets no reading);
+3. **outlet sensor** — a one-sample change beyond ``outlet_jump_min_c`` that exceeds the
+   model's predicted change and the reading's own trend by as much, with an innovation
+   beyond ``outlet_jump_sigma`` and an energy-balance residual of the same sign, is a sensor
+   step; its excess goes into the outlet bias. It stays tentative for ``confirm_samples``
+   samples and is withdrawn if the corrected reading then departs from the model;
+4. a bias back within ``bias_clear_c`` of zero clears its sensor; a subtracted outlet bias is
+   withdrawn if, over ``verify_samples`` samples, the energy balance fed with the raw
+   reading fits much better (below ``verify_ratio`` times) than the corrected one's;
+5. **actuator / parameter faults** — CUSUMs on the flow, energy-balance and innovation
+   residuals alarm on slow faults. A flow alarm is isolated over ``flow_isolation_samples``
+   by which of two energy balances fits, one on the measured flow and one on the flow the
+   pump model says the command delivered: the pump (**actuator**) or the flow meter
+   (**flow sensor**). A pump fault is accommodated by correcting the command by a running
+   estimate of the pump's error (dropped when it runs to its limit: a stuck pump); a
+   flow-meter fault by handing the controller the pump model's flow;
 6. on any alarm the controller's adaptation is **frozen** (a fault must not be learned into
-   the model) and resumes when every alarm has cleared; a parameter fault learned into the
-   model is unlearned too slowly when the fault ends (docs/diagnosis.md).
-
-7. **overheating** — whatever the cause (a stuck pump cannot be accommodated by the flow),
-   while the outlet (the corrected reading, or the model's estimate when the reading is
-   lost) is above ``defocus_above_c`` the supervisor defocuses a further
-   ``defocus_step`` of the collectors each sample, and refocuses them by the same steps
-   once it is below ``refocus_below_c``: the field's own protection, as ACUREX's collectors
-   defocus to keep the oil below its limit. The residual models are given the irradiance
-   times the focused share, the sun the field actually collects; the controller is told the
-   full sun, so that its flow stays where the focused field needs it (told the reduced sun,
-   it cut the flow, and each refocusing overheated the outlet again).
+   the model) and resumes when every alarm has cleared;
+7. **overheating** — above ``defocus_above_c`` a further ``defocus_step`` of the collectors
+   is defocused each sample, refocused below ``refocus_below_c``. The residual models get the
+   irradiance times the focused share; the controller is told the full sun, so that its flow
+   stays where the focused field needs it.
 
 The isolated class, the alarm, the biases and the residuals go to the controller's info
-(and so to the run's MCAP log under /control). What happened in a sample is a list of
-:class:`Event`; each rule above is one method.
+(and so to the run's MCAP log under /control); what happened in a sample is a list of
+:class:`Event`.
 
 Examples
 --------
@@ -70,61 +52,18 @@ Examples
 
 from __future__ import annotations
 
-import enum
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from workbench.diagnosis.detectors import Cusum
+from workbench.diagnosis.events import CLASSES, Diagnosis, Event
 from workbench.diagnosis.residuals import RESIDUALS, ResidualGenerator
 from workbench.diagnosis.supervisor_config import SupervisorConfig
 from workbench.loop import ControlAction, Controller, Observation, Reference
 from workbench.physics.field import N_LOOPS
 
-__all__ = ["CLASSES", "Event", "SupervisorConfig", "Diagnosis", "Supervisor"]
-
-#: Isolated classes (codes logged as floats in ``diag_class``).
-CLASSES = ("none", "sensor_offset:t_out_c", "sensor_offset:t_in_c", "actuator", "parameter", "sensor:flow_l_s",
-           "sensor_stuck:t_out_c", "sensor_missing:t_out_c")
-
-
-class Event(enum.Enum):
-    """What the supervisor noticed in a sample."""
-
-    INLET_STEP = "inlet step"
-    INLET_CLEARED = "inlet cleared"
-    OUTLET_STEP = "outlet step"
-    OUTLET_STEP_WITHDRAWN = "outlet step withdrawn"
-    OUTLET_CLEARED = "outlet cleared"
-    OUTLET_BIAS_WITHDRAWN = "outlet bias withdrawn"
-    PUMP_NOT_RESPONDING = "pump not responding"
-
-
-@dataclass
-class Diagnosis:
-    """The supervisor's view after a sample.
-
-    Attributes
-    ----------
-    fault_class : str
-        One of :data:`CLASSES`.
-    alarm : bool
-        A fault is isolated (the class is not "none").
-    bias_t_out_c, bias_t_in_c : float
-        Sensor biases subtracted from the outlet and inlet readings [°C].
-    residuals : dict
-        The residuals of the sample.
-    events : list of Event
-        What happened in the sample.
-    """
-
-    fault_class: str = "none"
-    alarm: bool = False
-    bias_t_out_c: float = 0.0
-    bias_t_in_c: float = 0.0
-    residuals: dict[str, float] = field(default_factory=dict)
-    events: list[Event] = field(default_factory=list)
-
+__all__ = ["CLASSES", "Event", "Diagnosis", "SupervisorConfig", "Supervisor"]
 
 @dataclass
 class _SlowAlarms:

@@ -61,9 +61,9 @@ def build_controller(name: str, scenario: Scenario, seed: int, settings: Mapping
     )
     ctrl = make_controller(name, settings, context, where)
     if supervisor_settings and not diagnosis:
-        raise ConfigError(f"{where}: supervisor settings need diagnosis on")
+        raise ConfigError(f"{where}: supervisor settings need diagnosis = true (diagnosis on)")
     if diagnosis:
-        config = config_from_settings(SupervisorConfig, supervisor_settings or {}, f"{where} (supervisor settings)")
+        config = config_from_settings(SupervisorConfig, supervisor_settings or {}, f"{where}: supervisor")
         ctrl = Supervisor.from_checkpoint(ctrl, shipped_checkpoint(DEFAULT_RESIDUAL_MODEL), config)
     return ctrl
 

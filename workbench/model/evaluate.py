@@ -1,4 +1,4 @@
-"""Free-run evaluation of a model on logged segments (issue 3 item 6).
+"""Free-run evaluation of a model on logged segments.
 
 Each segment's initial hyperstate is estimated from its first ``warmup`` samples (least
 squares on the free-run output error, by L-BFGS over x0 only, all segments at once); the

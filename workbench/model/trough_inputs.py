@@ -1,12 +1,12 @@
 """Model inputs for a parabolic-trough loop from its logged columns, as column specs.
 
-The PSA trough-loop logs (DESIGN.md §8) hold dni_w_m2, incidence_rad, focus,
+The PSA trough-loop logs (docs/data.md) hold dni_w_m2, incidence_rad, focus,
 mass_flow_kg_s, t_in_c, t_out_c. Eq. (7) is linear in its inputs, so the energy balance
 of a loop, whose temperature rise goes as η(θ)·I / (ṁ·c_p(T)), is easier to learn and to
 extrapolate from a few days when the inputs carry that physics:
 
-* :data:`EFFECTIVE_IRRADIANCE` — DNI · cos θ · focus [W/m²], the three-input set of
-  issue 3 item 8 (:data:`PSA_INPUTS`);
+* :data:`EFFECTIVE_IRRADIANCE` — DNI · cos θ · focus [W/m²], of the three-input set
+  (:data:`PSA_INPUTS`);
 * :data:`IAM_EUROTROUGH` — the incidence-angle modifier K(θ) = 1 − 5.25097e-4·θ −
   2.859621e-5·θ² (θ in degrees) quoted for the EuroTrough collector (Geyer et al.,
   "EuroTrough — parabolic trough collector developed for cost efficient solar power
@@ -46,7 +46,7 @@ IAM_IRRADIANCE = f"irr_iam_w_m2=dni_w_m2*cos(incidence_rad)*focus*{IAM_EUROTROUG
 RISE_TERM = f"rise_term=dni_w_m2*cos(incidence_rad)*focus*{IAM_EUROTROUGH}/(mass_flow_kg_s*{SYLTHERM800_CP})"
 #: Steady-state rise term of the effective irradiance, without the incidence-angle modifier.
 EFFECTIVE_RISE_TERM = f"rise_term_eff=dni_w_m2*cos(incidence_rad)*focus/(mass_flow_kg_s*{SYLTHERM800_CP})"
-#: The three inputs of issue 3 item 8: mass flow, effective irradiance, inlet temperature.
+#: The three basic inputs: mass flow, effective irradiance, inlet temperature.
 PSA_INPUTS = ("mass_flow_kg_s", EFFECTIVE_IRRADIANCE, "t_in_c")
 #: The same three inputs and their rise term (no K(θ)).
 PSA_RISE_INPUTS = ("mass_flow_kg_s", EFFECTIVE_IRRADIANCE, EFFECTIVE_RISE_TERM, "t_in_c")
@@ -60,5 +60,5 @@ PSA_PHYSICS_INPUTS = ("mass_flow_kg_s", IAM_IRRADIANCE, RISE_TERM, "t_in_c")
 PSA_LEVEL_SHIFTS_C = (-50.0, -100.0)
 #: The input shifted with the outlet: the inlet temperature of :data:`PSA_PHYSICS_INPUTS`.
 PSA_PHYSICS_LEVEL_INPUTS = (PSA_PHYSICS_INPUTS.index("t_in_c"),)
-#: Operating segments of the logs (DESIGN.md §8).
+#: Operating segments of the logs: collectors focused and oil flowing (docs/data.md).
 PSA_OPERATING = "focus > 0.5 and mass_flow_kg_s > 0.5"

@@ -36,6 +36,7 @@ from torch import Tensor, nn
 
 from workbench._version import __version__
 from workbench.errors import ConfigError, DataError
+from workbench.validation import require_int, require_positive
 from workbench.io.torchfile import load_payload, save_payload
 
 FORMAT = "workbench-classifier"
@@ -161,11 +162,9 @@ class ClassifierConfig:
             raise ConfigError(f"ClassifierConfig.kind must be one of {KINDS}, got {self.kind!r}")
         if self.lr_schedule not in LR_SCHEDULES:
             raise ConfigError(f"ClassifierConfig.lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
-        if not self.lr > 0:
-            raise ConfigError(f"ClassifierConfig.lr must be > 0, got {self.lr!r}")
-        for name in ("n_rules", "hidden", "epochs", "batch_size", "cases_per_batch", "members"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"ClassifierConfig.{name} must be >= 1, got {getattr(self, name)!r}")
+        require_positive(self, "lr")
+        require_int(self, "n_rules", "hidden", "epochs", "batch_size", "cases_per_batch", "members")
+        require_int(self, "seed", minimum=0)
 
 
 @dataclass

@@ -115,8 +115,11 @@ class SupervisorConfig:
             v = getattr(self, f.name)
             if isinstance(v, CusumConfig):
                 continue
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or v < 0:
-                raise ConfigError(f"SupervisorConfig.{f.name} must be a number >= 0, got {v!r}")
+            infinite_ok = f.name in ("transient_step_c", "outlet_trend_c")  # inf switches the gate off
+            if (isinstance(v, bool) or not isinstance(v, (int, float)) or math.isnan(v) or v < 0
+                    or (math.isinf(v) and not infinite_ok)):
+                raise ConfigError(f"SupervisorConfig.{f.name} must be a {'' if infinite_ok else 'finite '}number >= 0, "
+                                  f"got {v!r}")
         if self.refocus_below_c >= self.defocus_above_c or self.defocus_step > 1.0:
             raise ConfigError(f"SupervisorConfig: refocus_below_c ({self.refocus_below_c}) must be below "
                              f"defocus_above_c ({self.defocus_above_c}) and defocus_step ({self.defocus_step}) at most 1")

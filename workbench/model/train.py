@@ -42,6 +42,7 @@ from workbench.model.evaluate import evaluate, initial_state_guess
 from workbench.model.nssnn import NSSNN, NSSNNConfig, unflatten
 from workbench.model.stability import Bound, project
 from workbench.progress import ProgressCallback, report
+from workbench.validation import require_int, require_range
 
 __all__ = ["TrainConfig", "TrainResult", "fit_scaling", "level_augmented", "train"]
 
@@ -105,6 +106,8 @@ class TrainConfig:
                 raise ConfigError(f"TrainConfig.{name} must be a positive integer, got {v!r}")
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ConfigError(f"TrainConfig.lr must be positive, got {self.lr!r}")
+        require_int(self, "lbfgs_iterations", "seed", minimum=0)
+        require_range(self, "margin", 0.0, 1.0, low_open=True, high_open=True)
         if not isinstance(self.linear_warmup, int) or self.linear_warmup < 0:
             raise ConfigError(f"TrainConfig.linear_warmup must be an integer >= 0, got {self.linear_warmup!r}")
         if self.nonlinear_lr is not None and not (

@@ -25,6 +25,7 @@ import pandas as pd
 from workbench.errors import ConfigError, DataError
 from workbench.physics import sun
 from workbench.signals import DisturbanceProfile
+from workbench.validation import require_positive
 
 __all__ = ["CLOUD_PRESETS", "LOGGED_COLUMNS", "WeatherSpec", "clear_sky_index", "load_logged_profile", "make_profile"]
 
@@ -87,6 +88,10 @@ class WeatherSpec:
             v = getattr(self, f.name)
             if isinstance(v, float) and not math.isfinite(v):
                 raise ConfigError(f"WeatherSpec.{f.name} must be finite, got {v!r}")
+        require_positive(self, "t_amb_amplitude_c", allow_zero=True)
+        require_positive(self, "max_gap_s")
+        if self.linke_turbidity is not None:
+            require_positive(self, "linke_turbidity")
 
 
 def clear_sky_index(time_s: np.ndarray, cloudiness: str, rng: np.random.Generator) -> np.ndarray:

@@ -128,4 +128,6 @@ class Controller(Protocol):
 
     name: str
 
-    def step(self, observation: Observation, reference_c: Reference) -> ControlAction: ...
+    def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
+        """u(k) for the readings of sample k and the set point r(k) (or its preview) [°C]."""
+        ...

@@ -28,7 +28,8 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from workbench.datasets.faultset import CASE_MINUTES, make_faultset  # noqa: E402
-from workbench.experiments.campaign import run_campaign, spec_from_dict  # noqa: E402
+from workbench.experiments.campaign import run_campaign  # noqa: E402
+from workbench.experiments.campaign_spec import spec_from_dict  # noqa: E402
 
 WORKERS = 2
 REPEATS = 3

@@ -24,10 +24,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from workbench.control.mpc import MPCConfig  # noqa: E402
+from workbench.control.exact_model_bound import ExactModelBoundConfig  # noqa: E402
 from workbench.control.registry import make_controller  # noqa: E402
-from workbench.control.exact_model_bound import ExactModelBoundConfig as OracleConfig  # noqa: E402
-from workbench.experiments.closed_loop import run_experiment  # noqa: E402
+from workbench.experiments.closed_loop import build_controller, run_experiment  # noqa: E402
 from workbench.sim.scenarios import SCENARIOS  # noqa: E402
 
 SCENARIO_NAMES = ("paper-5.2", "cloudy-day")
@@ -66,7 +65,8 @@ def oracle_run(job: tuple[str, bool]) -> dict:
     name, forecast = job
     scenario = SCENARIOS[name]
     t0 = time.perf_counter()
-    result = run_experiment(scenario, OracleController(scenario, SEED, config=OracleConfig(forecast=forecast)), seed=SEED)
+    bound = build_controller("oracle" if forecast else "oracle-no-forecast", scenario, SEED)
+    result = run_experiment(scenario, bound, seed=SEED)
     s = result.signals
     return {
         **_metrics(result),
@@ -80,11 +80,11 @@ def main() -> None:
     jobs = [(name, forecast) for name in SCENARIO_NAMES for forecast in (True, False)]
     with ProcessPoolExecutor(max_workers=2) as pool:
         oracles = dict(zip(jobs, pool.map(oracle_run, jobs)))
-    result: dict = {"benchmark": "oracle", "seed": SEED, "config": OracleConfig().__dict__, "scenarios": {}}
+    result: dict = {"benchmark": "oracle", "seed": SEED, "config": ExactModelBoundConfig().__dict__, "scenarios": {}}
     for name in SCENARIO_NAMES:
         scenario = SCENARIOS[name]
         pi = _metrics(run_experiment(scenario, "pi-ff", seed=SEED))
-        nmpc = make_controller("nmpc-oc", scenario.sample_time_s, checkpoint=WARM, mpc=MPCConfig(reference_preview=True))
+        nmpc = make_controller("nmpc-oc", {"checkpoint": WARM, "mpc.reference_preview": True})
         runs = {"pi-ff": pi, "nmpc-oc+preview@warm": _metrics(run_experiment(scenario, nmpc, seed=SEED)),
                 "oracle": oracles[(name, True)], "oracle-no-forecast": oracles[(name, False)]}
         for row in runs.values():

@@ -14,6 +14,15 @@ into the offset. Physical scaling is absorbed: B = Γ[:, j]/σ_u[j], Ξ = σ_y·
 Inputs that are functions of the flow (irradiance/flow, a physics feature) enter B by the
 chain rule. A volume-step model (``NSSNNConfig.volume_input``) has its own Φ and Γ
 (:func:`jacobians`).
+
+Examples
+--------
+>>> import torch
+>>> from workbench.model.nssnn import NSSNN, NSSNNConfig
+>>> model = NSSNN(NSSNNConfig(n_inputs=1), dtype=torch.float64, seed=0)
+>>> lin = linearize(model, torch.zeros(2, dtype=torch.float64), torch.zeros(1, dtype=torch.float64))
+>>> lin.A.shape, lin.B.shape
+((2, 2), (2,))
 """
 
 from __future__ import annotations

@@ -19,6 +19,12 @@ By default (``resolve="compiled"``) that map is CVXPY's own, extracted once
 the same solution as ``problem.solve(solver=cp.CLARABEL)`` (``resolve="cvxpy"``) at a
 fraction of its overhead. On a solver failure the previous input is held and the result
 flagged.
+
+Examples
+--------
+>>> import numpy as np
+>>> move_expansion(4, 2).tolist()  # u_2 and u_3 repeat the last free move
+[[1.0, 0.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0]]
 """
 
 from __future__ import annotations

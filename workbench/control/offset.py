@@ -56,9 +56,11 @@ class OffsetCompensator:
         self.offset_c = 0.0
 
     def alpha(self, error_c: float) -> float:
+        """α(e) = exp(−κ e²) [-] of an error ``error_c`` [°C]."""
         return math.exp(-self.config.kappa * error_c * error_c)
 
     def step(self, reference_c: float, measured_c: float) -> float:
+        """The shifted reference r + ε [°C]; ε integrates only while the reading is finite."""
         if math.isfinite(measured_c):
             e = reference_c - measured_c
             c = self.config

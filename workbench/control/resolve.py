@@ -12,6 +12,14 @@ one dense matrix product and calls Clarabel with CVXPY's cones and default setti
 solution is the one ``problem.solve(solver=cp.CLARABEL)`` returns (tested). Problems with
 cones other than zero and non-negative ones, or with parameters in P, are refused (use
 ``problem.solve``).
+
+Examples
+--------
+>>> import cvxpy as cp
+>>> x, a = cp.Variable(name="x"), cp.Parameter(value=0.0)
+>>> solver = CompiledClarabel(cp.Problem(cp.Minimize(cp.square(x - a)), [x >= 0]), [a], [x])
+>>> round(float(solver.solve(2.0).values["x"]), 6), round(float(solver.solve(-1.0).values["x"]), 6)
+(2.0, 0.0)
 """
 
 from __future__ import annotations

@@ -21,6 +21,13 @@ the model. :func:`train_classifier` fits each with Adam on class-balanced cross-
 the decision divides the balancing out again (:class:`Classifier`); the members of an
 ensemble can be trained in parallel processes. Checkpoints are one file, written
 atomically and validated on load.
+
+Examples
+--------
+>>> import torch
+>>> model = NeuralClassifier(n_features=3, n_classes=2, hidden=4)
+>>> model(torch.zeros(5, 3)).shape
+torch.Size([5, 2])
 """
 
 from __future__ import annotations
@@ -57,6 +64,7 @@ class FuzzyClassifier(nn.Module):
         return torch.softmax(-0.5 * (z * z).sum(-1), dim=-1)
 
     def forward(self, x: Tensor) -> Tensor:
+        """Class scores (logits) of the feature rows ``x``."""
         return self.firing(x) @ self.consequents
 
     def rules(self, features: Sequence[str], classes: Sequence[str], mean: Tensor, std: Tensor, top: int = 3) -> list[str]:
@@ -85,6 +93,7 @@ class NeuralClassifier(nn.Module):
                                  nn.Linear(hidden, n_classes))
 
     def forward(self, x: Tensor) -> Tensor:
+        """Class scores (logits) of the feature rows ``x``."""
         return self.net(x)
 
 
@@ -100,6 +109,7 @@ class RecurrentClassifier(nn.Module):
         self.head = nn.Sequential(nn.Linear(2 * hidden, hidden), nn.ReLU(), nn.Linear(hidden, n_classes))
 
     def forward(self, x: Tensor) -> Tensor:
+        """Class scores (logits) of the feature rows ``x``."""
         z = self.encoder(x)
         g, _ = self.gru(z)
         return self.head(torch.cat([z, g], dim=-1))
@@ -114,6 +124,7 @@ class Ensemble(nn.Module):
         self.members = nn.ModuleList(members)
 
     def forward(self, x: Tensor) -> Tensor:
+        """Class scores (logits) of the feature rows ``x``."""
         return torch.stack([torch.log_softmax(m(x), dim=-1) for m in self.members]).mean(0)
 
 

@@ -6,6 +6,12 @@ with z the residual divided by its fault-free scale σ and ν the drift allowanc
 smallest shift to detect, in σ); an alarm while max(g⁺, g⁻) > h. The statistic adapts its
 evidence to the shift: a large jump alarms in one sample, a small persistent bias after a
 few, white noise of unit variance almost never (average run length grows as exp(2νh)).
+
+Examples
+--------
+>>> c = Cusum(CusumConfig(sigma=1.0, drift=1.0, threshold=8.0))
+>>> [c.step(3.0) for _ in range(5)]  # g grows by 3 − 1 = 2 per sample
+[False, False, False, False, True]
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ class Cusum:
         self.g_neg = 0.0
 
     def reset(self) -> None:
+        """Both statistics back to zero."""
         self.g_pos = self.g_neg = 0.0
 
     @property
@@ -58,6 +65,7 @@ class Cusum:
         return 1 if self.g_pos >= self.g_neg else -1
 
     def step(self, residual: float) -> bool:
+        """Feed one residual (its unit; NaN is skipped); True while in alarm."""
         c = self.config
         if math.isfinite(residual):
             z = residual / c.sigma

@@ -7,6 +7,13 @@ while the fault is active); false-alarm rate on the fault-free samples. And a co
 interval of the macro-F1 from resampling whole cases (:func:`macro_f1_interval`): a
 case's samples are not independent, so the spread between sets of cases is what tells
 whether two classifiers differ.
+
+Examples
+--------
+>>> import numpy as np
+>>> m = classification_metrics(np.array([0, 0, 1, 1]), np.array([0, 1, 1, 1]), ["none", "fault"])
+>>> m["accuracy"], round(m["macro_f1"], 3)
+(0.75, 0.733)
 """
 
 from __future__ import annotations
@@ -83,6 +90,7 @@ def macro_f1_interval(case_ids: np.ndarray, y_true: np.ndarray, y_pred: np.ndarr
 
 
 def classification_metrics(y_true: np.ndarray, y_pred: np.ndarray, classes: Sequence[str]) -> dict:
+    """Accuracy, macro-F1, per-class precision, recall and F1, and the confusion matrix."""
     k = len(classes)
     cm = np.zeros((k, k), dtype=np.int64)
     np.add.at(cm, (y_true, y_pred), 1)

@@ -15,6 +15,16 @@ the output's physical unit squared. ``freeze()`` stops the weight filter (a faul
 learned into the model); the state filter keeps running. ``DualUKFConfig.settle_samples``
 holds the weights the same way for the first samples after ``initialise()``, while the
 state estimate settles from its start.
+
+Examples
+--------
+>>> import torch
+>>> from workbench.model.nssnn import NSSNN, NSSNNConfig
+>>> f = DualUKF(NSSNN(NSSNNConfig(n_inputs=1), dtype=torch.float64, seed=0), preset("paper-5.1", p_ww0=1e-6))
+>>> f.initialise(torch.tensor([250.0]))
+>>> est = f.step(torch.tensor([250.5]), torch.tensor([0.6]))
+>>> est.y_pred.shape, est.adapting
+(torch.Size([1]), True)
 """
 
 from __future__ import annotations
@@ -204,6 +214,7 @@ class DualUKF:
         self.frozen = True
 
     def unfreeze(self) -> None:
+        """Resume the weight filter."""
         self.frozen = False
 
     @property

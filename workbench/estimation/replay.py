@@ -10,6 +10,17 @@ warm-up of :data:`~workbench.model.evaluate.WARMUP_SAMPLES` samples of each segm
 
 The frozen model is the same filter with ``freeze()`` from the start (the state filter
 still runs). Weights adapt across segments in order; the state restarts in each.
+
+Examples
+--------
+>>> import numpy as np, torch
+>>> from workbench.model.data import Segment
+>>> from workbench.model.nssnn import NSSNN, NSSNNConfig
+>>> k = 60
+>>> seg = Segment("constant", 15.0 * np.arange(k), np.full((k, 1), 0.6), np.full((k, 1), 250.0))
+>>> result = replay(NSSNN(NSSNNConfig(n_inputs=1), dtype=torch.float64, seed=0), [seg], horizon=5)
+>>> sorted(result.metrics)[:2]
+['adapted', 'frozen']
 """
 
 from __future__ import annotations

@@ -10,6 +10,15 @@ factor, i.e. the rows of filterpy's upper factor), so the two libraries agree po
 point. The matrix square root is a Cholesky factorisation with a jitter fallback: when
 P is not numerically positive definite, εI is added with ε growing tenfold from
 1e-12·(trace/n) until it factors; each repair is counted in ``jitter_repairs``.
+
+Examples
+--------
+>>> import torch
+>>> points = MerweScaledSigmaPoints(2, alpha=0.5)
+>>> float(points.Wm.sum())
+1.0
+>>> points.sigma_points(torch.zeros(2, dtype=torch.float64), torch.eye(2, dtype=torch.float64)).shape
+torch.Size([5, 2])
 """
 
 from __future__ import annotations
@@ -86,6 +95,7 @@ class MerweScaledSigmaPoints:
         self.Wm, self.Wc = Wm, Wc
 
     def num_sigmas(self) -> int:
+        """2n + 1."""
         return 2 * self.n + 1
 
     def sigma_points(self, x: Tensor, P: Tensor) -> Tensor:
@@ -112,9 +122,11 @@ class JulierSigmaPoints:
         self.Wm, self.Wc = W, W.clone()
 
     def num_sigmas(self) -> int:
+        """2n + 1."""
         return 2 * self.n + 1
 
     def sigma_points(self, x: Tensor, P: Tensor) -> Tensor:
+        """Sigma points (2n + 1, n) of mean x (n,) and covariance P (n, n)."""
         L = self.sqrt((self.n + self.kappa) * P)
         cols = L.transpose(-1, -2)
         return torch.cat([x.unsqueeze(0), x + cols, x - cols], dim=0)

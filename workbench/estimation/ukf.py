@@ -12,6 +12,17 @@ Robustness: covariances are symmetrised after every step and factored with a jit
 fallback (counted); a measurement with any NaN skips the update (counted and flagged); the
 normalised innovation squared yᵀS⁻¹y is kept as ``nis`` and compared with ``gate``; with
 ``reject_gated`` a measurement beyond the gate is treated as an outlier (no update).
+
+Examples
+--------
+>>> import torch
+>>> from workbench.estimation.sigma_points import MerweScaledSigmaPoints
+>>> ukf = UnscentedKalmanFilter(dim_x=1, dim_z=1, fx=lambda s: s, hx=lambda s: s,
+...                             points=MerweScaledSigmaPoints(1, alpha=1.0))
+>>> ukf.Q = torch.zeros(1, 1, dtype=torch.float64)
+>>> ukf.predict(); _ = ukf.update(torch.tensor([2.0], dtype=torch.float64))
+>>> round(float(ukf.x[0]), 6)  # prior and measurement of equal variance: the gain is 1/2
+1.0
 """
 
 from __future__ import annotations

@@ -12,6 +12,14 @@ raises is stored with its error and traceback and does not stop the others; fail
 run again on the next resume. Jobs of batchable controllers (``pi-ff`` without
 diagnosis, default settings) are simulated ``batch_size`` at a time on one batched plant
 (:func:`~workbench.sim.runner.run_batch`), with identical results.
+
+Examples
+--------
+>>> from workbench.experiments.campaign_spec import spec_from_dict
+>>> spec = spec_from_dict({"name": "demo", "scenarios": {"names": ["paper-5.1"]},
+...                        "controllers": [{"name": "pi-ff"}]})
+>>> [len(task) for task in chunks(expand(spec), batch_size=8)]
+[1]
 """
 
 from __future__ import annotations

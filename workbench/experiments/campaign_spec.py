@@ -7,6 +7,13 @@ random sample over its settings). :func:`expand` turns a spec into jobs: every j
 plain, JSON-serialisable configuration whose result is a pure function of it (the seed is
 part of it). Every controller variant sees the same cases (the same days, faults and
 seeds): results are paired. :mod:`workbench.experiments.campaign` runs the jobs.
+
+Examples
+--------
+>>> spec = spec_from_dict({"name": "demo", "seed": 1, "scenarios": {"names": ["paper-5.1", "paper-5.2"]},
+...                        "controllers": [{"name": "pi-ff", "sweep": {"kp": [0.3, 0.5]}}]})
+>>> len(expand(spec))  # 2 scenarios x 2 gains
+4
 """
 
 from __future__ import annotations

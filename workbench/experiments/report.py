@@ -5,6 +5,13 @@ each metric, the median and the 5th and 95th percentiles over the campaign's suc
 jobs (NaNs — e.g. ``sensor_fault_true_mae_c`` of a run without a sensor fault — are left
 out, and ``n`` says how many values remain). It is written beside the jobs as
 ``report.json``, ``report.md`` and ``report.png``.
+
+Examples
+--------
+>>> report = {"metrics": {"iae_c_h": "°C·h"}, "table": [{"controller": "pi-ff", "fault_kind": "all",
+...           "jobs": 3, "metrics": {"iae_c_h": {"n": 3, "median": 17.8, "p5": 16.0, "p95": 19.0}}}]}
+>>> print(pivot_markdown(report, "iae_c_h").splitlines()[2])
+| faults (jobs) | pi-ff |
 """
 
 from __future__ import annotations

@@ -1,6 +1,17 @@
 """A run's output directory: log.mcap, signals.parquet, figure.png, metrics.json, config.json.
 
 Written whole or not at all (:func:`workbench.io.atomic.atomic_directory`).
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> from dataclasses import replace
+>>> from workbench.experiments.closed_loop import run_experiment
+>>> from workbench.sim.scenarios import get_scenario
+>>> result = run_experiment(replace(get_scenario("paper-5.1"), end="12:05"), "pi-ff")
+>>> out = write_run(result, pathlib.Path(tempfile.mkdtemp()) / "run")
+>>> sorted(p.name for p in out.iterdir())
+['config.json', 'figure.png', 'log.mcap', 'metrics.json', 'signals.parquet']
 """
 
 from __future__ import annotations

@@ -1,4 +1,22 @@
-"""Atomic file and directory writes: never a half-written output."""
+"""Atomic file and directory writes: never a half-written output.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> target = pathlib.Path(tempfile.mkdtemp()) / "out.txt"
+>>> with atomic_path(target) as tmp:
+...     _ = tmp.write_text("done")
+>>> target.read_text()
+'done'
+>>> try:
+...     with atomic_path(target) as tmp:
+...         _ = tmp.write_text("half")
+...         raise RuntimeError("interrupted")
+... except RuntimeError:
+...     pass
+>>> target.read_text()  # untouched by the failed write
+'done'
+"""
 
 from __future__ import annotations
 

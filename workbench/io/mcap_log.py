@@ -5,6 +5,15 @@ table. ``log_time`` is the real clock time of the sample in nanoseconds since th
 epoch (UTC), computed from the scenario date and the local time of day. Each message also
 carries ``time_s`` (seconds of the local day) so the table can be rebuilt exactly.
 Run metadata (configuration, metrics) goes into MCAP metadata records as JSON strings.
+
+Examples
+--------
+>>> import tempfile, pathlib, pandas as pd
+>>> frame = pd.DataFrame({"time_s": [43200.0, 43215.0], "t_out_c": [250.0, 250.5]})
+>>> path = pathlib.Path(tempfile.mkdtemp()) / "log.mcap"
+>>> write_mcap(path, frame, {"/sensors": ["t_out_c"]}, "2002-07-17")
+>>> read_mcap(path)[0]["t_out_c"].tolist()
+[250.0, 250.5]
 """
 
 from __future__ import annotations

@@ -1,5 +1,14 @@
 """Figures laid out like the paper's (Cardoso et al., Figs. 5–7): outlet temperature and
-reference; flow per loop; inlet temperature; irradiance; fault windows shaded."""
+reference; flow per loop; inlet temperature; irradiance; fault windows shaded.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> png = pathlib.Path(tempfile.mkdtemp()) / "confusion.png"
+>>> plot_confusion([[3, 1], [0, 4]], ["none", "fault"], png, "example")
+>>> png.stat().st_size > 0
+True
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,13 @@
-"""Pandas-readable tables of the same signals as the logs (parquet or CSV), written atomically."""
+"""Pandas-readable tables of the same signals as the logs (parquet or CSV), written atomically.
+
+Examples
+--------
+>>> import tempfile, pathlib, pandas as pd
+>>> path = pathlib.Path(tempfile.mkdtemp()) / "table.csv"
+>>> write_table(pd.DataFrame({"a": [1.0]}), path)
+>>> path.read_text().splitlines()
+['a', '1.0']
+"""
 
 from __future__ import annotations
 

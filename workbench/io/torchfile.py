@@ -1,4 +1,12 @@
-"""One-file torch payloads (checkpoints, classifiers): atomic writes, validated reads."""
+"""One-file torch payloads (checkpoints, classifiers): atomic writes, validated reads.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> path = save_payload({"format": "example", "x": 1}, pathlib.Path(tempfile.mkdtemp()) / "p.pt")
+>>> load_payload(path, "example", "example file")["x"]
+1
+"""
 
 from __future__ import annotations
 

@@ -5,6 +5,15 @@ scaling, the input and output names and units, the sample time, the hash of the 
 trained on (and that data's manifest, when there is one), training summary, and the package
 version. Written atomically (temporary file, then rename); loading validates every part
 and names what is wrong.
+
+Examples
+--------
+>>> import tempfile, pathlib
+>>> from workbench.model.nssnn import NSSNN, NSSNNConfig
+>>> ckpt = Checkpoint(NSSNN(NSSNNConfig(n_inputs=1)), ["flow_cmd_l_s"], ["t_out_c"], 15.0)
+>>> path = save_checkpoint(ckpt, pathlib.Path(tempfile.mkdtemp()) / "m.pt")
+>>> load_checkpoint(path).outputs, guess_unit("t_out_c")
+(['t_out_c'], '°C')
 """
 
 from __future__ import annotations

@@ -10,6 +10,13 @@ Pipeline (:func:`load_segments`):
 4. average each segment over consecutive bins of ``ts_s`` seconds (an anti-aliasing
    resample); a bin with no sample also ends the segment;
 5. drop segments shorter than ``min_samples`` (reported in :class:`SegmentSummary`).
+
+Examples
+--------
+>>> parse_column_spec("irr=dni_w_m2*cos(incidence_rad)")
+('irr', 'dni_w_m2*cos(incidence_rad)')
+>>> parse_column_spec("t_out_c")
+('t_out_c', None)
 """
 
 from __future__ import annotations

@@ -4,6 +4,17 @@ Each segment's initial hyperstate is estimated from its first ``warmup`` samples
 squares on the free-run output error, by L-BFGS over x0 only, all segments at once); the
 model then runs free over the whole segment and the error is scored on the samples after
 the warm-up, in the output's physical unit.
+
+Examples
+--------
+>>> import numpy as np, torch
+>>> from workbench.model.data import Segment
+>>> from workbench.model.nssnn import NSSNN, NSSNNConfig
+>>> k = 60
+>>> seg = Segment("constant", 15.0 * np.arange(k), np.zeros((k, 1)), np.full((k, 1), 250.0))
+>>> metrics = evaluate(NSSNN(NSSNNConfig(n_inputs=1), dtype=torch.float64, seed=0), [seg])
+>>> metrics["n_samples"] == k - WARMUP_SAMPLES
+True
 """
 
 from __future__ import annotations

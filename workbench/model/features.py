@@ -6,6 +6,11 @@ evaluator (arithmetic, numbers, signal names and cos/sin/exp/log/sqrt/abs; nothi
 and takes the derivative of every input with respect to the manipulated flow — what the
 MPC's linearisation needs when an input such as ``irradiance_w_m2/flow_cmd_l_s`` depends
 on the flow.
+
+Examples
+--------
+>>> sorted(expression_names("irradiance_w_m2 / flow_cmd_l_s + 1"))
+['flow_cmd_l_s', 'irradiance_w_m2']
 """
 
 from __future__ import annotations
@@ -59,6 +64,7 @@ def _compile(expr: str) -> Callable[[Mapping[str, float]], float]:
 
 
 def expression_names(expr: str) -> set[str]:
+    """The names an expression reads (every name in it, functions included)."""
     return {n.id for n in ast.walk(ast.parse(expr, mode="eval")) if isinstance(n, ast.Name)} - set(_FUNCTIONS)
 
 
@@ -94,6 +100,7 @@ class InputMap:
             raise ConfigError(f"no model input depends on the flow {flow!r}: {self.specs}")
 
     def values(self, signals: Mapping[str, float], flow: float) -> np.ndarray:
+        """The model's input vector for the measured ``signals`` and the flow ``flow`` [l/s per loop]."""
         env = dict(signals)
         env[self.flow] = flow
         return np.array([fn(env) for fn in self._fns], dtype=float)

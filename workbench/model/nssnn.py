@@ -29,6 +29,16 @@ sigma points of the unscented Kalman filter need. The module stores θ itself (t
 matrices are views of it) and its ``step`` *is* ``step_flat`` at θ, so the two agree bit
 for bit; on a copy of θ in other memory the BLAS kernel may round differently (≤ 2 ulp).
 Flat layout: W_A, W_B, W_C, W_D, W_E [, W_F], each row-major.
+
+Examples
+--------
+>>> import torch
+>>> config = NSSNNConfig(n_inputs=1)
+>>> config.n_weights  # the paper's model: one input, two states, one output
+16
+>>> x = torch.zeros(2, dtype=torch.float64); u = torch.ones(1, dtype=torch.float64)
+>>> step_flat(x, u, torch.zeros(16, dtype=torch.float64), config).tolist()  # all weights zero
+[0.0, 0.0]
 """
 
 from __future__ import annotations
@@ -109,6 +119,7 @@ class NSSNNConfig:
         return sum(r * c for r, c in self.shapes().values())
 
     def to_dict(self) -> dict:
+        """The configuration as plain data."""
         return asdict(self)
 
 
@@ -211,12 +222,15 @@ class NSSNN(nn.Module):
             getattr(self, name).copy_(v)
 
     def scale_u(self, u_phys: Tensor) -> Tensor:
+        """Physical inputs to the model's scaled units."""
         return (u_phys - self.u_mean) / self.u_std
 
     def unscale_y(self, y: Tensor) -> Tensor:
+        """Scaled outputs to physical units."""
         return y * self.y_std + self.y_mean
 
     def scale_y(self, y_phys: Tensor) -> Tensor:
+        """Physical outputs to the model's scaled units."""
         return (y_phys - self.y_mean) / self.y_std
 
     # Weights -------------------------------------------------------------------------------
@@ -268,6 +282,7 @@ class NSSNN(nn.Module):
         return _mv(w["W_C"], states[:, :-1]), states
 
     def forward(self, x0: Tensor, u: Tensor) -> Tensor:
+        """Free run from ``x0`` (B, Nn) over the scaled inputs ``u`` (B, K, Nu): scaled outputs (B, K, Ny)."""
         return self.simulate(x0, u)[0]
 
     def equilibrium(self, u: Tensor, iterations: int = 200) -> Tensor:

@@ -8,6 +8,17 @@ most the left-hand side for every x and u (with or without an input inside the t
 Projection: when the bound b > 1 − margin, W_A and W_D are both multiplied by
 s = (1 − margin)/b. Both bounds are linear in (W_A, W_D) jointly, so the projected model
 sits exactly at 1 − margin; a model already inside is left unchanged.
+
+Examples
+--------
+>>> import torch
+>>> from workbench.model.nssnn import NSSNN, NSSNNConfig
+>>> model = NSSNN(NSSNNConfig(n_inputs=1), dtype=torch.float64, seed=0)
+>>> with torch.no_grad():
+...     _ = model.theta.mul_(10.0)  # far outside the bound
+>>> _ = project(model)
+>>> round(model_bound(model), 6), is_stable(model)
+(0.99, True)
 """
 
 from __future__ import annotations
@@ -43,10 +54,12 @@ def stability_bound(w_a: Tensor, w_d: Tensor, w_e: Tensor, kind: Bound = "paper"
 
 
 def model_bound(model: NSSNN, kind: Bound = "paper") -> float:
+    """The left-hand side of the stability bound of ``model`` [-] (< 1: certified)."""
     return float(stability_bound(model.W_A.detach(), model.W_D.detach(), model.W_E.detach(), kind))
 
 
 def is_stable(model: NSSNN, kind: Bound = "paper") -> bool:
+    """The bound of ``model`` is below 1."""
     return model_bound(model, kind) < 1.0
 
 

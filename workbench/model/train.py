@@ -23,6 +23,18 @@ best linear approximation in the same way (Paduart et al., "Identification of no
 systems using polynomial nonlinear state space models", Automatica 46, 2010); the full
 phase then only adds what the linear model misses, and its early stopping starts from the
 linear model, which it keeps if the full phase never validates better.
+
+Examples
+--------
+>>> import numpy as np
+>>> from workbench.model.data import Segment
+>>> from workbench.model.nssnn import NSSNNConfig
+>>> k = 120
+>>> u = np.sin(np.arange(k) / 10.0)[:, None]
+>>> seg = Segment("sine", 15.0 * np.arange(k), u, 200.0 + 10.0 * u)
+>>> result = train([seg], NSSNNConfig(n_inputs=1), TrainConfig(iterations=20, window=60, stride=30))
+>>> result.best_val_rmse < 10.0
+True
 """
 
 from __future__ import annotations
@@ -152,6 +164,7 @@ class TrainResult:
     config: TrainConfig | None = None
 
     def to_dict(self) -> dict:
+        """The training summary as plain data (for the checkpoint)."""
         return {"history": self.history, "best_val_rmse": self.best_val_rmse, "best_iteration": self.best_iteration,
                 "wall_time_s": self.wall_time_s, "config": asdict(self.config) if self.config else None}
 

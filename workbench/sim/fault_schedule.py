@@ -2,6 +2,14 @@
 
 A :class:`FaultSchedule` holds faults and, for one run, the memory of the stateful ones
 (a stuck sensor remembers its held value). The runner calls its three hooks each sample.
+
+Examples
+--------
+>>> schedule = FaultSchedule(paper_5_3_faults())
+>>> schedule.active_labels(46980.0 + 60.0)  # 13:04
+['loop_disconnection']
+>>> schedule.apply_measurement(55200.0, {"t_out_c": 250.0, "t_in_c": 180.0})["t_out_c"]  # 15:20
+260.0
 """
 
 from __future__ import annotations
@@ -33,6 +41,7 @@ class FaultSchedule:
                 memory.clear()
 
     def apply_process(self, t_s: float, process: ProcessInputs) -> ProcessInputs:
+        """Parameter and process faults active at ``t_s`` act on ``process`` (in place, returned)."""
         for fault, memory in self._active(t_s):
             fault.apply_process(t_s, process, memory)
         return process
@@ -44,6 +53,7 @@ class FaultSchedule:
         return flow_total_l_s
 
     def apply_measurement(self, t_s: float, readings: dict[str, float]) -> dict[str, float]:
+        """Sensor faults active at ``t_s`` act on ``readings`` (in place, returned)."""
         for fault, memory in self._active(t_s):
             fault.apply_measurement(t_s, readings, memory)
         return readings

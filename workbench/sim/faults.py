@@ -9,6 +9,14 @@ and acts through at most one of three hooks, called by :class:`~workbench.sim.fa
 * ``apply_measurement`` — the readings (sensor faults).
 
 ``label`` names the fault class for ground truth (e.g. ``sensor_offset:t_out_c``).
+
+Examples
+--------
+>>> fault = SensorOffset(signal="t_out_c", offset=10.0, start_s=100.0, duration_s=60.0)
+>>> fault.active(120.0), fault.active(160.0), fault.label
+(True, False, 'sensor_offset:t_out_c')
+>>> fault_from_dict(fault.to_dict()) == fault
+True
 """
 
 from __future__ import annotations
@@ -76,6 +84,7 @@ class Fault:
         return self.start_s + self.duration_s
 
     def active(self, t_s: float) -> bool:
+        """The fault acts at ``t_s`` [s of day]."""
         return self.start_s <= t_s < self.end_s
 
     @property
@@ -97,6 +106,7 @@ class Fault:
         """Change ``readings`` in place while active (default: nothing)."""
 
     def to_dict(self) -> dict[str, Any]:
+        """The fault as a plain dict with its ``kind`` (inverse of :func:`fault_from_dict`)."""
         d = asdict(self)
         for k, v in d.items():
             if isinstance(v, tuple):

@@ -2,6 +2,15 @@
 
 Tracking metrics use the *true* outlet temperature of the plant (``t_out_true_c``), not the
 reading: a faulty or noisy sensor must not flatter the controller.
+
+Examples
+--------
+>>> import pandas as pd
+>>> signals = pd.DataFrame({"time_s": [0.0, 15.0], "reference_c": [250.0, 250.0], "t_out_true_c": [249.0, 251.0],
+...                         "power_w": [1e6, 1e6], "flow_total_l_s": [6.0, 6.0]})
+>>> m = compute_metrics(signals, 15.0, [])
+>>> m["iae_c_h"] == 2 * 15.0 / 3600.0, m["rmse_c"]
+(True, 1.0)
 """
 
 from __future__ import annotations

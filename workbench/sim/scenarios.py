@@ -111,10 +111,12 @@ class Scenario:
         return values[np.clip(idx, 0, len(values) - 1)]
 
     def reference_step_times_s(self) -> list[float]:
+        """Times of the reference steps after the first [s of day]."""
         return [clock_s(t) for t, _ in self.reference[1:]]
 
     # Serialisation ------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
+        """The scenario as plain data (JSON); :meth:`from_dict` reads it back."""
         return {
             "name": self.name,
             "description": self.description,

@@ -3,6 +3,14 @@
 Each measured signal gets additive Gaussian noise, an optional constant bias and optional
 quantisation. Sensor *faults* are applied afterwards by the fault schedule
 (:mod:`workbench.sim.faults`), so this module models healthy instruments only.
+
+Examples
+--------
+>>> import numpy as np
+>>> suite = SensorSuite(SensorSuiteConfig.noiseless())
+>>> true = {"t_out_c": 250.0, "t_in_c": 180.0, "irradiance_w_m2": 900.0, "t_amb_c": 28.0, "flow_l_s": 6.0}
+>>> suite.measure(true) == true
+True
 """
 
 from __future__ import annotations

@@ -47,11 +47,12 @@ def test_run_then_log(capsys, tmp_path):
     assert len(table) == 80 and table["t_out_c"].to_numpy() == pytest.approx(signals["t_out_c"].to_numpy())
 
 
-def test_steady_state_both_ways(capsys):
+def test_steady_state_both_ways(capsys, lumped_calibration_point):
     code, out, _ = run_cli(capsys, "plant", "steady-state", "--irradiance", "920", "--t-in", "185", "--t-amb", "25",
                            "--t-out", "260", "--json")
     q = json.loads(out)["flow_total_l_s"]
-    assert code == 0 and 6.0 < q < 8.5
+    # the optical efficiency is calibrated to this point (to its four digits)
+    assert code == 0 and q == pytest.approx(lumped_calibration_point["flow_total_l_s"], rel=1e-3)
     code, out, _ = run_cli(capsys, "plant", "steady-state", "--irradiance", "920", "--t-in", "185", "--t-amb", "25",
                            "--flow-l-s", str(q), "--json")
     assert code == 0 and json.loads(out)["t_out_c"] == pytest.approx(260.0, abs=1e-6)

@@ -1,4 +1,4 @@
-"""Campaigns: expansion, resumption, failure isolation, backends, batched runs (issue 7 item 6)."""
+"""Campaigns: expansion, resumption, failure isolation, backends, batched runs."""
 
 from __future__ import annotations
 

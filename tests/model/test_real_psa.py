@@ -1,4 +1,4 @@
-"""Learning a plant model from real logged field data (PSA trough loop, 2016; DESIGN.md §8)."""
+"""Learning a plant model from real logged field data (PSA trough loop, 2016; docs/data.md)."""
 
 import numpy as np
 

@@ -23,7 +23,6 @@ def test_iam_and_cp_closed_form():
     assert iam(0.0) == pytest.approx(1.0, abs=1e-15)
     deg = math.degrees(1.0)  # 57.2958°: 1 − 0.030085 − 0.093875
     assert iam(1.0) == pytest.approx(1 - 5.25097e-4 * deg - 2.859621e-5 * deg**2, rel=1e-12)
-    assert 0.87 < iam(1.0) < 0.88
     cp = pd.eval(SYLTHERM800_CP, local_dict={"t_in_c": 200.0}, engine="python")
     assert cp == pytest.approx(1.5765 + 0.343, rel=1e-12)  # kJ/(kg K) at 200 °C
 

@@ -24,13 +24,13 @@ def test_geometry_matches_design_values():
     p = FieldParameters()
     assert np.isclose(p.fluid_area_m2, 5.07e-4, rtol=2e-3)
     assert np.isclose(p.metal_area_m2, 2.48e-4, rtol=2e-3)
-    assert np.isclose(p.loop_volume_m3 * 1000, 87.0, rtol=0.01)  # DESIGN.md §2: 87 l per loop
+    assert np.isclose(p.loop_volume_m3 * 1000, 87.0, rtol=0.01)  # 87 l per loop (docs/physics.md)
 
 
-def test_calibration_anchor_flow_in_range():
-    # Lumped ACUREX model of the literature: about 7 l/s at the anchor (issue: 6–8.5 l/s)
-    q = steady_state_flow_l_s(FieldParameters(), t_out_c=260.0, **ANCHOR)
-    assert 6.0 <= q <= 8.5
+def test_calibration_point_is_met(lumped_calibration_point):
+    ref = lumped_calibration_point
+    q = steady_state_flow_l_s(FieldParameters(), ref["irradiance_w_m2"], ref["t_in_c"], ref["t_amb_c"], ref["t_out_c"])
+    assert q == pytest.approx(ref["flow_total_l_s"], rel=1e-3)  # n0 is kept to four digits
     assert calibrate_optical_efficiency() == pytest.approx(CALIBRATED_OPTICAL_EFFICIENCY, abs=1e-4)
 
 

@@ -13,7 +13,7 @@ def test_volumetric_enthalpy_is_integral_of_heat_capacity():
 
 
 def test_reference_values_of_the_correlations():
-    # DESIGN.md §2 correlations evaluated by hand at 200 °C
+    # the correlations of Camacho et al. (1997) evaluated by hand at 200 °C
     assert np.isclose(oil.density_kg_m3(200.0), 903 - 0.672 * 200)
     assert np.isclose(oil.specific_heat_j_kg_k(200.0), 1820 + 3.478 * 200)
     assert np.isclose(oil.hv(200.0), 2.17e6 - 5.01e4 * 200 + 4.53e2 * 200**2 - 1.64 * 200**3 + 2.1e-3 * 200**4)

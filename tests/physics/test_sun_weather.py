@@ -24,11 +24,35 @@ def test_incidence_matches_closed_form_for_horizontal_east_west_axis():
     assert np.allclose(np.cos(sun.incidence_rad(t)), closed, atol=1e-6)
 
 
-def test_clear_sky_dni_is_plausible_in_july_at_psa():
+def test_incidence_matches_the_spa_reference(spa_reference):
+    """The solar position of the NREL SPA worked example, through the tracker's incidence
+    (cos θ = sqrt(1 − (sin z · sin γ)²) for the horizontal E–W axis)."""
+    ref = spa_reference
+    site = sun.Site(latitude_deg=ref["latitude_deg"], longitude_deg=ref["longitude_deg"],
+                    altitude_m=ref["altitude_m"], timezone=ref["timezone"])
+    t = pd.DatetimeIndex([pd.Timestamp(ref["time"]).tz_localize(ref["timezone"])])
+    z, g = np.deg2rad(ref["topocentric_zenith_deg"]), np.deg2rad(ref["topocentric_azimuth_deg"])
+    expected_deg = np.degrees(np.arccos(np.sqrt(1 - (np.sin(z) * np.sin(g)) ** 2)))
+    # the reference's pressure (820 mbar) and temperature differ slightly from the site's
+    # defaults, which moves the refraction by about 1e-4°
+    assert np.degrees(sun.incidence_rad(t, site))[0] == pytest.approx(expected_deg, abs=2e-3)
+
+
+def test_clear_sky_dni_equals_the_ineichen_perez_formula(ineichen_perez):
+    ref = ineichen_perez
     t = sun.local_times("2002-07-17", np.array([14 * 3600.0, 23 * 3600.0]))
-    dni = sun.clear_sky_dni_w_m2(t)
-    assert 750 < dni[0] < 1050  # solar noon ≈ 14:15 CEST
-    assert dni[1] == 0.0
+    dni = sun.clear_sky_dni_w_m2(t, linke_turbidity=3.0)
+    zenith_deg = float(sun.PSA.location().get_solarposition(t[:1])["apparent_zenith"].iloc[0])
+    a, z0, k = ref["kasten_young"]
+    air_mass = 1.0 / (np.cos(np.deg2rad(zenith_deg)) + a * (z0 - zenith_deg) ** -k)
+    air_mass *= (1 - 2.25577e-5 * sun.PSA.altitude_m) ** 5.25588  # absolute: the site's pressure ratio
+    day = 2 * np.pi * (t[0].dayofyear - 1) / 365
+    c0, c1, s1, c2, s2 = ref["spencer"]
+    i0 = ref["solar_constant_w_m2"] * (c0 + c1 * np.cos(day) + s1 * np.sin(day) + c2 * np.cos(2 * day)
+                                       + s2 * np.sin(2 * day))
+    b = ref["b0"] + ref["b1"] / np.exp(-sun.PSA.altitude_m / ref["scale_height_m"])
+    assert dni[0] == pytest.approx(b * i0 * np.exp(-0.09 * air_mass * (3.0 - 1.0)), rel=1e-5)
+    assert dni[1] == 0.0  # 23:00, the sun is down
 
 
 def test_clouds_are_seeded_and_bounded():

@@ -21,7 +21,7 @@ INF_ALLOWED = {("FieldModelConfig", "bias_step_limit_c"), ("SupervisorConfig", "
 #: Fields where a negative value is meaningful (offsets, levels, signed rates, lower bounds).
 NEGATIVE_ALLOWED = {
     ("SensorSpec", "bias"), ("WeatherSpec", "t_in_rate_c_per_h"), ("WeatherSpec", "t_amb_mean_c"),
-    ("WeatherSpec", "t_in_start_c"), ("MPCConfig", "y_min_c"), ("DualUKFConfig", "kappa"),
+    ("WeatherSpec", "t_in_start_c"), ("MPCConfig", "y_min_c"), ("MPCConfig", "u_min_l_s"), ("DualUKFConfig", "kappa"),
     ("MerweScaledSigmaPoints", "kappa"), ("JulierSigmaPoints", "kappa"),
 }
 #: Fields whose meaningful range includes 0 only as an upper end, or that an instance

@@ -1,4 +1,4 @@
-"""Benchmark: online adaptation on real data (issue 4 item 6).
+"""Benchmark: online adaptation on real data.
 
 Models are trained on two real PSA trough-loop days (30 June and 4 July 2016; inputs: flow,
 irradiance and inlet temperature carrying the loop's physics,
@@ -16,7 +16,7 @@ state with the logged future inputs, for each filter setting (weights held for t
 The filter setting of each structure is chosen on the validation day: the one with the
 least median (over the seeds) adapted 10-step RMSE on 4 July. Its held-out figures are the
 result. Target: adapted horizon RMSE ≤ 1.0 °C and below the frozen model's.
-Reference points (issue text): persistence ≈ 7.3 °C, a fitted lumped energy balance ≈ 2.2 °C.
+Reference points: persistence ≈ 7.3 °C, a fitted lumped energy balance ≈ 2.2 °C.
 The (structure, seed) jobs run on a pool of two processes. Skipped (reported as such) when
 ../shared/data is absent. Prints one JSON object.
 """

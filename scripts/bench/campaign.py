@@ -1,4 +1,4 @@
-"""Benchmark: campaign throughput in simulated field-days per wall minute (issue 7 item 7).
+"""Benchmark: campaign throughput in simulated field-days per wall minute.
 
 A field-day is 24 h of simulated field time (so 16 fault-set cases of 90 min make one).
 Measured in one run on this machine, with 2 worker processes unless said otherwise:

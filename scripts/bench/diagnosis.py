@@ -1,4 +1,4 @@
-"""Benchmark: fault diagnosis (issue 6 item 8).
+"""Benchmark: fault diagnosis.
 
 1. Isolation classifiers (the shipped recurrent, neural and fuzzy ones, trained on fault sets
    of seeds 2002 to 2006, 2010 and 2011) on a held-out fault set of :data:`HELDOUT_CASES`

@@ -1,4 +1,4 @@
-"""Benchmark: MPC solve times, closed-loop sample time, and the controller comparison (issue 5).
+"""Benchmark: MPC solve times, closed-loop sample time, and the controller comparison.
 
 1. re-solve wall time against Clarabel's own solve time, per MPC solve, over the problems
    of a closed-loop nmpc-oc run of paper-5.2 (target: total ≤ 2 × Clarabel's), both ways:

@@ -1,4 +1,4 @@
-"""Benchmark: what is reachable on the MPC targets' days (issue 5 item 7).
+"""Benchmark: what is reachable on the MPC targets' days.
 
 On paper-5.2 and cloudy-day (seed 0, as scripts/bench/mpc.py), beside pi-ff and the best
 neural MPC of that benchmark (nmpc-oc with the reference preview on

@@ -1,4 +1,4 @@
-"""Benchmark: simulated seconds per wall second of the ACUREX field PDE (issue 2 item 10).
+"""Benchmark: simulated seconds per wall second of the ACUREX field PDE.
 
 One field and a batch of 256 independent fields, each stepped through 15 s samples at a
 mid-day operating point with varying flow; median of several repeats measured in one run.

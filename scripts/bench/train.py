@@ -1,4 +1,4 @@
-"""Benchmark: offline BPTT training (issue 3 item 10).
+"""Benchmark: offline BPTT training.
 
 Wall time and final free-run RMSE of training
 - on the shipped simulated ACUREX dataset (days 0–4 train, day 5 validation and score),
@@ -17,7 +17,7 @@ Wall time and final free-run RMSE of training
   over; without it the validation is the training days themselves); and that recipe with
   the volume step (``NSSNNConfig.volume_input`` = the mass flow: each sample advances the
   state by its pumped volume, :mod:`workbench.model.nssnn`); and that once more with only the
-  three inputs of the issue and their rise term (no incidence-angle modifier,
+  three basic inputs and their rise term (no incidence-angle modifier,
   ``PSA_RISE_INPUTS``), so with functions of those three signals only.
   The PSA cases are trained from five seeds: the held-out figure depends on the seed (two
   days do not pin down how the model extrapolates to the held-out day's lower

@@ -1,4 +1,4 @@
-"""Benchmark: one dual-UKF sample against filterpy's UKF doing the weight step (issue 4 item 7).
+"""Benchmark: one dual-UKF sample against filterpy's UKF doing the weight step.
 
 Paper configuration (1 input, 2 states, 1 output: 16 weights). Ours: a full
 ``DualUKF.step`` (weight filter + state filter, all sigma points batched in torch, float64).

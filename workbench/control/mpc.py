@@ -38,7 +38,7 @@ import numpy as np
 from workbench.control.linearize import LinearModel
 from workbench.control.resolve import CompiledClarabel
 from workbench.errors import ConfigError
-from workbench.validation import require_positive
+from workbench.validation import require_finite, require_positive
 
 __all__ = [
     "OK_STATUSES", "RESOLVE_MODES", "MPCConfig", "MPCResult", "move_expansion", "prediction_matrices", "MPC"
@@ -103,8 +103,7 @@ class MPCConfig:
         if not (isinstance(self.control_m, int) and 1 <= self.control_m <= self.horizon_p):
             raise ConfigError(f"MPCConfig.control_m must be in 1..horizon_p={self.horizon_p}, got {self.control_m!r}")
         require_positive(self, "q", "r", "s", "slack_linear", "slack_quadratic", "du_max_l_s", allow_zero=True)
-        require_positive(self, "u_min_l_s", allow_zero=True)
-        require_positive(self, "u_max_l_s")
+        require_finite(self, "u_min_l_s", "u_max_l_s")
         if not self.u_min_l_s < self.u_max_l_s:
             raise ConfigError(f"MPCConfig.u_min_l_s ({self.u_min_l_s}) must be below u_max_l_s ({self.u_max_l_s})")
         if not isinstance(self.reference_preview, bool):

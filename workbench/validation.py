@@ -27,8 +27,8 @@ from typing import Any, Mapping, TypeVar
 
 from workbench.errors import ConfigError
 
-__all__ = ["require_positive", "require_finite", "require_int", "require_range", "config_from_settings",
-           "split_settings"]
+__all__ = ["require_positive", "require_finite", "require_int", "require_range", "check_keys",
+           "config_from_settings", "split_settings"]
 
 T = TypeVar("T")
 
@@ -80,6 +80,27 @@ def split_settings(settings: Mapping[str, Any], prefix: str) -> tuple[dict[str, 
     inner = {k[len(prefix) + 1:]: v for k, v in settings.items() if k.startswith(prefix + ".")}
     rest = {k: v for k, v in settings.items() if not k.startswith(prefix + ".")}
     return inner, rest
+
+
+def check_keys(cls: type, keys: Any, where: str | None = None, exclude: tuple[str, ...] = ()) -> None:
+    """Raise ConfigError naming ``where`` (default the class) and the known keys if any of
+    ``keys`` is not a field of the dataclass ``cls`` (less ``exclude``).
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass
+    ... class Pipe:
+    ...     length_m: float = 1.0
+    >>> check_keys(Pipe, ["length_m", "width_m"], where="[pipe]")
+    Traceback (most recent call last):
+    ...
+    workbench.errors.ConfigError: [pipe]: unknown setting(s) ['width_m']; known: ['length_m']
+    """
+    known = {f.name for f in dataclasses.fields(cls) if f.name not in exclude}
+    unknown = sorted(set(keys) - known)
+    if unknown:
+        raise ConfigError(f"{where or cls.__name__}: unknown setting(s) {unknown}; known: {sorted(known)}")
 
 
 def config_from_settings(cls: type[T], settings: Mapping[str, Any], where: str | None = None,

@@ -95,7 +95,7 @@ def test_grid_and_random_sweeps(tmp_path):
     ({"faults": {"cases": ["bogus"]}}, "faults.cases"),
     ({"faults": {"cases": ["random"], "random_kinds": ["meteor"]}}, "random_kinds"),
     ({"batch_size": 0}, "batch_size"),
-    ({"colour": "red"}, "unknown top-level key"),
+    ({"colour": "red"}, "top level: unknown setting"),
     ({"controllers": [{"name": "pi-ff", "sweep": {"kp": {"uniform": [0.1, 0.9]}}}]}, "need sampling = 'random'"),
 ])
 def test_bad_specs_name_the_field(tmp_path, change, message):

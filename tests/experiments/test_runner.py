@@ -62,7 +62,7 @@ def test_unknown_names_are_clear_errors():
         get_scenario("paper-9")
     with pytest.raises(ValueError, match="unknown controller"):
         run_experiment(short(), "bang-bang")
-    with pytest.raises(ValueError, match="unknown scenario key"):
+    with pytest.raises(ValueError, match="scenario: unknown setting"):
         Scenario.from_dict({**SCENARIOS["paper-5.1"].to_dict(), "colour": "red"})
 
 

@@ -13,7 +13,6 @@ import json
 from pathlib import Path
 
 import pandas as pd
-import pytest
 
 from workbench.datasets.faultset import Case, run_case, run_cases
 from workbench.datasets.identification import make_dataset

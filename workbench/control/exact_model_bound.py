@@ -39,7 +39,7 @@ from workbench.physics.field import FieldParameters
 from workbench.physics.pump import PumpConfig, pump_response
 from workbench.physics.steady_state import steady_flow_in_pump_range
 from workbench.signals import DisturbanceProfile
-from workbench.validation import require_int, require_positive
+from workbench.validation import require_int
 
 __all__ = ["ExactModelBoundConfig", "ExactModelBound"]
 

@@ -36,6 +36,7 @@ from workbench.fault_kinds import FAULT_KINDS
 from workbench.resources import builtin_campaign, builtin_campaigns
 from workbench.sim.faults import fault_from_dict
 from workbench.sim.scenarios import Scenario, get_scenario
+from workbench.validation import check_keys
 
 try:  # Python >= 3.11
     import tomllib
@@ -259,16 +260,12 @@ def spec_from_dict(data: dict[str, Any], base_dir: str | Path | None = None) -> 
     if faults:
         raise ConfigError(f"unknown key(s) in [faults]: {sorted(faults)}")
     variants = []
-    cknown = {f.name for f in fields(ControllerVariant)}
     for i, c in enumerate(ctrls):
-        if set(c) - cknown:
-            raise ConfigError(f"unknown key(s) in controllers[{i}]: {sorted(set(c) - cknown)}; known: {sorted(cknown)}")
+        check_keys(ControllerVariant, c, f"controllers[{i}]")
         c.setdefault("label", c.get("name", f"controller-{i}"))
         variants.append(ControllerVariant(**c))
-    known = {f.name for f in fields(CampaignSpec)} - {"controllers", "scenarios", "random_days", "faults",
-                                                       "random_fault_kinds"}
-    if set(d) - known:
-        raise ConfigError(f"unknown top-level key(s) {sorted(set(d) - known)}; known: {sorted(known)}")
+    check_keys(CampaignSpec, d, "top level", exclude=("controllers", "scenarios", "random_days", "faults",
+                                                      "random_fault_kinds"))
     if "name" not in d:
         raise ConfigError("campaign spec needs a top-level name")
     if d.get("seeds") is not None:

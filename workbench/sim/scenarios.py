@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ from workbench.signals import clock_s
 from workbench.sim.fault_schedule import paper_5_3_faults
 from workbench.sim.faults import Fault, fault_from_dict
 from workbench.sim.weather import WeatherSpec
+from workbench.validation import check_keys
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario"]
 
@@ -134,15 +135,10 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Scenario":
         """Build a scenario from a dict; unknown keys are errors."""
-        known = {f.name for f in fields(cls)}
-        unknown = set(data) - known
-        if unknown:
-            raise ConfigError(f"unknown scenario key(s) {sorted(unknown)}; known: {sorted(known)}")
+        check_keys(cls, data, "scenario")
         d = dict(data)
         weather = d.get("weather", {})
-        wknown = {f.name for f in fields(WeatherSpec)}
-        if set(weather) - wknown:
-            raise ConfigError(f"unknown weather key(s) {sorted(set(weather) - wknown)}; known: {sorted(wknown)}")
+        check_keys(WeatherSpec, weather, "scenario weather")
         d["weather"] = WeatherSpec(**weather)
         d["reference"] = tuple((str(t), float(v)) for t, v in d.get("reference", ()))
         d["faults"] = tuple(fault_from_dict(f) for f in d.get("faults", ()))

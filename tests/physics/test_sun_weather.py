@@ -46,7 +46,7 @@ def test_clear_sky_dni_equals_the_ineichen_perez_formula(ineichen_perez):
     a, z0, k = ref["kasten_young"]
     air_mass = 1.0 / (np.cos(np.deg2rad(zenith_deg)) + a * (z0 - zenith_deg) ** -k)
     air_mass *= (1 - 2.25577e-5 * sun.PSA.altitude_m) ** 5.25588  # absolute: the site's pressure ratio
-    day = 2 * np.pi * (t[0].dayofyear - 1) / 365
+    day = 2 * np.pi * (t[0].day_of_year - 1) / 365
     c0, c1, s1, c2, s2 = ref["spencer"]
     i0 = ref["solar_constant_w_m2"] * (c0 + c1 * np.cos(day) + s1 * np.sin(day) + c2 * np.cos(2 * day)
                                        + s2 * np.sin(2 * day))

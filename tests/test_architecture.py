@@ -16,7 +16,8 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "workbench"
 
 #: The layer of each module, by the first part of its dotted name under ``workbench``.
-BASE = {"_version", "errors", "validation", "signals", "loop", "progress", "parallel", "fault_kinds", "resources"}
+BASE = {"_version", "errors", "validation", "signals", "loop", "progress", "parallel", "fault_kinds", "resources",
+        "expressions"}
 LAYER_OF = {**{name: "base" for name in BASE}, "physics": "physics", "io": "io", "sim": "sim", "model": "model",
             "estimation": "estimation", "control": "control", "diagnosis": "diagnosis", "datasets": "datasets",
             "experiments": "experiments", "cli": "cli", "__main__": "cli", "__init__": "api"}

@@ -70,7 +70,7 @@ def test_bad_specs_and_files(tmp_path):
     with pytest.raises(ValueError, match="NAME=EXPRESSION"):
         parse_column_spec("2x=q")
     path = write(tmp_path, ramp())
-    with pytest.raises(ValueError, match="cannot evaluate"):
+    with pytest.raises(ValueError, match=r"column z: 'nosuch\*2' needs column\(s\) \['nosuch'\]"):
         load_segments([path], ["z=nosuch*2"], ["y"])
     with pytest.raises(ValueError, match="--where"):
         load_segments([path], ["q"], ["y"], where="nosuch > 1")

@@ -167,14 +167,14 @@ def _register_training(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "train", help="train a neural state-space model (eq. 7) from logged data",
         description="Train the neural state-space model of the paper by backprop-through-time on the free-run "
-        "error of logged data (CSV, parquet or MCAP). Columns are names or NAME=EXPRESSION (pandas).",
+        "error of logged data (CSV, parquet or MCAP). Columns are names or NAME=EXPRESSION (numbers, columns, + - * / **, comparisons, and/or/not, math functions).",
     )
     p.add_argument("--data", type=Path, nargs="+", required=True, help="training files")
     p.add_argument("--inputs", nargs="+", required=True, help="input columns (NAME or NAME=EXPR)")
     p.add_argument("--output", required=True, help="output column")
     p.add_argument("--time-col", default="time_s", help="time column in seconds (default time_s)")
     p.add_argument("--ts", type=float, default=15.0, help="model sample time [s] (default 15)")
-    p.add_argument("--where", help="pandas query selecting operating rows, e.g. 'focus > 0.5'")
+    p.add_argument("--where", help="condition selecting operating rows, e.g. 'focus > 0.5 and mass_flow_kg_s > 0.5'")
     p.add_argument("--val-data", type=Path, nargs="+", help="validation files (early stopping)")
     p.add_argument("--states", type=int, default=2, help="hyperstate dimension (paper: 2)")
     p.add_argument("--hidden", type=int, help="tanh width (default: = states, the paper)")
@@ -211,7 +211,7 @@ def _register_use(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--checkpoint", type=Path, required=True, help="checkpoint file")
     p.add_argument("--data", type=Path, nargs="+", required=True, help="data files")
-    p.add_argument("--where", help="pandas query selecting operating rows")
+    p.add_argument("--where", help="condition selecting operating rows (the same expression language)")
     p.add_argument("--time-col", help="time column (default: the one used in training)")
     output_options(p, progress=False)
     p.set_defaults(func=cmd_evaluate)
@@ -224,7 +224,7 @@ def _register_use(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--checkpoint", type=Path, required=True, help="checkpoint file")
     p.add_argument("--data", type=Path, nargs="+", required=True, help="data files")
-    p.add_argument("--where", help="pandas query selecting operating rows")
+    p.add_argument("--where", help="condition selecting operating rows (the same expression language)")
     p.add_argument("--time-col", help="time column (default: the one used in training)")
     p.add_argument("--horizon", type=int, default=10, help="prediction horizon [samples] (default 10)")
     p.add_argument("--preset", default="paper-5.1", choices=["paper-5.1", "paper-5.2"], help="filter settings")

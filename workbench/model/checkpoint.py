@@ -26,8 +26,9 @@ from typing import Any
 import torch
 
 from workbench._version import __version__
-from workbench.errors import DataError
+from workbench.errors import ConfigError, DataError
 from workbench.io.torchfile import load_payload, save_payload
+from workbench.model.data import parse_column_spec
 from workbench.model.nssnn import NSSNN, NSSNNConfig
 
 __all__ = [
@@ -99,10 +100,11 @@ def load_checkpoint(path: str | Path, expect_config: NSSNNConfig | None = None) 
 
     Raises
     ------
-    ValueError
+    DataError
         Not a checkpoint file (corrupt, truncated, another format), a missing part, weights
-        of another shape than the configuration, non-finite values, or a configuration other
-        than ``expect_config``.
+        of another shape than the configuration, non-finite values, a stored column
+        expression outside the expression language, or a configuration other than
+        ``expect_config``.
     """
     path = Path(path)
     payload = load_payload(path, FORMAT, "checkpoint")
@@ -124,6 +126,13 @@ def load_checkpoint(path: str | Path, expect_config: NSSNNConfig | None = None) 
     if not torch.isfinite(theta).all():
         raise DataError(f"{path}: theta holds non-finite values")
     inputs, outputs = list(payload["inputs"]), list(payload["outputs"])
+    for spec in (*inputs, *outputs):
+        if not isinstance(spec, str):
+            raise DataError(f"{path}: column specs must be strings, got {spec!r}")
+        try:  # a stored expression is checked against the language before anything runs
+            parse_column_spec(spec)
+        except ConfigError as exc:
+            raise DataError(f"{path}: stored column spec {spec!r} is not allowed: {exc}") from exc
     if len(inputs) != config.n_inputs or len(outputs) != config.n_outputs:
         raise DataError(
             f"{path}: {len(inputs)} input and {len(outputs)} output names for a model of "

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from workbench.errors import ConfigError, DataError
+from workbench.expressions import parse
 from workbench.io.mcap_log import read_mcap
 
 __all__ = [
@@ -80,6 +81,7 @@ def parse_column_spec(spec: str) -> tuple[str, str | None]:
         name, expr = name.strip(), expr.strip()
         if not name.isidentifier() or not expr:
             raise ConfigError(f"column spec {spec!r} must be NAME or NAME=EXPRESSION")
+        parse(expr)  # checked against the language before anything runs
         return name, expr
     return spec.strip(), None
 
@@ -105,6 +107,24 @@ def read_log(path: str | Path) -> pd.DataFrame:
     raise DataError(f"{path}: unknown data format {suffix!r} (use .csv, .parquet or .mcap)")
 
 
+def _evaluate(frame: pd.DataFrame, text: str, where: str) -> np.ndarray:
+    """An expression over the frame's columns (:mod:`workbench.expressions`: nothing but
+    arithmetic, comparisons, logic and math functions of the columns can run)."""
+    expression = parse(text)
+    missing = sorted(expression.names - set(frame.columns))
+    if missing:
+        raise DataError(f"{where}: {text!r} needs column(s) {missing} (has {list(frame.columns)})")
+    env = {}
+    for name in expression.names:
+        column = pd.to_numeric(frame[name], errors="coerce")
+        bad = column.isna() & frame[name].notna()
+        if bad.any():
+            i = int(np.flatnonzero(bad.to_numpy())[0])
+            raise DataError(f"{where}: column {name!r} has non-numeric data at row {i}: {frame[name].iloc[i]!r}")
+        env[name] = column.to_numpy(dtype=float)
+    return np.broadcast_to(expression.evaluate(env), (len(frame),))
+
+
 def make_columns(frame: pd.DataFrame, specs: Sequence[str], source: str) -> pd.DataFrame:
     """Evaluate the column specs; clear errors for missing or non-numeric columns."""
     out = pd.DataFrame(index=frame.index)
@@ -115,10 +135,7 @@ def make_columns(frame: pd.DataFrame, specs: Sequence[str], source: str) -> pd.D
                 raise DataError(f"{source}: missing column {name!r} (has {list(frame.columns)})")
             values = frame[name]
         else:
-            try:
-                values = frame.eval(expr, engine="python")
-            except Exception as exc:
-                raise DataError(f"{source}: cannot evaluate column {name}={expr!r}: {exc}") from exc
+            values = pd.Series(_evaluate(frame, expr, f"{source}: column {name}"), index=frame.index)
         numeric = pd.to_numeric(values, errors="coerce")
         bad = numeric.isna() & values.notna()
         if bad.any():
@@ -187,13 +204,10 @@ def load_segments(
         cols = make_columns(frame, [*inputs, *outputs], source)
         keep = np.isfinite(cols.to_numpy()).all(axis=1)
         if where:
-            try:
-                selected = frame.eval(where, engine="python")
-            except Exception as exc:
-                raise ConfigError(f"{source}: cannot evaluate --where {where!r}: {exc}") from exc
-            if getattr(selected, "dtype", None) != bool or len(selected) != len(frame):
+            selected = np.asarray(_evaluate(frame, where, f"{source}: --where"))
+            if selected.dtype != bool or selected.shape != (len(frame),):
                 raise ConfigError(f"--where {where!r} must give one true/false per row")
-            keep &= selected.to_numpy()
+            keep &= selected
         summary.rows_selected += int(keep.sum())
         gap_break = np.concatenate([[False], np.diff(t) > max_gap_s])
         values = cols.to_numpy()

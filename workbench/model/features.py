@@ -1,9 +1,8 @@
 """Model inputs as column specs: a name, or ``NAME=EXPRESSION`` of other signals.
 
-Training evaluates the specs on tables with pandas (:mod:`workbench.model.data`); a
-controller evaluates the same specs on one sample with :class:`InputMap`, a small safe
-evaluator (arithmetic, numbers, signal names and cos/sin/exp/log/sqrt/abs; nothing else),
-and takes the derivative of every input with respect to the manipulated flow — what the
+Training evaluates the specs on tables (:mod:`workbench.model.data`); a controller
+evaluates the same specs on one sample with :class:`InputMap` — both in the one safe
+expression language of :mod:`workbench.expressions` — and takes the derivative of every input with respect to the manipulated flow — what the
 MPC's linearisation needs when an input such as ``irradiance_w_m2/flow_cmd_l_s`` depends
 on the flow.
 
@@ -15,57 +14,20 @@ Examples
 
 from __future__ import annotations
 
-import ast
-import math
-import operator
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
 from workbench.errors import ConfigError
+from workbench.expressions import parse
 from workbench.model.data import parse_column_spec
 
 __all__ = ["expression_names", "InputMap"]
 
-_BINARY: dict[type, Callable[[float, float], float]] = {
-    ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
-    ast.Pow: operator.pow,
-}
-_FUNCTIONS: dict[str, Callable[[float], float]] = {
-    "cos": math.cos, "sin": math.sin, "exp": math.exp, "log": math.log, "sqrt": math.sqrt, "abs": abs,
-}
-
-
-def _compile(expr: str) -> Callable[[Mapping[str, float]], float]:
-    tree = ast.parse(expr, mode="eval").body
-
-    def build(node: ast.AST) -> Callable[[Mapping[str, float]], float]:
-        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)):
-            value = float(node.value)
-            return lambda env: value
-        if isinstance(node, ast.Name):
-            name = node.id
-            return lambda env: env[name]
-        if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
-            op, left, right = _BINARY[type(node.op)], build(node.left), build(node.right)
-            return lambda env: op(left(env), right(env))
-        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
-            inner = build(node.operand)
-            sign = -1.0 if isinstance(node.op, ast.USub) else 1.0
-            return lambda env: sign * inner(env)
-        if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id in _FUNCTIONS
-                and len(node.args) == 1 and not node.keywords):
-            fn, arg = _FUNCTIONS[node.func.id], build(node.args[0])
-            return lambda env: fn(arg(env))
-        raise ConfigError(f"expression {expr!r}: {ast.dump(node)[:60]} is not allowed (arithmetic, names, "
-                         f"numbers and {sorted(_FUNCTIONS)} only)")
-
-    return build(tree)
-
 
 def expression_names(expr: str) -> set[str]:
-    """The names an expression reads (every name in it, functions included)."""
-    return {n.id for n in ast.walk(ast.parse(expr, mode="eval")) if isinstance(n, ast.Name)} - set(_FUNCTIONS)
+    """The signal names an expression reads (after checking it against the language)."""
+    return set(parse(expr).names)
 
 
 class InputMap:
@@ -91,7 +53,8 @@ class InputMap:
             if missing:
                 raise ConfigError(f"model input {spec!r} needs {sorted(missing)}, not signals the controller has "
                                  f"({sorted(known)})")
-            self._fns.append((lambda env, n=name: env[n]) if expr is None else _compile(expr))
+            self._fns.append((lambda env, n=name: env[n]) if expr is None
+                             else (lambda env, e=parse(expr): e.evaluate(env, scalar=True)))
             uses.append(names)
         #: measured signals the inputs need (the flow excluded)
         self.needed = sorted(set().union(*uses) - {flow})

@@ -36,7 +36,8 @@ def test_run_then_log(capsys, tmp_path):
     assert code == 0
     report = json.loads(out)
     assert report["metrics"]["n_samples"] == 80
-    assert sorted(p.name for p in out_dir.iterdir()) == ["config.json", "figure.png", "log.mcap", "metrics.json", "signals.parquet"]
+    assert sorted(p.name for p in out_dir.iterdir()) == [".workbench-output.json", "config.json", "figure.png",
+                                                        "log.mcap", "metrics.json", "signals.parquet"]
     assert json.loads((out_dir / "metrics.json").read_text())["n_samples"] == 80
     signals = pd.read_parquet(out_dir / "signals.parquet")
     assert "loop_disconnection" in set(signals["faults"])
@@ -157,7 +158,8 @@ def test_adapt_replays_and_writes_outputs(capsys, tmp_path):
     assert report["config"]["settle_samples"] == 20  # the unscored warm-up
     for mode in ("adapted", "frozen"):
         assert report[mode]["one_step_rmse"] > 0 and report[mode]["n_horizon_samples"] == 199 - 20 - 5 + 1
-    assert sorted(p.name for p in out.iterdir()) == ["figure.png", "log.mcap", "metrics.json", "replay.parquet"]
+    assert sorted(p.name for p in out.iterdir()) == [".workbench-output.json", "figure.png", "log.mcap", "metrics.json",
+                                                   "replay.parquet"]
     code, _, err = run_cli(capsys, "adapt", "--checkpoint", str(root / "checkpoints" / "acurex-paper.pt"), "--data",
                            str(short), "--horizon", "0")
     assert code == 2 and "horizon" in err
@@ -240,16 +242,19 @@ def test_faultset_classifier_commands(capsys, tmp_path):
     assert code == 0 and png.exists() and 0 <= report["accuracy"] <= 1 and "macro_f1" in report
     lo, hi = report["macro_f1_ci95"]
     assert 0 <= lo <= hi <= 1
-    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png))
+    code, _, err = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png))
+    assert code == 2 and "exists; pass --overwrite" in err  # a file is not replaced unasked
+    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png),
+                           "--overwrite")
     assert code == 0 and "macro_f1_ci95 (cases resampled)" in out
     code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png),
-                           "--baseline", str(rec), "--json")
+                           "--baseline", str(rec), "--json", "--overwrite")
     base = json.loads(out)["baseline"]
     lo, hi = base["macro_f1_difference_ci95"]
     assert code == 0 and base["macro_f1_difference"] == pytest.approx(report["macro_f1"] - base["macro_f1"])
     assert lo <= hi
     code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png),
-                           "--baseline", str(clf))
+                           "--baseline", str(clf), "--overwrite")
     assert code == 0 and "difference +0.0000 (95 % interval +0.0000 to +0.0000" in out
     from workbench.diagnosis.classifiers import save_classifier
 
@@ -257,7 +262,7 @@ def test_faultset_classifier_commands(capsys, tmp_path):
     alien.features[0] = "no_such_feature"
     save_classifier(alien, tmp_path / "alien.pt")
     code, _, err = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png),
-                           "--baseline", str(tmp_path / "alien.pt"))
+                           "--baseline", str(tmp_path / "alien.pt"), "--overwrite")
     assert code == 2 and "no_such_feature" in err
     code, _, err = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(tmp_path / "nothing"))
     assert code == 2 and "no fault set" in err

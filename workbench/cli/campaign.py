@@ -13,6 +13,7 @@ from workbench.experiments.campaign import MANIFEST, job_status, run_campaign
 from workbench.experiments.campaign_spec import load_spec
 from workbench.experiments.report import report_markdown, write_report
 from workbench.io.manifest import read_manifest
+from workbench.io.output import check_output_dir
 from workbench.resources import builtin_campaigns
 
 __all__ = ["register"]
@@ -20,7 +21,9 @@ __all__ = ["register"]
 
 def cmd_campaign(args: argparse.Namespace) -> int:
     spec, raw = load_spec(args.spec)
-    out = args.out or Path("runs") / "campaigns" / spec.name
+    out = Path(args.out) if args.out is not None else Path("runs") / "campaigns" / spec.name
+    if not (out / MANIFEST).exists():  # a campaign's own folder resumes; any other must be new or empty
+        check_output_dir(out, "campaign")
     if args.backend == "ray":
         if importlib.util.find_spec("ray") is None:
             raise ConfigError("--backend ray needs Ray: pip install 'workbench[ray]'")

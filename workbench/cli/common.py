@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from workbench.progress import ProgressCallback
 
-__all__ = ["output_options", "print_json", "print_table", "progress_bar"]
+__all__ = ["output_options", "overwrite_option", "print_json", "print_table", "progress_bar"]
 
 
 def output_options(p: argparse.ArgumentParser, progress: bool = True) -> None:
@@ -21,6 +21,13 @@ def output_options(p: argparse.ArgumentParser, progress: bool = True) -> None:
     if progress:
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def overwrite_option(p: argparse.ArgumentParser) -> None:
+    """``--overwrite`` on every command that writes: replace a previous output (never
+    anything else)."""
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing output file, or a previous output of another workbench command")
 
 
 def _strict(value: Any) -> Any:

@@ -7,18 +7,20 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.cli.common import output_options, print_json, print_table, progress_bar
+from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar
 from workbench.datasets.faultset import load_faultset, make_faultset
 from workbench.diagnosis.classifier_training import train_classifier
 from workbench.diagnosis.classifiers import ClassifierConfig, load_classifier, save_classifier
 from workbench.diagnosis.metrics import classification_metrics, detection_metrics, macro_f1_interval
 from workbench.errors import ConfigError, DataError
+from workbench.io.output import check_output_dir, check_output_file
 from workbench.io.plots import plot_confusion
 
 __all__ = ["register"]
 
 
 def cmd_make_faultset(args: argparse.Namespace) -> int:
+    check_output_dir(args.out, "make-faultset", args.overwrite)
     with progress_bar(not args.no_progress, "fault cases", "case") as progress:
         manifest = make_faultset(args.n, args.seed, args.out, workers=args.workers, batch_size=args.batch_size,
                                  progress=progress)
@@ -32,6 +34,7 @@ def cmd_make_faultset(args: argparse.Namespace) -> int:
 
 
 def cmd_train_classifier(args: argparse.Namespace) -> int:
+    check_output_file(args.out, args.overwrite)
     config = ClassifierConfig(kind=args.kind, epochs=args.epochs, hidden=args.hidden, lr=args.lr,
                               lr_schedule=args.lr_schedule, seed=args.seed, members=args.members)
     if args.workers < 1:
@@ -61,6 +64,8 @@ def cmd_train_classifier(args: argparse.Namespace) -> int:
 
 
 def cmd_eval_classifier(args: argparse.Namespace) -> int:
+    if args.out:
+        check_output_file(args.out, args.overwrite)
     fs = load_faultset(args.data)
     table, y, classes = fs.table, fs.y, fs.classes
     case_ids = table["case_id"].to_numpy()
@@ -116,6 +121,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="cases simulated at once on the batched plant (default 16; the set does not depend on it)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     output_options(p)
+    overwrite_option(p)
     p.set_defaults(func=cmd_make_faultset)
 
     p = sub.add_parser("train-classifier", help="train a fault-isolation classifier",
@@ -134,6 +140,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=1, help="parallel processes for an ensemble's members (default 1)")
     p.add_argument("--out", type=Path, required=True, help="classifier file (.pt)")
     output_options(p)
+    overwrite_option(p)
     p.set_defaults(func=cmd_train_classifier)
 
     p = sub.add_parser("eval-classifier", help="evaluate a classifier on a fault set",
@@ -147,4 +154,5 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="another classifier file: also report the macro-F1 difference and its 95%% interval "
                    "(paired, the same cases resampled for both)")
     output_options(p, progress=False)
+    overwrite_option(p)
     p.set_defaults(func=cmd_eval_classifier)

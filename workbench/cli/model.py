@@ -7,13 +7,14 @@ import json
 from pathlib import Path
 from typing import Any, Sequence
 
-from workbench.cli.common import output_options, print_json, print_table, progress_bar
+from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar
 from workbench.datasets.identification import make_dataset
 from workbench.errors import ConfigError
 from workbench.estimation.dual_ukf import preset
 from workbench.estimation.replay import replay
 from workbench.io.atomic import atomic_directory
 from workbench.io.mcap_log import write_mcap
+from workbench.io.output import check_output_dir, check_output_file
 from workbench.io.plots import plot_replay
 from workbench.model.checkpoint import Checkpoint, guess_unit, load_checkpoint, save_checkpoint
 from workbench.model.data import files_hash, load_segments, parse_column_spec
@@ -27,6 +28,7 @@ __all__ = ["register"]
 def cmd_make_dataset(args: argparse.Namespace) -> int:
     if args.days < 1:
         raise ConfigError(f"--days must be >= 1, got {args.days}")
+    check_output_dir(args.out, "make-dataset", args.overwrite)
     with progress_bar(not args.no_progress, "days", "day") as progress:
         manifest = make_dataset(args.days, args.seed, args.out, batch_size=args.batch_size, progress=progress)
     report = {"out": str(args.out), "days": args.days, "seed": args.seed, "content_hash": manifest["content_hash"],
@@ -48,6 +50,7 @@ def _data_hash_and_manifests(files: Sequence[Path]) -> tuple[str, dict[str, Any]
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    check_output_file(args.out, args.overwrite)
     names_in = [parse_column_spec(c)[0] for c in args.inputs]
     unknown = [c for c in args.level_input if c not in names_in]
     if unknown:
@@ -115,6 +118,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_adapt(args: argparse.Namespace) -> int:
+    if args.out:
+        check_output_dir(args.out, "adapt", args.overwrite)
     config = preset(args.preset, mu=args.mu, p_ww0=args.pww, p_xx0=args.pxx, r_output=args.r_output, q_x=args.q_x,
                     settle_samples=WARMUP_SAMPLES if args.settle is None else args.settle)
     ckpt = load_checkpoint(args.checkpoint)
@@ -127,7 +132,7 @@ def cmd_adapt(args: argparse.Namespace) -> int:
               "config": {k: getattr(config, k) for k in config.__dataclass_fields__}}
     if args.out:
 
-        with atomic_directory(args.out) as tmp:
+        with atomic_directory(args.out, marker="adapt") as tmp:
             record = result.record
             write_mcap(tmp / "log.mcap", record, {
                 "/replay/measured": ["segment", "k", "y"],
@@ -162,6 +167,7 @@ def _register_training(sub: argparse._SubParsersAction) -> None:
                    help="days simulated at once on the batched plant (default 8; the days do not depend on it)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     output_options(p)
+    overwrite_option(p)
     p.set_defaults(func=cmd_make_dataset)
 
     p = sub.add_parser(
@@ -200,6 +206,7 @@ def _register_training(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed")
     p.add_argument("--out", type=Path, required=True, help="checkpoint file (.pt)")
     output_options(p)
+    overwrite_option(p)
     p.set_defaults(func=cmd_train)
 
 
@@ -239,6 +246,7 @@ def _register_use(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--date", default="2000-01-01", help="date of the log for MCAP timestamps (default 2000-01-01)")
     p.add_argument("--out", type=Path, help="write log.mcap, replay.parquet, figure.png, metrics.json here")
     output_options(p)
+    overwrite_option(p)
     p.set_defaults(func=cmd_adapt)
 
 

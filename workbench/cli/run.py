@@ -11,12 +11,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from workbench.cli.common import output_options, print_json, print_table, progress_bar
+from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar
 from workbench.control.registry import CONTROLLER_NAMES
 from workbench.experiments.closed_loop import build_controller, run_experiment
 from workbench.experiments.rundir import write_run
 from workbench.io.atomic import atomic_path
 from workbench.io.mcap_log import read_mcap
+from workbench.io.output import check_output_dir, check_output_file, write_marker
 from workbench.io.tables import write_table
 from workbench.loop import Controller
 from workbench.signals import clock_s
@@ -68,10 +69,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         scenario = replace(scenario, **changes)
     ctrl = _controller(args, args.controller or scenario.controller, scenario)
     controller = str(ctrl.name)
+    suffix = "-diag" if args.diagnosis == "on" else ""
+    out = Path(args.out) if args.out is not None else Path("runs") / f"{scenario.name}-{controller.replace('+', '-')}{suffix}"
+    check_output_dir(out, "run", args.overwrite)
     with progress_bar(not args.no_progress, f"{scenario.name} [{controller}]", "sample") as progress:
         result = run_experiment(scenario, ctrl, seed=args.seed, diagnosis=args.diagnosis == "on", progress=progress)
-    suffix = "-diag" if args.diagnosis == "on" else ""
-    out = Path(args.out) if args.out else Path("runs") / f"{scenario.name}-{controller.replace('+', '-')}{suffix}"
     write_run(result, out)
     report = {"scenario": scenario.name, "controller": controller, "diagnosis": args.diagnosis, "seed": args.seed,
               "out": str(out), "metrics": result.metrics}
@@ -105,7 +107,8 @@ COMPARE_KEYS = ["iae_c_h", "iae_at_flow_limit_c_h", "rmse_c", "settled_mae_c", "
 
 def cmd_compare(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
-    out = Path(args.out) if args.out else Path("runs") / f"compare-{scenario.name}"
+    out = Path(args.out) if args.out is not None else Path("runs") / f"compare-{scenario.name}"
+    check_output_dir(out, "compare", args.overwrite)
     rows = []
     for name in args.controllers:
         ctrl = _controller(args, name, scenario)
@@ -122,6 +125,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         lines.append(f"| {row['controller']} | " + " | ".join(cells) + " |")
     table = "\n".join(lines) + "\n"
     report = {"scenario": scenario.name, "seed": args.seed, "out": str(out), "controllers": rows}
+    write_marker(out, "compare")
     with atomic_path(out / "comparison.md") as tmp:
         tmp.write_text(table)
     with atomic_path(out / "comparison.json") as tmp:
@@ -134,6 +138,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_log(args: argparse.Namespace) -> int:
+    if args.csv:
+        check_output_file(args.csv, args.overwrite, option="--csv")
     frame, metadata, topics = read_mcap(args.file)
     summary = {
         "file": str(args.file),
@@ -198,6 +204,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="fault diagnosis and accommodation around the controller (default off)")
     _nmpc_options(p)
     output_options(p)
+    overwrite_option(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser(
@@ -212,6 +219,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", help="output directory (default runs/compare-SCENARIO)")
     _nmpc_options(p)
     output_options(p)
+    overwrite_option(p)
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("log", help="summarise an MCAP log, convert it to a table",
@@ -219,4 +227,5 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("file", type=Path, help="the .mcap file")
     p.add_argument("--csv", type=Path, help="write the signals as a table (CSV, or parquet by extension)")
     output_options(p, progress=False)
+    overwrite_option(p)
     p.set_defaults(func=cmd_log)

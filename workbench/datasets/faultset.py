@@ -198,7 +198,7 @@ def make_faultset(n: int, seed: int, out_dir: str | Path, workers: int = 1, batc
                 frames += out
                 report(progress, len(frames), n)
     table = pd.concat(frames, ignore_index=True)
-    with atomic_directory(out_dir) as tmp:
+    with atomic_directory(out_dir, marker="make-faultset") as tmp:
         table.to_parquet(tmp / "faultset.parquet", index=False)
         manifest = write_manifest(tmp, "workbench-faultset", {
             "seed": seed, "n": n, "classes": list(CLASSES), "columns": list(RAW_COLUMNS), "features": list(FEATURES),

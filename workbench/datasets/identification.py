@@ -116,7 +116,7 @@ def make_dataset(days: int, seed: int, out_dir: str | Path, batch_size: int = 8,
         scenario = identification_day(rng, i)
         plan.append((scenario, int(rng.integers(0, 2**31 - 1))))
     entries = []
-    with atomic_directory(out_dir) as tmp:
+    with atomic_directory(out_dir, marker="make-dataset") as tmp:
         for first in range(0, days, batch_size):
             chunk = plan[first:first + batch_size]
             results = run_batch([sc for sc, _ in chunk], [ExcitationController(s, sc.sample_time_s) for sc, s in chunk],

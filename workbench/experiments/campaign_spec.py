@@ -22,6 +22,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Sequence
@@ -187,6 +188,10 @@ class CampaignSpec:
     keep_signals: bool = True
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.name, str) and re.fullmatch(r"[A-Za-z0-9._-]{1,100}", self.name)
+                and self.name not in (".", "..")):
+            raise ConfigError(f"campaign name must be 1 to 100 of the characters A-Z a-z 0-9 . _ - "
+                              f"(it names the output folder), got {self.name!r}")
         if not self.controllers:
             raise ConfigError("campaign needs at least one [[controllers]] entry")
         labels = [c.label for c in self.controllers]

@@ -30,7 +30,7 @@ def write_run(result: RunResult, out_dir: str | Path) -> Path:
     """Write the run's files into ``out_dir`` (replacing a previous run there)."""
     out_dir = Path(out_dir)
     s = result.scenario
-    with atomic_directory(out_dir) as tmp:
+    with atomic_directory(out_dir, marker="run") as tmp:
         write_mcap(
             tmp / "log.mcap", result.signals, topics_for(list(result.signals.columns)), s.date,
             metadata={"run": {"config": result.config}, "metrics": result.metrics},

@@ -27,6 +27,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
+from workbench.io.output import write_marker
+
 __all__ = ["atomic_path", "atomic_directory"]
 
 
@@ -58,10 +60,12 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
 
 
 @contextmanager
-def atomic_directory(path: str | Path) -> Iterator[Path]:
+def atomic_directory(path: str | Path, marker: str | None = None) -> Iterator[Path]:
     """Yield a temporary directory beside ``path``; on success it replaces ``path`` whole.
 
     A previous ``path`` is kept until the new one is in place, and restored on failure.
+    ``marker`` names the command whose output the folder is
+    (:func:`workbench.io.output.write_marker`).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -69,6 +73,8 @@ def atomic_directory(path: str | Path) -> Iterator[Path]:
     backup = path.with_name(f".{path.name}.old.tmp")
     try:
         yield tmp
+        if marker is not None:
+            write_marker(tmp, marker)
         os.chmod(tmp, 0o777 & ~_umask())
         if path.exists():
             if backup.exists():

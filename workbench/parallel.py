@@ -1,4 +1,4 @@
-"""Worker processes for parallel runs: one torch thread each.
+"""Worker processes for parallel runs: one torch thread each, and none outliving its driver.
 
 Examples
 --------
@@ -11,9 +11,17 @@ Examples
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import signal
+import sys
+
 import torch
 
-__all__ = ["one_torch_thread"]
+__all__ = ["one_torch_thread", "die_with_parent", "worker_init"]
+
+#: prctl(2) option: the signal a process gets when its parent dies (Linux).
+_PR_SET_PDEATHSIG = 1
 
 
 def one_torch_thread() -> None:
@@ -23,3 +31,19 @@ def one_torch_thread() -> None:
     several times slower than one.
     """
     torch.set_num_threads(1)
+
+
+def die_with_parent() -> bool:
+    """Ask the kernel to kill this process when its parent dies (Linux ``PR_SET_PDEATHSIG``),
+    so that a killed campaign driver leaves no orphaned workers; returns whether it could."""
+    if not sys.platform.startswith("linux"):
+        return False
+    libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+    return libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+
+
+def worker_init() -> None:
+    """Initializer of every pool worker: one torch thread, and death with the driver."""
+    one_torch_thread()
+    die_with_parent()
+

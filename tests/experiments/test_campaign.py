@@ -278,3 +278,26 @@ def test_the_readme_example_and_the_shipped_specs_expand():
     for name in ("mc-robustness", "diagnosis-tuning", "actuator-accommodation", "parameter-faults"):
         spec, _ = S.load_spec(name)
         assert len(S.expand(spec)) > 0
+
+
+def test_job_count_is_known_before_expansion_and_bounded(tmp_path):
+    spec = S.spec_from_dict(_spec(tmp_path, seed=3))
+    assert S.count_jobs(spec) == len(S.expand(spec))
+    swept = S.spec_from_dict({"name": "big", "scenarios": {"names": ["paper-5.1"]}, "seeds": [0, 1, 2],
+                              "controllers": [{"name": "pi-ff", "sweep": {"kp": [0.3, 0.5], "ti_s": [200.0, 250.0]}},
+                                              {"name": "pi-ff", "label": "plain"}]})
+    assert S.count_jobs(swept) == len(S.expand(swept)) == 3 * (4 + 1)
+    with pytest.raises(ValueError, match="100,000,000 jobs, more than the limit of 100,000"):
+        S.spec_from_dict({"name": "huge", "scenarios": {"random_days": 100_000_000}, "controllers": [{"name": "pi-ff"}]})
+
+
+def test_a_second_campaign_in_the_same_folder_is_refused(tmp_path):
+    import fcntl
+
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / C.LOCK, "w") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)  # as a running campaign holds it
+        with pytest.raises(ValueError, match="another campaign is running"):
+            C.run_campaign(S.spec_from_dict(_spec(tmp_path, seed=6)), out, workers=1)
+    assert not (out / C.MANIFEST).exists()

@@ -42,7 +42,7 @@ from workbench.diagnosis.residuals import ResidualGenerator, replay_residuals
 from workbench.errors import ConfigError, DataError
 from workbench.io.atomic import atomic_directory
 from workbench.io.manifest import file_sha256, read_manifest, write_manifest
-from workbench.parallel import one_torch_thread
+from workbench.parallel import worker_init
 from workbench.physics.field import NOMINAL_FIELD
 from workbench.progress import ProgressCallback, report
 from workbench.resources import DEFAULT_RESIDUAL_MODEL, shipped_checkpoint
@@ -193,7 +193,7 @@ def make_faultset(n: int, seed: int, out_dir: str | Path, workers: int = 1, batc
             frames += run_cases(b)
             report(progress, len(frames), n)
     else:
-        with ProcessPoolExecutor(max_workers=min(workers, os.cpu_count() or 1), initializer=one_torch_thread) as pool:
+        with ProcessPoolExecutor(max_workers=min(workers, os.cpu_count() or 1), initializer=worker_init) as pool:
             for out in pool.map(run_cases, batches):
                 frames += out
                 report(progress, len(frames), n)

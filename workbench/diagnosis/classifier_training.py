@@ -27,7 +27,7 @@ from torch import Tensor, nn
 from workbench.diagnosis.classifiers import Classifier, ClassifierConfig, Ensemble, build_model, case_rows
 from workbench.diagnosis.classifiers import pad_sequences
 from workbench.errors import ConfigError, DataError
-from workbench.parallel import one_torch_thread
+from workbench.parallel import worker_init
 from workbench.progress import ProgressCallback, report
 
 __all__ = ["train_classifier"]
@@ -67,7 +67,7 @@ def train_classifier(x: np.ndarray, y: np.ndarray, features: Sequence[str], clas
     t0 = time.perf_counter()
     results = []
     if workers > 1 and config.members > 1:
-        with ProcessPoolExecutor(max_workers=min(workers, config.members), initializer=one_torch_thread) as pool:
+        with ProcessPoolExecutor(max_workers=min(workers, config.members), initializer=worker_init) as pool:
             for result in pool.map(_train_member, *zip(*jobs)):
                 results.append(result)
                 report(progress, len(results), config.members)

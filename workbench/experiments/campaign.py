@@ -24,6 +24,7 @@ Examples
 
 from __future__ import annotations
 
+import fcntl
 import io
 import json
 import logging
@@ -31,9 +32,10 @@ import math
 import os
 import time
 import traceback
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 import pandas as pd
@@ -46,19 +48,21 @@ from workbench.experiments.closed_loop import build_controller as build_experime
 from workbench.io.atomic import atomic_directory
 from workbench.io.manifest import read_manifest, write_manifest
 from workbench.loop import Controller
-from workbench.parallel import one_torch_thread
+from workbench.parallel import one_torch_thread, worker_init
 from workbench.progress import ProgressCallback, report
 from workbench.sim.runner import run_batch
 from workbench.sim.scenarios import Scenario
 from workbench.validation import split_settings
 
-__all__ = ["BACKENDS", "JOB_RESULT", "JOB_SIGNALS", "MANIFEST", "build_controller", "is_batchable", "JobOutcome",
+__all__ = ["BACKENDS", "JOB_RESULT", "JOB_SIGNALS", "MANIFEST", "LOCK", "build_controller", "is_batchable", "JobOutcome",
            "run_jobs", "chunks", "job_status", "run_campaign", "load_results"]
 
 BACKENDS = ("local", "ray")
 JOB_RESULT = "result.json"
 JOB_SIGNALS = "signals.parquet"
 MANIFEST = "campaign.json"
+#: Lock file of a running campaign, in its folder.
+LOCK = ".campaign.lock"
 
 
 # Running one job ----------------------------------------------------------------------------
@@ -168,7 +172,7 @@ def _local_backend(tasks: list[list[dict]], keep: bool, workers: int) -> Iterabl
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    with ProcessPoolExecutor(max_workers=workers, initializer=one_torch_thread) as pool:
+    with ProcessPoolExecutor(max_workers=workers, initializer=worker_init) as pool:
         futures = [pool.submit(run_jobs, t, keep) for t in tasks]
         for fut in as_completed(futures):
             yield fut.result()
@@ -265,33 +269,54 @@ def run_campaign(
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
     out_dir = Path(out_dir)
     jobs = expand(spec)
+    with _campaign_lock(out_dir):
+        _claim(out_dir, spec, jobs, raw_spec)
+        todo = [j for j in jobs if job_status(out_dir, j["job_id"]) != "ok"]
+        tasks = chunks(todo, spec.batch_size, workers)
+        counts = {"jobs": len(jobs), "skipped": len(jobs) - len(todo), "ran": 0, "ok": 0, "failed": 0}
+        started = time.perf_counter()
+        stream = (_local_backend(tasks, spec.keep_signals, workers) if backend == "local"
+                  else _ray_backend(tasks, spec.keep_signals, workers, address))
+        for outcomes in stream:
+            for o in outcomes:
+                _store(out_dir, o)
+                counts["ran"] += 1
+                counts[o.result["status"]] += 1
+                if on_outcome is not None:
+                    on_outcome(o)
+                report(progress, counts["ran"], len(todo))
+        counts["wall_s"] = time.perf_counter() - started
+    return counts
+
+
+@contextmanager
+def _campaign_lock(out_dir: Path) -> Iterator[None]:
+    """Hold the campaign folder's lock file: a second campaign in the same folder is refused."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with open(out_dir / LOCK, "w") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError as exc:
+            raise ConfigError(f"another campaign is running in {out_dir} (its lock {out_dir / LOCK} is held); "
+                              "wait for it or choose another --out") from exc
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _claim(out_dir: Path, spec: CampaignSpec, jobs: Sequence[dict[str, Any]], raw_spec: dict[str, Any] | None) -> None:
+    """Write the campaign's manifest, or check that the folder holds this same campaign."""
     job_ids = [j["job_id"] for j in jobs]
     if (out_dir / MANIFEST).exists():
         old = read_manifest(out_dir, MANIFEST)
         if old.get("job_ids") != job_ids:
             raise ConfigError(f"{out_dir} holds another campaign ({old.get('name')!r}, {len(old.get('job_ids', []))} "
                               "jobs, different configurations); choose another --out")
-    else:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_manifest(out_dir, "workbench-campaign", {
-            "name": spec.name, "description": spec.description, "spec": raw_spec if raw_spec is not None else {},
-            "job_ids": job_ids, "keep_signals": spec.keep_signals}, name=MANIFEST)
-    todo = [j for j in jobs if job_status(out_dir, j["job_id"]) != "ok"]
-    tasks = chunks(todo, spec.batch_size, workers)
-    counts = {"jobs": len(jobs), "skipped": len(jobs) - len(todo), "ran": 0, "ok": 0, "failed": 0}
-    started = time.perf_counter()
-    stream = (_local_backend(tasks, spec.keep_signals, workers) if backend == "local"
-              else _ray_backend(tasks, spec.keep_signals, workers, address))
-    for outcomes in stream:
-        for o in outcomes:
-            _store(out_dir, o)
-            counts["ran"] += 1
-            counts[o.result["status"]] += 1
-            if on_outcome is not None:
-                on_outcome(o)
-            report(progress, counts["ran"], len(todo))
-    counts["wall_s"] = time.perf_counter() - started
-    return counts
+        return
+    write_manifest(out_dir, "workbench-campaign", {
+        "name": spec.name, "description": spec.description, "spec": raw_spec if raw_spec is not None else {},
+        "job_ids": job_ids, "keep_signals": spec.keep_signals}, name=MANIFEST)
 
 
 def load_results(out_dir: str | Path) -> pd.DataFrame:

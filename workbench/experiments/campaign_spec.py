@@ -44,7 +44,11 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
-__all__ = ["RandomDays", "ControllerVariant", "CampaignSpec", "spec_from_dict", "load_spec", "expand"]
+__all__ = ["MAX_JOBS", "RandomDays", "ControllerVariant", "CampaignSpec", "count_jobs", "spec_from_dict", "load_spec",
+           "expand"]
+
+#: The most jobs a campaign may expand to.
+MAX_JOBS = 100_000
 
 
 # Spec ---------------------------------------------------------------------------------------
@@ -222,6 +226,25 @@ class CampaignSpec:
                         raise ConfigError(f"controllers[{c.label!r}].sweep.{key}: distributions need sampling = 'random'")
         if not (isinstance(self.batch_size, int) and self.batch_size >= 1):
             raise ConfigError(f"batch_size must be an integer >= 1, got {self.batch_size!r}")
+        jobs = count_jobs(self)
+        if jobs > MAX_JOBS:
+            raise ConfigError(f"the campaign expands to {jobs:,} jobs, more than the limit of {MAX_JOBS:,}; "
+                              "draw fewer days, faults, seeds or settings")
+
+    def variant_settings_count(self, variant: "ControllerVariant") -> int:
+        """Option sets of a variant: its grid's size, or one draw per case when sampling at random."""
+        if self.sampling == "random" or not variant.sweep:
+            return 1
+        return math.prod(len(v) for v in variant.sweep.values())
+
+
+def count_jobs(spec: CampaignSpec) -> int:
+    """The number of jobs :func:`expand` would make, computed without making them."""
+    n_scenarios = len(spec.scenarios) + (spec.random_days.n if spec.random_days is not None else 0)
+    n_seeds = len(spec.seeds) if spec.seeds is not None else spec.replicates
+    per_case = sum(spec.variant_settings_count(v) for v in spec.controllers)
+    total = n_scenarios * len(spec.faults) * n_seeds * per_case
+    return min(total, spec.n_jobs) if spec.sampling == "random" and spec.n_jobs is not None else total
 
 
 def _resolve(name: str, base_dir: Path | None) -> str:

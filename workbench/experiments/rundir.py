@@ -11,7 +11,7 @@ Examples
 >>> result = run_experiment(replace(get_scenario("paper-5.1"), end="12:05"), "pi-ff")
 >>> out = write_run(result, pathlib.Path(tempfile.mkdtemp()) / "run")
 >>> sorted(p.name for p in out.iterdir())
-['config.json', 'figure.png', 'log.mcap', 'metrics.json', 'signals.parquet']
+['.workbench-output.json', 'config.json', 'figure.png', 'log.mcap', 'metrics.json', 'signals.parquet']
 """
 
 from __future__ import annotations

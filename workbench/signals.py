@@ -27,7 +27,8 @@ import numpy as np
 
 from workbench.errors import ConfigError, DataError
 
-__all__ = ["Signal", "SIGNAL_TABLE", "SIGNALS", "clock_s", "DisturbanceProfile", "HeldReadings"]
+__all__ = ["Signal", "SIGNAL_TABLE", "SIGNALS", "UNIT_RANGES", "plausible_range", "check_plausible", "clock_s",
+           "DisturbanceProfile", "HeldReadings"]
 
 
 @dataclass(frozen=True)
@@ -58,11 +59,49 @@ class Signal:
 SIGNAL_TABLE: dict[str, Signal] = {s.name: s for s in (
     Signal("t_out_c", "°C", "field outlet oil temperature", -50.0, 450.0),
     Signal("t_in_c", "°C", "field inlet oil temperature", -50.0, 450.0),
-    Signal("irradiance_w_m2", "W/m²", "effective direct irradiance on the aperture", 0.0, 1400.0),
+    Signal("irradiance_w_m2", "W/m²", "effective direct irradiance on the aperture", -50.0, 1400.0),
     Signal("t_amb_c", "°C", "ambient temperature", -40.0, 60.0),
-    Signal("flow_l_s", "l/s", "total field oil flow", 0.0, 20.0),
+    Signal("flow_l_s", "l/s", "total field oil flow", -1.0, 20.0),
 )}
 SIGNALS = tuple(SIGNAL_TABLE)
+
+#: Plausible range of a logged column by the unit its name ends in (``t_out_c`` → °C). The
+#: lows leave room for a sensor's offset at night or at zero flow.
+UNIT_RANGES: dict[str, tuple[float, float, str]] = {
+    "_c": (-50.0, 450.0, "°C"),
+    "_w_m2": (-50.0, 1400.0, "W/m²"),
+    "_l_s": (-1.0, 20.0, "l/s"),
+    "_kg_s": (-1.0, 20.0, "kg/s"),
+}
+
+
+def plausible_range(name: str) -> tuple[float, float, str] | None:
+    """The plausible (low, high, unit) of a column by its name's unit suffix, or None.
+
+    Examples
+    --------
+    >>> plausible_range("t_out_c"), plausible_range("focus")
+    ((-50.0, 450.0, '°C'), None)
+    """
+    for suffix, bounds in UNIT_RANGES.items():
+        if name.endswith(suffix):
+            return bounds
+    return None
+
+
+def check_plausible(name: str, values: np.ndarray, where: str) -> None:
+    """Raise DataError naming ``where``, the column, the row and the value of the first
+    finite value of ``values`` outside the plausible range of ``name``'s unit."""
+    bounds = plausible_range(name)
+    if bounds is None:
+        return
+    low, high, unit = bounds
+    values = np.asarray(values, dtype=float)
+    bad = np.isfinite(values) & ((values < low) | (values > high))
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise DataError(f"{where}: column {name!r} row {i} holds {values[i]!r} {unit}, outside the plausible "
+                        f"{low:g} to {high:g} {unit} (pass --allow-out-of-range if it is real)")
 
 
 def clock_s(hhmm: str) -> float:

@@ -13,7 +13,7 @@ from tqdm import tqdm
 
 from workbench.progress import ProgressCallback
 
-__all__ = ["output_options", "overwrite_option", "print_json", "print_table", "progress_bar"]
+__all__ = ["output_options", "overwrite_option", "seed", "print_json", "print_table", "progress_bar"]
 
 
 def output_options(p: argparse.ArgumentParser, progress: bool = True) -> None:
@@ -21,6 +21,17 @@ def output_options(p: argparse.ArgumentParser, progress: bool = True) -> None:
     if progress:
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def seed(text: str) -> int:
+    """An argparse type: a seed, an integer from 0 to 2**63 − 1."""
+    try:
+        value = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"must be a whole number from 0 to 2**63 - 1, got {text!r}") from exc
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be a whole number from 0 to 2**63 - 1, got {text!r}")
+    return value
 
 
 def overwrite_option(p: argparse.ArgumentParser) -> None:

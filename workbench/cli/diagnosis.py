@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar
+from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar, seed
 from workbench.datasets.faultset import load_faultset, make_faultset
 from workbench.diagnosis.classifier_training import train_classifier
 from workbench.diagnosis.classifiers import ClassifierConfig, load_classifier, save_classifier
@@ -115,7 +115,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Simulate N short cases (random day, clouds, fault kind, onset, magnitude, "
                        "duration; fault-free cases included) in parallel; write faultset.parquet and a manifest.")
     p.add_argument("--n", type=int, required=True, help="number of cases")
-    p.add_argument("--seed", type=int, default=0, help="seed")
+    p.add_argument("--seed", type=seed, default=0, help="seed")
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes")
     p.add_argument("--batch-size", type=int, default=16,
                    help="cases simulated at once on the batched plant (default 16; the set does not depend on it)")
@@ -134,7 +134,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lr", type=float, default=3e-3, help="Adam learning rate (default 3e-3)")
     p.add_argument("--lr-schedule", choices=["constant", "cosine"], default="constant",
                    help="constant learning rate (default) or cosine annealing to 0 over the epochs")
-    p.add_argument("--seed", type=int, default=0, help="seed (of the first member: member i has SEED + i)")
+    p.add_argument("--seed", type=seed, default=0, help="seed (of the first member: member i has SEED + i)")
     p.add_argument("--members", type=int, default=1,
                    help="train an ensemble of this many models, their log-probabilities averaged (default 1)")
     p.add_argument("--workers", type=int, default=1, help="parallel processes for an ensemble's members (default 1)")

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar
+from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar, seed
 from workbench.datasets.identification import make_dataset
 from workbench.errors import ConfigError
 from workbench.estimation.dual_ukf import preset
@@ -17,12 +18,31 @@ from workbench.io.mcap_log import write_mcap
 from workbench.io.output import check_output_dir, check_output_file
 from workbench.io.plots import plot_replay
 from workbench.model.checkpoint import Checkpoint, guess_unit, load_checkpoint, save_checkpoint
-from workbench.model.data import files_hash, load_segments, parse_column_spec
+from workbench.model.data import NONFINITE_POLICIES, SegmentSummary, files_hash, load_segments, parse_column_spec
 from workbench.model.evaluate import WARMUP_SAMPLES, evaluate
 from workbench.model.nssnn import NSSNNConfig
 from workbench.model.train import TrainConfig, train
 
 __all__ = ["register"]
+
+
+def _data_policy(args: argparse.Namespace) -> dict:
+    return {"allow_out_of_range": args.allow_out_of_range, "on_nonfinite": args.on_nonfinite}
+
+
+def _warn_dropped(summary: SegmentSummary) -> None:
+    """Rows left out for missing or non-finite values are said, never dropped in silence."""
+    if summary.rows_nonfinite:
+        print(f"workbench: warning: left out {summary.rows_nonfinite} row(s) with a missing or non-finite input or "
+              f"output (first: {', '.join(summary.first_nonfinite)}); --on-nonfinite error makes this fatal",
+              file=sys.stderr)
+
+
+def _data_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--allow-out-of-range", action="store_true",
+                   help="accept values outside the plausible range of their unit (°C, W/m², l/s, kg/s)")
+    p.add_argument("--on-nonfinite", choices=list(NONFINITE_POLICIES), default="drop",
+                   help="rows with a missing or non-finite input or output: leave them out (reported) or stop")
 
 
 def cmd_make_dataset(args: argparse.Namespace) -> int:
@@ -62,10 +82,13 @@ def cmd_train(args: argparse.Namespace) -> int:
                          level_shifts_c=tuple(args.level_shift), level_inputs=tuple(names_in.index(c) for c in args.level_input),
                          linear_warmup=args.linear_warmup, nonlinear_lr=args.nonlinear_lr)
     outputs = [args.output]
-    segments, summary = load_segments(args.data, args.inputs, outputs, args.time_col, args.ts, args.where)
+    segments, summary = load_segments(args.data, args.inputs, outputs, args.time_col, args.ts, args.where,
+                                      **_data_policy(args))
+    _warn_dropped(summary)
     val = None
     if args.val_data:
-        val, _ = load_segments(args.val_data, args.inputs, outputs, args.time_col, args.ts, args.where)
+        val, _ = load_segments(args.val_data, args.inputs, outputs, args.time_col, args.ts, args.where,
+                               **_data_policy(args))
     model_config = NSSNNConfig(n_inputs=len(args.inputs), n_states=args.states, n_outputs=1,
                                n_hidden=args.hidden, input_in_tanh=args.input_in_tanh,
                                volume_input=None if args.volume_step is None else names_in.index(args.volume_step))
@@ -86,7 +109,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     save_checkpoint(ckpt, args.out)
     report = {
         "out": str(args.out), "model": result.model.config.to_dict(), "n_weights": model_config.n_weights,
-        "segments": summary.segments_kept, "samples": summary.samples_kept,
+        "segments": summary.segments_kept, "samples": summary.samples_kept, "rows_nonfinite": summary.rows_nonfinite,
         "train_free_run_rmse": train_metrics["free_run_rmse"],
         "val_free_run_rmse": val_metrics["free_run_rmse"] if val_metrics else None,
         "best_iteration": result.best_iteration, "wall_time_s": result.wall_time_s,
@@ -102,12 +125,15 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     ckpt = load_checkpoint(args.checkpoint)
     time_col = args.time_col or ckpt.info.get("time_col", "time_s")
-    segments, summary = load_segments(args.data, ckpt.inputs, ckpt.outputs, time_col, ckpt.sample_time_s, args.where)
+    segments, summary = load_segments(args.data, ckpt.inputs, ckpt.outputs, time_col, ckpt.sample_time_s, args.where,
+                                      **_data_policy(args))
+    _warn_dropped(summary)
     metrics = evaluate(ckpt.model, segments)
     unit = ckpt.units.get(ckpt.outputs[0], "")
     report = {"checkpoint": str(args.checkpoint), "output": ckpt.outputs[0], "unit": unit,
               "free_run_rmse": metrics["free_run_rmse"], "free_run_mae": metrics["free_run_mae"],
-              "n_samples": metrics["n_samples"], "segments": metrics["segments"]}
+              "n_samples": metrics["n_samples"], "segments": metrics["segments"],
+              "rows_nonfinite": summary.rows_nonfinite}
     if args.json:
         print_json(report)
     else:
@@ -124,11 +150,14 @@ def cmd_adapt(args: argparse.Namespace) -> int:
                     settle_samples=WARMUP_SAMPLES if args.settle is None else args.settle)
     ckpt = load_checkpoint(args.checkpoint)
     time_col = args.time_col or ckpt.info.get("time_col", "time_s")
-    segments, _ = load_segments(args.data, ckpt.inputs, ckpt.outputs, time_col, ckpt.sample_time_s, args.where)
+    segments, summary = load_segments(args.data, ckpt.inputs, ckpt.outputs, time_col, ckpt.sample_time_s, args.where,
+                                      **_data_policy(args))
+    _warn_dropped(summary)
     with progress_bar(not args.no_progress, "replay", "sample") as progress:
         result = replay(ckpt.model, segments, config, horizon=args.horizon, progress=progress)
     unit = ckpt.units.get(ckpt.outputs[0], "")
     report = {"checkpoint": str(args.checkpoint), "preset": args.preset, "unit": unit, **result.metrics,
+              "rows_nonfinite": summary.rows_nonfinite,
               "config": {k: getattr(config, k) for k in config.__dataclass_fields__}}
     if args.out:
 
@@ -162,7 +191,7 @@ def _register_training(sub: argparse._SubParsersAction) -> None:
         "flow steps, clouds) and write them as MCAP logs and parquet tables with a manifest.",
     )
     p.add_argument("--days", type=int, required=True, help="number of days")
-    p.add_argument("--seed", type=int, default=0, help="seed (days, clouds, excitation, noise)")
+    p.add_argument("--seed", type=seed, default=0, help="seed (days, clouds, excitation, noise)")
     p.add_argument("--batch-size", type=int, default=8,
                    help="days simulated at once on the batched plant (default 8; the days do not depend on it)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
@@ -203,8 +232,9 @@ def _register_training(sub: argparse._SubParsersAction) -> None:
                    help="first fit the linear part alone (W_D held at 0) for N Adam iterations (default 0: none)")
     p.add_argument("--nonlinear-lr", type=float, metavar="LR",
                    help="Adam learning rate of the full model after --linear-warmup (default: --lr)")
-    p.add_argument("--seed", type=int, default=0, help="seed")
+    p.add_argument("--seed", type=seed, default=0, help="seed")
     p.add_argument("--out", type=Path, required=True, help="checkpoint file (.pt)")
+    _data_options(p)
     output_options(p)
     overwrite_option(p)
     p.set_defaults(func=cmd_train)
@@ -220,6 +250,7 @@ def _register_use(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", type=Path, nargs="+", required=True, help="data files")
     p.add_argument("--where", help="condition selecting operating rows (the same expression language)")
     p.add_argument("--time-col", help="time column (default: the one used in training)")
+    _data_options(p)
     output_options(p, progress=False)
     p.set_defaults(func=cmd_evaluate)
 
@@ -245,6 +276,7 @@ def _register_use(sub: argparse._SubParsersAction) -> None:
                         "settles (default: the unscored warm-up, 20 samples; 0 = adapt from the first sample)")
     p.add_argument("--date", default="2000-01-01", help="date of the log for MCAP timestamps (default 2000-01-01)")
     p.add_argument("--out", type=Path, help="write log.mcap, replay.parquet, figure.png, metrics.json here")
+    _data_options(p)
     output_options(p)
     overwrite_option(p)
     p.set_defaults(func=cmd_adapt)

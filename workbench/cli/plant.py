@@ -8,24 +8,31 @@ import math
 from workbench.cli.common import output_options, print_json, print_table
 from workbench.errors import ConfigError
 from workbench.physics.field import NOMINAL_FIELD
+from workbench.physics.pump import ACUREX_PUMP
+from workbench.signals import SIGNAL_TABLE
 from workbench.physics.steady_state import steady_state_flow_l_s, steady_state_outlet_c
 
 __all__ = ["register"]
 
 
 def cmd_steady_state(args: argparse.Namespace) -> int:
-    for name in ("irradiance", "t_in", "t_amb"):
+    pump = ACUREX_PUMP
+    ranges = {"irradiance": (0.0, SIGNAL_TABLE["irradiance_w_m2"].high, "W/m²"),
+              "t_in": (SIGNAL_TABLE["t_in_c"].low, SIGNAL_TABLE["t_in_c"].high, "°C"),
+              "t_amb": (SIGNAL_TABLE["t_amb_c"].low, SIGNAL_TABLE["t_amb_c"].high, "°C"),
+              "t_out": (SIGNAL_TABLE["t_out_c"].low, SIGNAL_TABLE["t_out_c"].high, "°C"),
+              "flow_l_s": (pump.min_total_l_s, pump.max_total_l_s, "l/s (the pump's range)")}
+    for name, (low, high, unit) in ranges.items():
         v = getattr(args, name)
-        if not math.isfinite(v):
-            raise ConfigError(f"--{name.replace('_', '-')} must be finite, got {v}")
+        if v is not None and not (math.isfinite(v) and low <= v <= high):
+            raise ConfigError(f"--{name.replace('_', '-')} must be in {low:g} to {high:g} {unit}, got {v}")
     params = NOMINAL_FIELD
     result: dict[str, float] = {"irradiance_w_m2": args.irradiance, "t_in_c": args.t_in, "t_amb_c": args.t_amb}
     if args.t_out is not None:
         result["t_out_c"] = args.t_out
-        result["flow_total_l_s"] = steady_state_flow_l_s(params, args.irradiance, args.t_in, args.t_amb, args.t_out)
+        result["flow_total_l_s"] = steady_state_flow_l_s(params, args.irradiance, args.t_in, args.t_amb, args.t_out,
+                                                         bracket_l_s=(pump.min_total_l_s, pump.max_total_l_s))
     else:
-        if not (math.isfinite(args.flow_l_s) and args.flow_l_s > 0):
-            raise ConfigError(f"--flow-l-s must be a positive total field flow, got {args.flow_l_s}")
         result["flow_total_l_s"] = args.flow_l_s
         result["t_out_c"] = steady_state_outlet_c(params, args.irradiance, args.t_in, args.t_amb, args.flow_l_s)
     result["flow_per_loop_l_s"] = result["flow_total_l_s"] / params.n_loops
@@ -45,11 +52,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Steady state of the field's equations (all loops open, nominal field): the total field "
         "flow for a given outlet temperature, or the outlet temperature for a given flow.",
     )
-    q.add_argument("--irradiance", type=float, required=True, help="effective irradiance [W/m²]")
+    q.add_argument("--irradiance", type=float, required=True, help="effective irradiance [W/m²], 0 to 1400")
     q.add_argument("--t-in", type=float, required=True, help="inlet temperature [°C]")
     q.add_argument("--t-amb", type=float, required=True, help="ambient temperature [°C]")
     g = q.add_mutually_exclusive_group(required=True)
     g.add_argument("--t-out", type=float, help="outlet temperature [°C]: solve for the flow")
-    g.add_argument("--flow-l-s", type=float, help="total field flow [l/s]: solve for the outlet temperature")
+    g.add_argument("--flow-l-s", type=float, help="total field flow [l/s], in the pump's 2 to 12 l/s: solve for "
+                   "the outlet temperature")
     output_options(q, progress=False)
     q.set_defaults(func=cmd_steady_state)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar
+from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar, seed
 from workbench.control.registry import CONTROLLER_NAMES
 from workbench.experiments.closed_loop import build_controller, run_experiment
 from workbench.experiments.rundir import write_run
@@ -66,6 +66,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         # an earlier start holds the first reference from the new start on
         changes["reference"] = ((args.start, scenario.reference[0][1]),) + scenario.reference[1:]
     if changes:
+        start, end = clock_s(changes.get("start", scenario.start)), clock_s(changes.get("end", scenario.end))
+        # a shortened run keeps the faults that fall in its window
+        changes["faults"] = tuple(f for f in scenario.faults if f.start_s < end and f.end_s > start)
         scenario = replace(scenario, **changes)
     ctrl = _controller(args, args.controller or scenario.controller, scenario)
     controller = str(ctrl.name)
@@ -110,8 +113,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out is not None else Path("runs") / f"compare-{scenario.name}"
     check_output_dir(out, "compare", args.overwrite)
     rows = []
-    for name in args.controllers:
-        ctrl = _controller(args, name, scenario)
+    controllers = [_controller(args, name, scenario) for name in args.controllers]  # every name checked first
+    for ctrl in controllers:
         label = str(ctrl.name)
         with progress_bar(not args.no_progress, f"{scenario.name} [{label}]", "sample") as progress:
             result = run_experiment(scenario, ctrl, seed=args.seed, progress=progress)
@@ -195,7 +198,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", help=f"controller name: {names} (the oracles are performance bounds; "
                    "default: the scenario's)")
     p.add_argument("--out", help="output directory (default runs/SCENARIO-CONTROLLER)")
-    p.add_argument("--seed", type=int, default=0, help="seed of clouds and measurement noise (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="seed of clouds and measurement noise (default 0)")
     p.add_argument("--profile", type=Path, help="logged disturbance profile (CSV/parquet with time_s) to drive the plant")
     p.add_argument("--start", help="override the start, local 'HH:MM'")
     p.add_argument("--end", help="override the end, local 'HH:MM' (clouds are drawn over the run's span: "
@@ -215,7 +218,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("scenario", help="scenario name or .json file")
     p.add_argument("--controllers", nargs="+", default=["pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc"],
                    help=f"controllers ({names}); the oracles know the plant exactly and are slow: minutes per day")
-    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="seed (default 0)")
     p.add_argument("--out", help="output directory (default runs/compare-SCENARIO)")
     _nmpc_options(p)
     output_options(p)

@@ -108,8 +108,12 @@ def replay(model: NSSNN, segments: Sequence[Segment], config: DualUKFConfig | No
     ``progress(done, total)`` is called after each segment of each of the two passes, with
     ``total`` the samples of both.
     """
-    if horizon < 1:
-        raise ConfigError(f"horizon must be >= 1, got {horizon}")
+    if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
+        raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
+    longest = max((len(s) for s in segments), default=0)
+    if horizon >= longest - WARMUP_SAMPLES:
+        raise ConfigError(f"horizon of {horizon} samples is not shorter than the scored part of any segment (the "
+                          f"longest has {longest} samples, {WARMUP_SAMPLES} of them warm-up)")
     config = config or DualUKFConfig()
     total = sum(len(s) for s in segments)
     adapted_frame, adapted = _run(copy.deepcopy(model), config, segments, horizon, False, progress, 0, 2 * total)

@@ -33,7 +33,7 @@ import os
 import time
 import traceback
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
@@ -42,7 +42,7 @@ import pandas as pd
 import torch
 
 from workbench._version import __version__
-from workbench.errors import ConfigError
+from workbench.errors import ConfigError, WorkbenchError
 from workbench.experiments.campaign_spec import CampaignSpec, expand
 from workbench.experiments.closed_loop import build_controller as build_experiment_controller
 from workbench.io.atomic import atomic_directory
@@ -51,10 +51,10 @@ from workbench.loop import Controller
 from workbench.parallel import one_torch_thread, worker_init
 from workbench.progress import ProgressCallback, report
 from workbench.sim.runner import run_batch
-from workbench.sim.scenarios import Scenario
+from workbench.sim.scenarios import Scenario, get_scenario
 from workbench.validation import split_settings
 
-__all__ = ["BACKENDS", "JOB_RESULT", "JOB_SIGNALS", "MANIFEST", "LOCK", "build_controller", "is_batchable", "JobOutcome",
+__all__ = ["BACKENDS", "JOB_RESULT", "JOB_SIGNALS", "MANIFEST", "LOCK", "build_controller", "check_variants", "is_batchable", "JobOutcome",
            "run_jobs", "chunks", "job_status", "run_campaign", "load_results"]
 
 BACKENDS = ("local", "ray")
@@ -75,6 +75,22 @@ def build_controller(variant: dict[str, Any], scenario: Scenario, seed: int) -> 
     supervisor, options = split_settings(dict(variant.get("options", {})), "supervisor")
     return build_experiment_controller(name, scenario, seed, options, bool(variant.get("diagnosis")),
                                        supervisor, where=where)
+
+
+def check_variants(spec: CampaignSpec) -> None:
+    """Build each controller variant once, with its options and the first value of each of its
+    sweeps, so that a bad setting is refused before any job runs (naming the variant). Other
+    failures are left to the jobs, which record them one by one."""
+    day = get_scenario(spec.scenarios[0] if spec.scenarios else spec.random_days.template)  # type: ignore[union-attr]
+    for variant in spec.controllers:
+        first = {k: v[0] for k, v in variant.sweep.items() if isinstance(v, list)}
+        try:
+            build_controller({"label": variant.label, "name": variant.name, "diagnosis": variant.diagnosis,
+                              "options": {**variant.options, **first}}, replace(day, faults=()), 0)
+        except WorkbenchError:
+            raise
+        except Exception:  # noqa: BLE001 - not a setting's fault: the jobs will record it
+            continue
 
 
 def is_batchable(job: dict[str, Any]) -> bool:
@@ -268,6 +284,7 @@ def run_campaign(
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ConfigError(f"workers must be an integer >= 1, got {workers!r}")
     out_dir = Path(out_dir)
+    check_variants(spec)
     jobs = expand(spec)
     with _campaign_lock(out_dir):
         _claim(out_dir, spec, jobs, raw_spec)

@@ -133,6 +133,9 @@ class ControllerVariant:
     def __post_init__(self) -> None:
         if self.name not in CONTROLLER_NAMES:
             raise ConfigError(f"controllers[{self.label!r}].name must be one of {list(CONTROLLER_NAMES)}, got {self.name!r}")
+        if not isinstance(self.options, dict) or not isinstance(self.sweep, dict):
+            raise ConfigError(f"controllers[{self.label!r}]: options and sweep must be tables, got "
+                              f"{self.options!r} and {self.sweep!r}")
         for key, values in self.sweep.items():
             if isinstance(values, dict):
                 if set(values) - {"uniform", "log_uniform"} or len(values) != 1:
@@ -297,7 +300,11 @@ def spec_from_dict(data: dict[str, Any], base_dir: str | Path | None = None) -> 
     if "name" not in d:
         raise ConfigError("campaign spec needs a top-level name")
     if d.get("seeds") is not None:
-        d["seeds"] = tuple(int(s) for s in d["seeds"])
+        seeds = d["seeds"]
+        if not (isinstance(seeds, list) and all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s < 2**63
+                                                for s in seeds)):
+            raise ConfigError(f"seeds must be a list of whole numbers from 0 to 2**63 - 1, got {seeds!r}")
+        d["seeds"] = tuple(seeds)
     return CampaignSpec(controllers=tuple(variants), scenarios=names, random_days=random_days, faults=fault_cases,
                         random_fault_kinds=kinds, **d)
 

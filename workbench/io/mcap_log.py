@@ -48,6 +48,12 @@ TOPICS = {
 }
 
 
+
+def _first_line(exc: BaseException) -> str:
+    """An exception as one line: its type and the first line of its message."""
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text.splitlines()[0] if text else repr(exc)}"
+
 def topics_for(columns: list[str]) -> dict[str, list[str]]:
     """:data:`TOPICS` plus the controller's diagnostics and the loop outlets found in ``columns``."""
     topics = {k: [c for c in v if c in columns] for k, v in TOPICS.items()}
@@ -101,11 +107,11 @@ def write_mcap(
         Metadata record name → JSON-serialisable dict (stored as JSON string values).
     """
     if "time_s" not in signals:
-        raise DataError("write_mcap: signals need a 'time_s' column")
+        raise ValueError("write_mcap: signals need a 'time_s' column")
     covered = {c for cols in topics.values() for c in cols}
     missing = covered - set(signals.columns)
     if missing:
-        raise DataError(f"write_mcap: topic columns not in the table: {sorted(missing)}")
+        raise ValueError(f"write_mcap: topic columns not in the table: {sorted(missing)}")
     rest = [c for c in signals.columns if c not in covered and c != "time_s"]
     all_topics = dict(topics)
     if rest:
@@ -149,6 +155,8 @@ def read_mcap(path: str | Path) -> tuple[pd.DataFrame, dict[str, dict[str, Any]]
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no such log: {path}")
+    if not path.is_file():
+        raise DataError(f"{path} is not a log file (a folder?)")
     per_topic: dict[str, list[dict[str, Any]]] = {}
     metadata: dict[str, dict[str, Any]] = {}
     try:
@@ -161,9 +169,9 @@ def read_mcap(path: str | Path) -> tuple[pd.DataFrame, dict[str, dict[str, Any]]
             for record in reader.iter_metadata():
                 metadata[record.name] = {k: json.loads(v) for k, v in record.metadata.items()}
     except Exception as exc:  # the mcap library raises several types for damaged files
-        raise ValueError(f"{path}: not a readable MCAP log ({type(exc).__name__}: {exc})") from exc
+        raise DataError(f"{path}: not a readable MCAP log ({_first_line(exc)})") from exc
     if not per_topic:
-        raise ValueError(f"{path}: the log holds no JSON messages")
+        raise DataError(f"{path}: the log holds no JSON messages")
     frame: pd.DataFrame | None = None
     for topic in sorted(per_topic):
         part = pd.DataFrame(per_topic[topic]).set_index("time_s")

@@ -21,6 +21,12 @@ from workbench.io.atomic import atomic_path
 __all__ = ["save_payload", "load_payload"]
 
 
+
+def _first_line(exc: BaseException) -> str:
+    """An exception as one line: its type and the first line of its message."""
+    text = str(exc).strip()
+    return f"{type(exc).__name__}: {text.splitlines()[0] if text else repr(exc)}"
+
 def save_payload(payload: dict[str, Any], path: str | Path) -> Path:
     """``torch.save`` of a dict to ``path`` through a temporary file (never half-written)."""
     path = Path(path)
@@ -42,7 +48,7 @@ def load_payload(path: str | Path, fmt: str, what: str) -> dict[str, Any]:
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises several types for damaged files
-        raise DataError(f"{path}: not a readable {what} ({type(exc).__name__}: {exc})") from exc
+        raise DataError(f"{path}: not a readable {what} ({_first_line(exc)})") from exc
     if not isinstance(payload, dict) or payload.get("format") != fmt:
         raise DataError(f"{path}: not a {fmt} {what}")
     return payload

@@ -32,11 +32,12 @@ import pandas as pd
 
 from workbench.errors import ConfigError, DataError
 from workbench.expressions import parse
+from workbench.signals import check_plausible
 from workbench.io.mcap_log import read_mcap
 
 __all__ = [
-    "Segment", "SegmentSummary", "parse_column_spec", "read_log", "make_columns", "load_segments", "windows",
-    "files_hash"
+    "NONFINITE_POLICIES", "Segment", "SegmentSummary", "parse_column_spec", "read_log", "make_columns",
+    "load_segments", "windows", "files_hash"
 ]
 
 
@@ -72,6 +73,9 @@ class SegmentSummary:
     segments_kept: int = 0
     segments_dropped_short: int = 0
     samples_kept: int = 0
+    #: rows dropped because an input or output was missing or non-finite, and where the first were
+    rows_nonfinite: int = 0
+    first_nonfinite: list[str] = field(default_factory=list)
 
 
 def parse_column_spec(spec: str) -> tuple[str, str | None]:
@@ -162,6 +166,51 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
 
 
+NONFINITE_POLICIES = ("drop", "error")
+
+
+def _read_file(path: str | Path, specs: Sequence[str], time_col: str, where: str | None, allow_out_of_range: bool,
+               on_nonfinite: str, summary: SegmentSummary) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One file's times, evaluated columns and selected rows (finite and ``where``)."""
+    source = str(path)
+    frame = read_log(path)
+    summary.files.append(source)
+    summary.rows_read += len(frame)
+    if time_col not in frame.columns:
+        raise DataError(f"{source}: missing time column {time_col!r} (has {list(frame.columns)})")
+    t = pd.to_numeric(frame[time_col], errors="coerce").to_numpy(dtype=float)
+    if np.isnan(t).any():
+        i = int(np.flatnonzero(np.isnan(t))[0])
+        raise DataError(f"{source}: time column {time_col!r} has non-numeric data at row {i}: {frame[time_col].iloc[i]!r}")
+    if len(t) > 1 and np.any(np.diff(t) <= 0):
+        i = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise DataError(f"{source}: time column {time_col!r} must increase; row {i + 1} ({t[i + 1]}) follows {t[i]}")
+    cols = make_columns(frame, specs, source)
+    if not allow_out_of_range:
+        raw = {n for spec in specs for n in ([parse_column_spec(spec)[0]] if parse_column_spec(spec)[1] is None
+                                             else parse(parse_column_spec(spec)[1]).names)}
+        for name in sorted(raw):
+            check_plausible(name, pd.to_numeric(frame[name], errors="coerce").to_numpy(dtype=float), source)
+        for name in cols.columns:
+            check_plausible(name, cols[name].to_numpy(), source)
+    finite = np.isfinite(cols.to_numpy()).all(axis=1)
+    if not finite.all():
+        rows = np.flatnonzero(~finite)
+        summary.rows_nonfinite += len(rows)
+        summary.first_nonfinite += [f"{source} row {int(r)}" for r in rows[:3]][: max(0, 3 - len(summary.first_nonfinite))]
+        if on_nonfinite == "error":
+            raise DataError(f"{source}: {len(rows)} row(s) with a missing or non-finite input or output, first at "
+                            f"row(s) {rows[:3].tolist()} (pass --on-nonfinite drop to leave them out)")
+    keep = finite
+    if where:
+        selected = np.asarray(_evaluate(frame, where, f"{source}: --where"))
+        if selected.dtype != bool or selected.shape != (len(frame),):
+            raise ConfigError(f"--where {where!r} must give one true/false per row")
+        keep = keep & selected
+    summary.rows_selected += int(keep.sum())
+    return t, cols.to_numpy(), keep
+
+
 def load_segments(
     files: Sequence[str | Path],
     inputs: Sequence[str],
@@ -171,47 +220,36 @@ def load_segments(
     where: str | None = None,
     max_gap_s: float | None = None,
     min_samples: int = 40,
+    allow_out_of_range: bool = False,
+    on_nonfinite: str = "drop",
 ) -> tuple[list[Segment], SegmentSummary]:
     """Contiguous segments of the named inputs and outputs at sample time ``ts_s``.
 
+    Values outside the plausible range of their unit (:func:`workbench.signals.plausible_range`)
+    are an error unless ``allow_out_of_range``; rows with a missing or non-finite input or
+    output are left out and counted in the summary (``on_nonfinite="drop"``) or are an error
+    (``"error"``).
+
     Raises
     ------
-    ValueError
-        Missing or non-numeric columns, a time column that does not increase, a bad
-        ``where`` expression, or no segment of at least ``min_samples`` samples.
+    ConfigError, DataError
+        Missing or non-numeric columns, implausible values, a time column that does not
+        increase, a bad ``where`` expression, or no segment of at least ``min_samples`` samples.
     """
     if not (math.isfinite(ts_s) and ts_s > 0):
         raise ConfigError(f"ts must be positive, got {ts_s!r}")
     if not inputs or not outputs:
         raise ConfigError("at least one input and one output column are needed")
+    if on_nonfinite not in NONFINITE_POLICIES:
+        raise ConfigError(f"on_nonfinite must be one of {list(NONFINITE_POLICIES)}, got {on_nonfinite!r}")
     max_gap_s = 2.0 * ts_s if max_gap_s is None else max_gap_s
     segments: list[Segment] = []
     summary = SegmentSummary()
+    n_in = len(inputs)
     for path in files:
-        source = str(path)
-        frame = read_log(path)
-        summary.files.append(source)
-        summary.rows_read += len(frame)
-        if time_col not in frame.columns:
-            raise DataError(f"{source}: missing time column {time_col!r} (has {list(frame.columns)})")
-        t = pd.to_numeric(frame[time_col], errors="coerce").to_numpy(dtype=float)
-        if np.isnan(t).any():
-            i = int(np.flatnonzero(np.isnan(t))[0])
-            raise DataError(f"{source}: time column {time_col!r} has non-numeric data at row {i}: {frame[time_col].iloc[i]!r}")
-        if len(t) > 1 and np.any(np.diff(t) <= 0):
-            i = int(np.flatnonzero(np.diff(t) <= 0)[0])
-            raise DataError(f"{source}: time column {time_col!r} must increase; row {i + 1} ({t[i + 1]}) follows {t[i]}")
-        cols = make_columns(frame, [*inputs, *outputs], source)
-        keep = np.isfinite(cols.to_numpy()).all(axis=1)
-        if where:
-            selected = np.asarray(_evaluate(frame, where, f"{source}: --where"))
-            if selected.dtype != bool or selected.shape != (len(frame),):
-                raise ConfigError(f"--where {where!r} must give one true/false per row")
-            keep &= selected
-        summary.rows_selected += int(keep.sum())
+        t, values, keep = _read_file(path, [*inputs, *outputs], time_col, where, allow_out_of_range, on_nonfinite,
+                                     summary)
         gap_break = np.concatenate([[False], np.diff(t) > max_gap_s])
-        values = cols.to_numpy()
-        n_in = len(inputs)
         for a, b in _runs(keep):
             # split further at time gaps
             cuts = [a, *(a + np.flatnonzero(gap_break[a + 1 : b]) + 1), b]
@@ -223,7 +261,7 @@ def load_segments(
                     if be - bs < min_samples:
                         summary.segments_dropped_short += 1
                         continue
-                    seg = Segment(source, bt[bs:be], means[bs:be, :n_in], means[bs:be, n_in:])
+                    seg = Segment(str(path), bt[bs:be], means[bs:be, :n_in], means[bs:be, n_in:])
                     segments.append(seg)
                     summary.segments_kept += 1
                     summary.samples_kept += len(seg)

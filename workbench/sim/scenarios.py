@@ -32,7 +32,7 @@ from workbench.signals import clock_s
 from workbench.sim.fault_schedule import paper_5_3_faults
 from workbench.sim.faults import Fault, fault_from_dict
 from workbench.sim.weather import WeatherSpec
-from workbench.validation import check_keys
+from workbench.validation import check_keys, require_range
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario"]
 
@@ -75,11 +75,18 @@ class Scenario:
     t_out_max_c: float = 305.0
 
     def __post_init__(self) -> None:
+        for name in ("name", "description", "date", "start", "end", "controller"):
+            if not isinstance(getattr(self, name), str):
+                raise ConfigError(f"Scenario.{name} must be text, got {getattr(self, name)!r}")
+        try:
+            np.datetime64(self.date, "D")
+        except ValueError as exc:
+            raise ConfigError(f"Scenario.date must be an ISO date (YYYY-MM-DD), got {self.date!r}") from exc
         start, end = clock_s(self.start), clock_s(self.end)
         if end <= start:
             raise ConfigError(f"Scenario.end ({self.end}) must be after start ({self.start})")
-        if not (math.isfinite(self.sample_time_s) and self.sample_time_s > 0):
-            raise ConfigError(f"Scenario.sample_time_s must be positive, got {self.sample_time_s!r}")
+        require_range(self, "sample_time_s", 0.0, 3600.0, low_open=True)
+        require_range(self, "t_out_max_c", 0.0, 450.0, low_open=True)
         if not self.reference:
             raise ConfigError("Scenario.reference needs at least one (time, value) step")
         times = [clock_s(t) for t, _ in self.reference]
@@ -90,6 +97,11 @@ class Scenario:
         for t, v in self.reference:
             if not (math.isfinite(v) and 0 < v < self.t_out_max_c):
                 raise ConfigError(f"Scenario.reference value at {t} must be in (0, {self.t_out_max_c}) °C, got {v!r}")
+        for fault in self.faults:
+            if fault.start_s >= end or fault.end_s <= start:
+                raise ConfigError(f"Scenario.faults: {fault.label} from {fault.start_s:.0f} to {fault.end_s:.0f} s of day "
+                                  f"lies outside the run ({start:.0f} to {end:.0f} s): it would start after the run "
+                                  "ends or end before it starts")
 
     @property
     def start_s(self) -> float:
@@ -135,13 +147,25 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Scenario":
         """Build a scenario from a dict; unknown keys are errors."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"a scenario must be a table of keys, got {type(data).__name__}")
         check_keys(cls, data, "scenario")
         d = dict(data)
         weather = d.get("weather", {})
+        if not isinstance(weather, dict):
+            raise ConfigError(f"scenario weather must be a table of WeatherSpec keys, got {weather!r}")
         check_keys(WeatherSpec, weather, "scenario weather")
         d["weather"] = WeatherSpec(**weather)
-        d["reference"] = tuple((str(t), float(v)) for t, v in d.get("reference", ()))
-        d["faults"] = tuple(fault_from_dict(f) for f in d.get("faults", ()))
+        reference = d.get("reference", ())
+        if not (isinstance(reference, (list, tuple)) and all(
+                isinstance(step, (list, tuple)) and len(step) == 2 and isinstance(step[1], (int, float))
+                and not isinstance(step[1], bool) for step in reference)):
+            raise ConfigError(f"scenario reference must be a list of [\"HH:MM\", value °C] steps, got {reference!r}")
+        d["reference"] = tuple((str(t), float(v)) for t, v in reference)
+        faults = d.get("faults", ())
+        if not (isinstance(faults, (list, tuple)) and all(isinstance(f, dict) for f in faults)):
+            raise ConfigError(f"scenario faults must be a list of fault tables, got {faults!r}")
+        d["faults"] = tuple(fault_from_dict(f) for f in faults)
         return cls(**d)
 
 

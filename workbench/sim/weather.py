@@ -24,8 +24,8 @@ import pandas as pd
 
 from workbench.errors import ConfigError, DataError
 from workbench.physics import sun
-from workbench.signals import DisturbanceProfile
-from workbench.validation import require_positive
+from workbench.signals import SIGNAL_TABLE, DisturbanceProfile, check_plausible
+from workbench.validation import require_positive, require_range
 
 __all__ = ["CLOUD_PRESETS", "LOGGED_COLUMNS", "WeatherSpec", "clear_sky_index", "load_logged_profile", "make_profile"]
 
@@ -89,6 +89,9 @@ class WeatherSpec:
             if isinstance(v, float) and not math.isfinite(v):
                 raise ConfigError(f"WeatherSpec.{f.name} must be finite, got {v!r}")
         require_positive(self, "t_amb_amplitude_c", allow_zero=True)
+        require_range(self, "t_in_start_c", SIGNAL_TABLE["t_in_c"].low, SIGNAL_TABLE["t_in_c"].high)
+        require_range(self, "t_amb_mean_c", SIGNAL_TABLE["t_amb_c"].low, SIGNAL_TABLE["t_amb_c"].high)
+        require_range(self, "t_in_rate_c_per_h", -100.0, 100.0)
         require_positive(self, "max_gap_s")
         if self.linke_turbidity is not None:
             require_positive(self, "linke_turbidity")
@@ -138,7 +141,12 @@ def load_logged_profile(path: str | Path) -> pd.DataFrame:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"logged profile not found: {path}")
-    frame = pd.read_parquet(path) if path.suffix.lower() in (".parquet", ".pq") else pd.read_csv(path)
+    if not path.is_file():
+        raise DataError(f"logged profile {path} is not a file")
+    try:
+        frame = pd.read_parquet(path) if path.suffix.lower() in (".parquet", ".pq") else pd.read_csv(path)
+    except Exception as exc:  # any reader failure is the file's: pandas raises many kinds
+        raise DataError(f"{path}: not a readable table ({type(exc).__name__}: {exc})") from exc
     lower = {c.lower().strip(): c for c in frame.columns}
     if "time_s" not in lower:
         raise DataError(f"{path}: missing column 'time_s' (has {list(frame.columns)})")
@@ -160,6 +168,7 @@ def load_logged_profile(path: str | Path) -> pd.DataFrame:
             i = int(np.argmax(bad.to_numpy()))
             raise DataError(f"{path}: column '{col}' has a non-numeric or non-finite value at row {i}: {result[col].iloc[i]!r}")
         result[col] = values.astype(float)
+        check_plausible(col, result[col].to_numpy(), str(path))
     dt = np.diff(result["time_s"].to_numpy())
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0))

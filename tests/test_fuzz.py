@@ -241,3 +241,29 @@ def test_bad_input_is_named_and_harmless(argv, culprit, tmp_path, capsys, monkey
     after = _snapshot(tmp_path)
     assert after == before  # nothing left behind, nothing changed
     assert not (tmp_path / "new").exists() and not (tmp_path / "new.pt").exists() and not (tmp_path / "runs").exists()
+
+
+def test_a_damaged_job_result_is_named(tmp_path, capsys):
+    from workbench.experiments import campaign as C
+    from workbench.experiments.campaign_spec import expand, spec_from_dict
+    from workbench.io.manifest import write_manifest
+
+    out = tmp_path / "c"
+    spec = spec_from_dict({"name": "c", "scenarios": {"names": ["paper-5.1"]}, "controllers": [{"name": "pi-ff"}],
+                           "keep_signals": False})
+    write_manifest(out, "workbench-campaign", {"name": "c", "job_ids": [j["job_id"] for j in expand(spec)]},
+                   name=C.MANIFEST)
+    job = out / "jobs" / expand(spec)[0]["job_id"]
+    job.mkdir(parents=True)
+    (job / C.JOB_RESULT).write_text('{"status": "ok", "job": ')
+    assert main(["campaign-report", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "damaged job result" in err and "Traceback" not in err
+
+
+def test_a_training_window_longer_than_the_data_is_refused(tmp_path, capsys):
+    code = main(["train", "--data", str(DAY), "--inputs", "flow_cmd_l_s", "--output", "t_out_c", "--window", "100000",
+                 "--out", str(tmp_path / "m.pt"), "--no-progress"])
+    err = capsys.readouterr().err
+    assert code == 2 and "window of 100000 samples is longer than the data" in err
+    assert not (tmp_path / "m.pt").exists()

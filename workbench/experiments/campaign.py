@@ -42,7 +42,7 @@ import pandas as pd
 import torch
 
 from workbench._version import __version__
-from workbench.errors import ConfigError, WorkbenchError
+from workbench.errors import ConfigError, DataError, WorkbenchError
 from workbench.experiments.campaign_spec import CampaignSpec, expand
 from workbench.experiments.closed_loop import build_controller as build_experiment_controller
 from workbench.io.atomic import atomic_directory
@@ -348,7 +348,11 @@ def load_results(out_dir: str | Path) -> pd.DataFrame:
         if not path.exists():
             rows.append({"job_id": job_id, "status": "pending"})
             continue
-        r = json.loads(path.read_text())
+        try:
+            r = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise DataError(f"{path}: a damaged job result ({exc}); delete it and resume the campaign to run the "
+                            "job again") from exc
         job = r["job"]
         rows.append({
             "job_id": job_id, "status": r["status"], "case": job["case"], "controller": job["controller"]["label"],

@@ -282,6 +282,10 @@ def train(
         fit_scaling(model, segments)
     project(model, config.bound, config.margin)
     val = list(val_segments) if val_segments else list(segments)
+    longest = max(len(s) for s in segments)
+    if config.window > longest:
+        raise ConfigError(f"TrainConfig.window of {config.window} samples is longer than the data (the longest "
+                          f"segment has {longest} samples)")
     window = min(config.window, min(len(s) for s in segments))
     u_np, y_np = windows(segments, window, config.stride)
     if config.level_shifts_c:

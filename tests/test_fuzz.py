@@ -5,13 +5,10 @@ that names the culprit, no traceback, nothing left behind and nothing that exist
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
-import torch
 
 from workbench.cli import main
 

@@ -234,18 +234,14 @@ class CampaignSpec:
             raise ConfigError(f"the campaign expands to {jobs:,} jobs, more than the limit of {MAX_JOBS:,}; "
                               "draw fewer days, faults, seeds or settings")
 
-    def variant_settings_count(self, variant: "ControllerVariant") -> int:
-        """Option sets of a variant: its grid's size, or one draw per case when sampling at random."""
-        if self.sampling == "random" or not variant.sweep:
-            return 1
-        return math.prod(len(v) for v in variant.sweep.values())
-
 
 def count_jobs(spec: CampaignSpec) -> int:
     """The number of jobs :func:`expand` would make, computed without making them."""
     n_scenarios = len(spec.scenarios) + (spec.random_days.n if spec.random_days is not None else 0)
     n_seeds = len(spec.seeds) if spec.seeds is not None else spec.replicates
-    per_case = sum(spec.variant_settings_count(v) for v in spec.controllers)
+    # a variant's option sets: its grid's size, or one draw per case when sampling at random
+    per_case = sum(1 if spec.sampling == "random" or not v.sweep else math.prod(len(x) for x in v.sweep.values())
+                   for v in spec.controllers)
     total = n_scenarios * len(spec.faults) * n_seeds * per_case
     return min(total, spec.n_jobs) if spec.sampling == "random" and spec.n_jobs is not None else total
 
@@ -265,6 +261,9 @@ def spec_from_dict(data: dict[str, Any], base_dir: str | Path | None = None) -> 
     """
     base = Path(base_dir) if base_dir is not None else None
     d = json.loads(json.dumps(data))  # a deep copy we may consume
+    for section in ("scenarios", "faults"):
+        if not isinstance(d.get(section, {}), dict):
+            raise ConfigError(f"[{section}] must be a table, got {d[section]!r}")
     scen = d.pop("scenarios", {})
     if "template" in scen:
         scen["template"] = _resolve(str(scen["template"]), base)
@@ -272,7 +271,7 @@ def spec_from_dict(data: dict[str, Any], base_dir: str | Path | None = None) -> 
         scen["names"] = [_resolve(str(n), base) for n in scen["names"]]
     faults = d.pop("faults", {})
     ctrls = d.pop("controllers", [])
-    if not isinstance(ctrls, list):
+    if not (isinstance(ctrls, list) and all(isinstance(c, dict) for c in ctrls)):
         raise ConfigError("controllers must be an array of tables ([[controllers]])")
     random_days = None
     if "random_days" in scen:

@@ -97,11 +97,6 @@ class Scenario:
         for t, v in self.reference:
             if not (math.isfinite(v) and 0 < v < self.t_out_max_c):
                 raise ConfigError(f"Scenario.reference value at {t} must be in (0, {self.t_out_max_c}) °C, got {v!r}")
-        for fault in self.faults:
-            if fault.start_s >= end or fault.end_s <= start:
-                raise ConfigError(f"Scenario.faults: {fault.label} from {fault.start_s:.0f} to {fault.end_s:.0f} s of day "
-                                  f"lies outside the run ({start:.0f} to {end:.0f} s): it would start after the run "
-                                  "ends or end before it starts")
 
     @property
     def start_s(self) -> float:
@@ -166,7 +161,13 @@ class Scenario:
         if not (isinstance(faults, (list, tuple)) and all(isinstance(f, dict) for f in faults)):
             raise ConfigError(f"scenario faults must be a list of fault tables, got {faults!r}")
         d["faults"] = tuple(fault_from_dict(f) for f in faults)
-        return cls(**d)
+        scenario = cls(**d)
+        for fault in scenario.faults:  # in a file, a fault outside the run is a mistake of its times
+            if fault.start_s >= scenario.end_s or fault.end_s <= scenario.start_s:
+                raise ConfigError(f"scenario faults: {fault.label} from {fault.start_s:.0f} to {fault.end_s:.0f} s of "
+                                  f"day lies outside the run ({scenario.start_s:.0f} to {scenario.end_s:.0f} s): it "
+                                  "would start after the run ends or end before it starts")
+        return scenario
 
 
 SCENARIOS: dict[str, Scenario] = {

@@ -8,7 +8,7 @@ EXTRAS ?= test,ray
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench install clean
+.PHONY: demo test test-slow bench install clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,8 +23,13 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/workbench run paper-5.3 --controller nmpc-oc --diagnosis on --out runs/demo
 
+# The default suite (under ten minutes here); the long tests (training runs, Ray, the
+# non-editable install, a killed campaign driver) are marked slow and run by test-slow, as CI does.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not slow"
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -q -m slow
 
 bench: $(STAMP)
 	@for f in scripts/bench/*.py; do echo "== $$f"; $(BIN)/python $$f || echo "{\"error\": \"$$f failed\"}"; done

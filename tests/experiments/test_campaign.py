@@ -187,6 +187,7 @@ def test_batching_does_not_change_results(tmp_path):
     _assert_same(_stored(tmp_path / "batched"), _stored(tmp_path / "single"))
 
 
+@pytest.mark.slow
 def test_local_and_ray_give_the_same_results(tmp_path):
     pytest.importorskip("ray")
     spec = S.spec_from_dict(_spec(tmp_path))

@@ -36,6 +36,7 @@ def _alive(pid: int) -> bool:
     return state != "Z"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="parent-death signal is Linux's")
 def test_workers_die_with_a_killed_driver(tmp_path):
     spec = tmp_path / "slow.toml"

@@ -1,6 +1,7 @@
 """Learning a plant model from real logged field data (PSA trough loop, 2016; docs/data.md)."""
 
 import numpy as np
+import pytest
 
 from workbench.model.data import load_segments
 from workbench.model.evaluate import evaluate
@@ -12,6 +13,7 @@ INPUTS = list(PSA_PHYSICS_INPUTS)
 WHERE = PSA_OPERATING
 
 
+@pytest.mark.slow
 def test_train_on_two_real_days_check_the_third(shared_data):
     d = shared_data / "psa_trough_loop_2016"
     train_segs, _ = load_segments([d / "2016_06_30.csv", d / "2016_07_04.csv"], INPUTS, ["t_out_c"], where=WHERE)

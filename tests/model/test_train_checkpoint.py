@@ -26,6 +26,7 @@ def teacher_segments(teacher: NSSNN, n_segments: int, length: int, seed: int) ->
     return segs
 
 
+@pytest.mark.slow
 def test_training_recovers_a_known_nssnn():
     config = NSSNNConfig(n_inputs=2, n_states=2)
     teacher = NSSNN(config, seed=11)
@@ -49,6 +50,7 @@ def test_training_recovers_a_known_nssnn():
     assert torch.equal(again.model.theta, again2.model.theta)
 
 
+@pytest.mark.slow
 def test_training_recovers_a_known_volume_step_nssnn():
     """Data of a volume-step teacher (flow 0.5–2.5 l/s, reference flow 2.5 l/s): a volume-step
     model learns it; fit_scaling takes the training data's largest flow as the reference."""
@@ -164,6 +166,7 @@ def _loop_segments(t_in_range: tuple[float, float], n: int, length: int, seed: i
     return segs
 
 
+@pytest.mark.slow
 def test_level_augmentation_makes_the_model_extrapolate_to_a_colder_level():
     """Trained at inlet temperatures of 200–250 °C with copies shifted by −50 and −100 °C, the
     model tracks the loop at 100–150 °C. Shifting the wrong input (the heating one) teaches a

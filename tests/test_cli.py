@@ -266,3 +266,15 @@ def test_faultset_classifier_commands(capsys, tmp_path):
     assert code == 2 and "no_such_feature" in err
     code, _, err = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(tmp_path / "nothing"))
     assert code == 2 and "no fault set" in err
+
+
+def test_a_reader_that_closes_stdout_early_gets_no_traceback(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "workbench", "scenarios", "--json"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, cwd=tmp_path)
+    proc.stdout.close()  # as `| head -0` would
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert "Traceback" not in err and "BrokenPipeError" not in err

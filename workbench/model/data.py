@@ -187,8 +187,10 @@ def _read_file(path: str | Path, specs: Sequence[str], time_col: str, where: str
         raise DataError(f"{source}: time column {time_col!r} must increase; row {i + 1} ({t[i + 1]}) follows {t[i]}")
     cols = make_columns(frame, specs, source)
     if not allow_out_of_range:
-        raw = {n for spec in specs for n in ([parse_column_spec(spec)[0]] if parse_column_spec(spec)[1] is None
-                                             else parse(parse_column_spec(spec)[1]).names)}
+        raw: set[str] = set()  # the file's columns the specs read
+        for spec in specs:
+            name, expr = parse_column_spec(spec)
+            raw |= {name} if expr is None else set(parse(expr).names)
         for name in sorted(raw):
             check_plausible(name, pd.to_numeric(frame[name], errors="coerce").to_numpy(dtype=float), source)
         for name in cols.columns:

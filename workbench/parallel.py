@@ -15,10 +15,12 @@ import ctypes
 import ctypes.util
 import signal
 import sys
+from contextlib import contextmanager
+from typing import Iterator
 
 import torch
 
-__all__ = ["one_torch_thread", "die_with_parent", "worker_init"]
+__all__ = ["one_torch_thread", "torch_threads", "die_with_parent", "worker_init"]
 
 #: prctl(2) option: the signal a process gets when its parent dies (Linux).
 _PR_SET_PDEATHSIG = 1
@@ -31,6 +33,32 @@ def one_torch_thread() -> None:
     several times slower than one.
     """
     torch.set_num_threads(1)
+
+
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """Run the block with ``n`` torch intra-op threads, restoring the count afterwards.
+
+    Work made of many tiny tensor operations (a recurrence over samples with a hyperstate
+    of two) runs fastest on one thread: waking a second one for each operation costs more
+    than the operation.
+
+    Examples
+    --------
+    >>> import torch
+    >>> before = torch.get_num_threads()
+    >>> with torch_threads(1):
+    ...     torch.get_num_threads()
+    1
+    >>> torch.get_num_threads() == before
+    True
+    """
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 def die_with_parent() -> bool:

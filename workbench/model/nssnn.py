@@ -50,6 +50,7 @@ import torch
 from torch import Tensor, nn
 
 from workbench.errors import ConfigError, DataError
+from workbench.model.free_run import free_run
 
 __all__ = ["NSSNNConfig", "unflatten", "volume_fraction", "step_flat", "output_flat", "NSSNN"]
 
@@ -282,8 +283,14 @@ class NSSNN(nn.Module):
         return _mv(w["W_C"], states[:, :-1]), states
 
     def forward(self, x0: Tensor, u: Tensor) -> Tensor:
-        """Free run from ``x0`` (B, Nn) over the scaled inputs ``u`` (B, K, Nu): scaled outputs (B, K, Ny)."""
-        return self.simulate(x0, u)[0]
+        """Free run from ``x0`` (B, Nn) over the scaled inputs ``u`` (B, K, Nu): scaled outputs (B, K, Ny).
+
+        The arithmetic of :meth:`simulate` (to rounding), with its gradient computed by the
+        adjoint recursion of :mod:`workbench.model.free_run` instead of autograd's graph.
+        """
+        c = self.config
+        fraction = volume_fraction(u, c) if c.volume_input is not None else None
+        return free_run(x0, u, self.weights(), fraction)
 
     def equilibrium(self, u: Tensor, iterations: int = 200) -> Tensor:
         """Fixed point x = f(x, u) for scaled u (..., Nu), by iteration (a contraction).

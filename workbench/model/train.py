@@ -53,6 +53,7 @@ from workbench.model.data import Segment, windows
 from workbench.model.evaluate import evaluate, initial_state_guess
 from workbench.model.nssnn import NSSNN, NSSNNConfig, unflatten
 from workbench.model.stability import Bound, project
+from workbench.parallel import torch_threads
 from workbench.progress import ProgressCallback, report
 from workbench.validation import require_int, require_range
 
@@ -272,9 +273,16 @@ def train(
     may stop early, before ``done`` reaches ``total``.
 
     A given ``model`` is trained further (its scaling kept); otherwise a new one is made with
-    ``model_config`` and scaling fitted to the data.
+    ``model_config`` and scaling fitted to the data. Runs on one torch thread (the
+    recurrence is made of tiny operations, which a second thread only slows down).
     """
-    config = config or TrainConfig()
+    with torch_threads(1):
+        return _train(segments, model_config, config or TrainConfig(), val_segments, progress, model)
+
+
+def _train(segments: Sequence[Segment], model_config: NSSNNConfig, config: TrainConfig,
+           val_segments: Sequence[Segment] | None, progress: ProgressCallback | None,
+           model: NSSNN | None) -> TrainResult:
     torch.manual_seed(config.seed)
     started = time.perf_counter()
     if model is None:

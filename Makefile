@@ -31,8 +31,9 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow
 
+# Every benchmark, one process each; their JSON results are written together into bench.json.
 bench: $(STAMP)
-	@for f in scripts/bench/*.py; do echo "== $$f"; $(BIN)/python $$f || echo "{\"error\": \"$$f failed\"}"; done
+	$(BIN)/python scripts/run_benchmarks.py --out bench.json
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

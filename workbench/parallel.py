@@ -1,4 +1,4 @@
-"""Worker processes for parallel runs: one torch thread each, and none outliving its driver.
+"""Threads and worker processes: how many threads each may use, and no worker outliving its driver.
 
 Examples
 --------
@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import os
 import signal
 import sys
 from contextlib import contextmanager
@@ -20,7 +21,13 @@ from typing import Iterator
 
 import torch
 
-__all__ = ["one_torch_thread", "torch_threads", "die_with_parent", "worker_init"]
+from workbench.errors import ConfigError
+
+__all__ = ["one_torch_thread", "torch_threads", "array_threads", "set_array_threads", "die_with_parent", "worker_init"]
+
+#: Threads an array program (the batched plant) may share its work among: the machine's
+#: cores; a pool worker, whose pool already fills the cores, uses one.
+_array_threads = os.cpu_count() or 1
 
 #: prctl(2) option: the signal a process gets when its parent dies (Linux).
 _PR_SET_PDEATHSIG = 1
@@ -33,6 +40,27 @@ def one_torch_thread() -> None:
     several times slower than one.
     """
     torch.set_num_threads(1)
+
+
+def array_threads() -> int:
+    """Threads a numpy array program of this process may use (see :func:`set_array_threads`)."""
+    return _array_threads
+
+
+def set_array_threads(n: int) -> None:
+    """Let array programs of this process use ``n`` threads (1 = none beside the caller).
+
+    Examples
+    --------
+    >>> before = array_threads()
+    >>> set_array_threads(1); array_threads()
+    1
+    >>> set_array_threads(before)
+    """
+    global _array_threads
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ConfigError(f"array threads must be an integer >= 1, got {n!r}")
+    _array_threads = n
 
 
 @contextmanager
@@ -71,7 +99,9 @@ def die_with_parent() -> bool:
 
 
 def worker_init() -> None:
-    """Initializer of every pool worker: one torch thread, and death with the driver."""
+    """Initializer of every pool worker: one torch thread, no array threads, and death with
+    the driver."""
     one_torch_thread()
+    set_array_threads(1)
     die_with_parent()
 

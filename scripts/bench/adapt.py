@@ -44,6 +44,7 @@ from workbench.model.train import TrainConfig, train  # noqa: E402
 from workbench.model.trough_inputs import (  # noqa: E402
     PSA_LEVEL_SHIFTS_C, PSA_OPERATING, PSA_PHYSICS_INPUTS, PSA_PHYSICS_LEVEL_INPUTS,
 )
+from _common import emit  # noqa: E402
 
 PSA = ROOT.parent / "shared" / "data" / "psa_trough_loop_2016"
 INPUTS = list(PSA_PHYSICS_INPUTS)
@@ -92,10 +93,10 @@ def job(structure: str, seed: int) -> dict:
 
 def main() -> None:
     if not PSA.exists():
-        print(json.dumps({"benchmark": "adapt", "skipped": f"{PSA} is absent"}))
+        emit("adapt", {"skipped": f"{PSA} is absent"})
         return
     te = days()[2]
-    result = {"benchmark": "adapt", "horizon_samples": 10, "persistence_horizon_rmse": persistence_rmse(te, 10),
+    result = {"horizon_samples": 10, "persistence_horizon_rmse": persistence_rmse(te, 10),
               "structures": {}}
     keys = [(st, seed) for st in STRUCTURES for seed in SEEDS]
     with ProcessPoolExecutor(2, initializer=one_torch_thread) as pool:
@@ -117,7 +118,7 @@ def main() -> None:
             "heldout_adapted_horizon_rmse_median": float(np.median(adapted)),
             "target_met_all_seeds": all(a <= 1.0 and a < f for a, f in zip(adapted, frozen)),
         }
-    print(json.dumps(result, indent=2))
+    emit("adapt", result)
 
 
 if __name__ == "__main__":

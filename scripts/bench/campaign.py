@@ -1,72 +1,91 @@
-"""Benchmark: campaign throughput in simulated field-days per wall minute.
+"""Benchmark: campaign throughput in simulated field-days per wall minute, of the commands.
 
 A field-day is 24 h of simulated field time (so 16 fault-set cases of 90 min make one).
-Measured in one run on this machine, with 2 worker processes unless said otherwise:
+Each figure times the user's command itself, start to finish (the process start and its
+imports included), in a subprocess, with 2 worker processes:
 
-1. fault-set generation (``make_faultset``: pi-ff plus the residual generator), cases
-   simulated ``batch_size`` at a time on one batched plant, against one by one;
-2. a pi-ff campaign (plant and PI only, where batching matters most), batched against
-   one by one;
-3. closed-loop ``nmpc-oc`` campaign jobs (adaptive neural MPC, not batchable), with and
-   without diagnosis.
+1. fault-set generation, ``workbench make-faultset --n 32 --workers 2`` (pi-ff, the
+   residual generators replayed over each case), with its default batch of 16 cases on one
+   batched plant and with ``--batch-size 1``;
+2. a pi-ff campaign of 16 random cloudy days (plant and PI only, where batching matters
+   most), ``workbench campaign SPEC --workers 2``, batched against one by one;
+3. closed-loop ``nmpc-oc`` campaign jobs (adaptive neural MPC, one field per job), with
+   and without diagnosis.
 
-Medians of ``REPEATS`` repeats for 1 and 2; 3 runs once (its jobs are long). Prints one
-JSON object.
+Medians of ``REPEATS`` repeats for 1 and 2; 3 runs once (its jobs are long). The CPU time
+of the command and its workers is reported beside the wall time.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
+import resource
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT))
-
-from workbench.datasets.faultset import CASE_MINUTES, make_faultset  # noqa: E402
-from workbench.experiments.campaign import run_campaign  # noqa: E402
-from workbench.experiments.campaign_spec import spec_from_dict  # noqa: E402
+from _common import emit
 
 WORKERS = 2
 REPEATS = 3
 MIN_PER_DAY = 24 * 60
+CASE_MINUTES = 90
+WORKBENCH = [sys.executable, "-m", "workbench"]
+
+
+def timed(argv: list[str]) -> tuple[float, float, dict]:
+    """Wall and CPU seconds (the command and its children) of one command, and its --json output."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run(argv, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(argv)} failed ({proc.returncode}): {proc.stderr[-2000:]}")
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu, json.loads(proc.stdout)
 
 
 def faultset(n: int, batch_size: int) -> dict:
-    rates = []
+    rates, cpus = [], []
     for _ in range(REPEATS):
         with tempfile.TemporaryDirectory() as tmp:
-            t0 = time.perf_counter()
-            make_faultset(n, seed=11, out_dir=Path(tmp) / "set", workers=WORKERS, batch_size=batch_size)
-            wall_min = (time.perf_counter() - t0) / 60
-        rates.append(n * CASE_MINUTES / MIN_PER_DAY / wall_min)
-    return {"cases": n, "batch_size": batch_size, "case_minutes": CASE_MINUTES,
-            "median_field_days_per_wall_min": statistics.median(rates), "repeats": REPEATS}
+            wall, cpu, _ = timed([*WORKBENCH, "make-faultset", "--n", str(n), "--seed", "11", "--workers", str(WORKERS),
+                                  "--batch-size", str(batch_size), "--out", str(Path(tmp) / "set"), "--json",
+                                  "--no-progress"])
+        rates.append(n * CASE_MINUTES / MIN_PER_DAY / (wall / 60))
+        cpus.append(cpu / n)
+    return {"command": f"workbench make-faultset --n {n} --workers {WORKERS} --batch-size {batch_size}",
+            "cases": n, "batch_size": batch_size, "case_minutes": CASE_MINUTES,
+            "median_field_days_per_wall_min": statistics.median(rates), "median_cpu_s_per_case": statistics.median(cpus),
+            "repeats": REPEATS}
 
 
-def campaign(spec: dict, repeats: int, batch_size: int | None = None) -> dict:
-    s = spec_from_dict(spec)
-    if batch_size is not None:
-        s = dataclasses.replace(s, batch_size=batch_size)
+def campaign(spec: dict, repeats: int, hours: float) -> dict:
     rates, jobs = [], 0
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as tmp:
-            counts = run_campaign(s, Path(tmp) / "c", workers=WORKERS)
-        assert counts["failed"] == 0, counts
-        jobs = counts["jobs"]
-        rates.append(jobs * 4 * 60 / MIN_PER_DAY / (counts["wall_s"] / 60))  # 4-h cloudy days
-    return {"jobs": jobs, "batch_size": s.batch_size, "job_hours": 4,
+            path = Path(tmp) / "spec.toml"
+            path.write_text(spec["toml"])
+            wall, _, out = timed([*WORKBENCH, "campaign", str(path), "--workers", str(WORKERS),
+                                  "--out", str(Path(tmp) / "c"), "--json", "--no-progress"])
+        if out["failed"]:
+            raise RuntimeError(f"campaign jobs failed: {out}")
+        jobs = out["jobs"]
+        rates.append(jobs * hours * 60 / MIN_PER_DAY / (wall / 60))
+    return {"jobs": jobs, "batch_size": spec["batch_size"], "job_hours": hours,
             "median_field_days_per_wall_min": statistics.median(rates), "repeats": repeats}
 
 
-def days_spec(n: int, controllers: list[dict]) -> dict:
-    return {"name": "bench", "seed": 3, "keep_signals": False, "batch_size": 16,
-            "scenarios": {"random_days": n, "template": "cloudy-day"}, "faults": {"cases": ["none"]},
-            "controllers": controllers}
+def days_spec(n: int, controller: str, batch_size: int = 16, diagnosis: bool = False) -> dict:
+    """A campaign of ``n`` random cloudy days (4 h each), fault-free, one controller, as TOML."""
+    text = (f'name = "bench"\nseed = 3\nkeep_signals = false\nbatch_size = {batch_size}\n'
+            f'[scenarios]\nrandom_days = {n}\ntemplate = "cloudy-day"\n[faults]\ncases = ["none"]\n'
+            f'[[controllers]]\nname = "{controller}"\ndiagnosis = {str(diagnosis).lower()}\n')
+    return {"toml": text, "batch_size": batch_size}
 
 
 def main() -> None:
@@ -76,14 +95,13 @@ def main() -> None:
     out["faultset_generation"] = {"batched": batched, "one_by_one": single,
                                   "speedup": batched["median_field_days_per_wall_min"]
                                   / single["median_field_days_per_wall_min"]}
-    pi = days_spec(16, [{"name": "pi-ff"}])
-    b = campaign(pi, REPEATS)
-    s = campaign(pi, REPEATS, batch_size=1)
+    b = campaign(days_spec(16, "pi-ff"), REPEATS, 4)
+    s = campaign(days_spec(16, "pi-ff", batch_size=1), REPEATS, 4)
     out["pi_ff_campaign"] = {"batched": b, "one_by_one": s,
                              "speedup": b["median_field_days_per_wall_min"] / s["median_field_days_per_wall_min"]}
-    out["nmpc_oc_campaign"] = campaign(days_spec(4, [{"name": "nmpc-oc"}]), 1)
-    out["nmpc_oc_diagnosis_campaign"] = campaign(days_spec(4, [{"name": "nmpc-oc", "diagnosis": True}]), 1)
-    print(json.dumps(out, indent=2))
+    out["nmpc_oc_campaign"] = campaign(days_spec(4, "nmpc-oc"), 1, 4)
+    out["nmpc_oc_diagnosis_campaign"] = campaign(days_spec(4, "nmpc-oc", diagnosis=True), 1, 4)
+    emit("campaign", out)
 
 
 if __name__ == "__main__":

@@ -35,6 +35,7 @@ from workbench.experiments.closed_loop import run_experiment  # noqa: E402
 from workbench.sim.scenarios import SCENARIOS  # noqa: E402
 from workbench.sim.faults import SensorOffset  # noqa: E402
 from workbench.signals import clock_s  # noqa: E402
+from _common import emit  # noqa: E402
 
 
 #: Cases of the held-out set. A set's first n cases do not depend on how many follow, so
@@ -99,8 +100,8 @@ def paper_5_3() -> dict:
 
 
 def main() -> None:
-    print(json.dumps({"benchmark": "diagnosis", "classifiers": classifiers(), "supervisor_delay_samples": sensor_delays(),
-                      "supervisor_false_alarms": false_alarms(), "paper_5_3_nmpc_oc": paper_5_3()}, indent=2))
+    emit("diagnosis", {"classifiers": classifiers(), "supervisor_delay_samples": sensor_delays(),
+                      "supervisor_false_alarms": false_alarms(), "paper_5_3_nmpc_oc": paper_5_3()})
 
 
 if __name__ == "__main__":

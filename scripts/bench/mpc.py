@@ -32,6 +32,7 @@ from workbench.control.mpc import MPC, MPCConfig  # noqa: E402
 from workbench.control.registry import make_controller  # noqa: E402
 from workbench.experiments.closed_loop import run_experiment  # noqa: E402
 from workbench.sim.scenarios import SCENARIOS  # noqa: E402
+from _common import emit  # noqa: E402
 
 CHECKPOINTS = {"": None, "physics": Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics.pt",
                "volume": Path(__file__).resolve().parents[2] / "checkpoints" / "acurex-physics-volume.pt"}
@@ -66,7 +67,7 @@ def _off_limit(row: dict) -> float:
 
 
 def main() -> None:
-    out: dict = {"benchmark": "mpc"}
+    out: dict = {}
     recorded: list[tuple] = []
     comparison = {}
     for name in ("paper-5.2", "cloudy-day"):
@@ -125,7 +126,7 @@ def main() -> None:
         "closed_loop_sample_ms_median": oc["sample_wall_ms_median"],
         "same_problems": resolve_timing(recorded),
     }
-    print(json.dumps(out, indent=2))
+    emit("mpc", out)
 
 
 if __name__ == "__main__":

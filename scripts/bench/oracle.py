@@ -28,6 +28,7 @@ from workbench.control.exact_model_bound import ExactModelBoundConfig  # noqa: E
 from workbench.control.registry import make_controller  # noqa: E402
 from workbench.experiments.closed_loop import build_controller, run_experiment  # noqa: E402
 from workbench.sim.scenarios import SCENARIOS  # noqa: E402
+from _common import emit  # noqa: E402
 
 SCENARIO_NAMES = ("paper-5.2", "cloudy-day")
 SEED = 0
@@ -80,7 +81,7 @@ def main() -> None:
     jobs = [(name, forecast) for name in SCENARIO_NAMES for forecast in (True, False)]
     with ProcessPoolExecutor(max_workers=2) as pool:
         oracles = dict(zip(jobs, pool.map(oracle_run, jobs)))
-    result: dict = {"benchmark": "oracle", "seed": SEED, "config": ExactModelBoundConfig().__dict__, "scenarios": {}}
+    result: dict = {"seed": SEED, "config": ExactModelBoundConfig().__dict__, "scenarios": {}}
     for name in SCENARIO_NAMES:
         scenario = SCENARIOS[name]
         pi = _metrics(run_experiment(scenario, "pi-ff", seed=SEED))
@@ -90,7 +91,7 @@ def main() -> None:
         for row in runs.values():
             row["iae_over_pi_ff"] = row["iae_c_h"] / pi["iae_c_h"]
         result["scenarios"][name] = runs
-    print(json.dumps(result, indent=2))
+    emit("oracle", result)
 
 
 if __name__ == "__main__":

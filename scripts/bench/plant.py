@@ -1,18 +1,21 @@
 """Benchmark: simulated seconds per wall second of the ACUREX field PDE.
 
-One field and a batch of 256 independent fields, each stepped through 15 s samples at a
-mid-day operating point with varying flow; median of several repeats measured in one run.
-Prints one JSON object.
+One field, and a batch of 256 independent fields (the batched plant: one array program,
+its blocks shared among the machine's cores), each stepped through 15 s samples at a
+mid-day operating point with a flow drawn per field and sample (so the fields of a batch
+need different sub-step counts); median of several repeats measured in one run. The
+batch's figure per field over the one field's is the speed-up of batching.
 """
 
 from __future__ import annotations
 
-import json
 import statistics
 import time
 
 import numpy as np
+from _common import emit
 
+from workbench.parallel import array_threads
 from workbench.sim.field import AcurexField
 
 
@@ -39,14 +42,14 @@ def sim_rate(batch: int, samples: int, repeats: int) -> dict[str, float]:
 
 
 def main() -> None:
-    one = sim_rate(1, 400, 7)
-    many = sim_rate(256, 40, 5)
-    print(json.dumps({
-        "benchmark": "plant",
+    one = sim_rate(1, 400, 9)
+    many = sim_rate(256, 40, 7)
+    emit("plant", {
+        "array_threads": array_threads(),
         "one_field": one,
         "batch_256": many,
         "batch_speedup_per_field": many["median_sim_s_per_wall_s_all_fields"] / one["median_sim_s_per_wall_s_per_field"],
-    }, indent=2))
+    })
 
 
 if __name__ == "__main__":

@@ -29,23 +29,28 @@ Prints one JSON object.
 from __future__ import annotations
 
 import json
+import resource
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import torch
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from workbench.model.data import load_segments  # noqa: E402
 from workbench.model.evaluate import evaluate  # noqa: E402
-from workbench.model.nssnn import NSSNNConfig  # noqa: E402
-from workbench.model.train import TrainConfig, train  # noqa: E402
+from workbench.model.nssnn import NSSNN, NSSNNConfig  # noqa: E402
+from workbench.model.train import TrainConfig, fit_scaling, train  # noqa: E402
 from workbench.model.trough_inputs import (  # noqa: E402
     PSA_INPUTS, PSA_LEVEL_SHIFTS_C, PSA_OPERATING, PSA_PHYSICS_INPUTS, PSA_PHYSICS_LEVEL_INPUTS, PSA_RISE_INPUTS,
 )
+from _common import emit  # noqa: E402
 
 PSA = ROOT.parent / "shared" / "data" / "psa_trough_loop_2016"
 SEEDS = (0, 1, 2, 3, 4)
@@ -73,6 +78,57 @@ def case(name, train_files, test_files, inputs, output, where, model, config, va
         "linear_warmup_val_rmse": result.history[0]["val_free_run_rmse"] if config.linear_warmup else None,
         "train_files": [f.name for f in train_files], "val_files": [f.name for f in val_files] if val_files else None,
     }
+
+
+def _timed_command(argv: list[str]) -> tuple[float, float, dict]:
+    """Wall and CPU seconds of one ``workbench`` command (its process), and its --json output."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "workbench", *argv, "--json"], capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    if proc.returncode != 0:
+        raise RuntimeError(f"workbench {argv[0]} failed ({proc.returncode}): {proc.stderr[-2000:]}")
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime), json.loads(proc.stdout)
+
+
+def readme_recipe() -> dict:
+    """The README's training recipe as the user runs it: ``workbench train`` (volume step,
+    level augmentation, linear warm-up, early stopping on 4 July) then ``workbench evaluate``
+    on the held-out 1 July, timed as commands (process start and imports included)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        ckpt = str(Path(tmp) / "psa-volume.pt")
+        train_wall, train_cpu, trained = _timed_command([
+            "train", "--data", str(PSA / "2016_06_30.csv"), "--val-data", str(PSA / "2016_07_04.csv"),
+            "--inputs", *PSA_PHYSICS_INPUTS, "--output", "t_out_c", "--where", PSA_OPERATING, "--window", "240",
+            "--iterations", "1000", "--level-shift", *(str(d) for d in PSA_LEVEL_SHIFTS_C), "--level-input", "t_in_c",
+            "--linear-warmup", "1500", "--nonlinear-lr", "1e-3", "--volume-step", "mass_flow_kg_s", "--out", ckpt,
+            "--no-progress"])
+        eval_wall, _, scored = _timed_command(["evaluate", "--checkpoint", ckpt, "--data", str(PSA / "2016_07_01.csv"),
+                                               "--where", PSA_OPERATING])
+    return {"command_wall_s": train_wall, "command_cpu_s": train_cpu, "evaluate_wall_s": eval_wall,
+            "best_iteration": trained.get("best_iteration"), "val_free_run_rmse": trained.get("val_free_run_rmse"),
+            "heldout_free_run_rmse": scored["free_run_rmse"], "heldout_free_run_mae": scored["free_run_mae"]}
+
+
+def float32_cost() -> dict:
+    """The recipe's model (volume step, as in :func:`readme_recipe`) trained in float64 and in
+    float32 from the same seed, with the API: wall time and held-out RMSE of each."""
+    inputs = list(PSA_PHYSICS_INPUTS)
+    tr, _ = load_segments([PSA / "2016_06_30.csv"], inputs, ["t_out_c"], where=PSA_OPERATING)
+    va, _ = load_segments([PSA / "2016_07_04.csv"], inputs, ["t_out_c"], where=PSA_OPERATING)
+    te, _ = load_segments([PSA / "2016_07_01.csv"], inputs, ["t_out_c"], where=PSA_OPERATING)
+    config = TrainConfig(iterations=1000, window=240, level_shifts_c=PSA_LEVEL_SHIFTS_C,
+                         level_inputs=PSA_PHYSICS_LEVEL_INPUTS, linear_warmup=1500, nonlinear_lr=1e-3)
+    out = {}
+    for dtype in (torch.float64, torch.float32):
+        model = NSSNN(NSSNNConfig(n_inputs=len(inputs), n_states=2, volume_input=0), dtype=dtype, seed=0)
+        fit_scaling(model, tr)
+        t0 = time.perf_counter()
+        result = train(tr, model.config, config, val_segments=va, model=model)
+        out[str(dtype).removeprefix("torch.")] = {"wall_s": time.perf_counter() - t0,
+                                                  "heldout_free_run_rmse": evaluate(result.model, te)["free_run_rmse"]}
+    return out
 
 
 def main() -> None:
@@ -115,7 +171,11 @@ def main() -> None:
                           "val_free_run_rmse_per_seed": [r["val_free_run_rmse"] for r in runs],
                           "heldout_free_run_rmse_median": float(np.median([r["heldout_free_run_rmse"] for r in runs])),
                           "wall_time_s_median": float(np.median([r["wall_time_s"] for r in runs]))})
-    print(json.dumps({"benchmark": "train", "cases": cases}, indent=2))
+    result: dict = {"cases": cases}
+    if PSA.exists():
+        result["readme_recipe"] = readme_recipe()
+        result["float32_against_float64"] = float32_cost()
+    emit("train", result)
 
 
 if __name__ == "__main__":

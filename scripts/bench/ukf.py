@@ -19,6 +19,7 @@ import torch
 
 from workbench.estimation.dual_ukf import DualUKF, DualUKFConfig
 from workbench.model.nssnn import NSSNN, NSSNNConfig, unflatten
+from _common import emit  # noqa: E402
 
 SAMPLES = 600
 
@@ -83,7 +84,6 @@ def main() -> None:
     ours_t = ours(teacher, u, y)
     fp_t = filterpy_weights(teacher, u, y)
     result = {
-        "benchmark": "ukf",
         "weights": teacher.config.n_weights,
         "torch_threads": 1,
         "samples": SAMPLES - 1,
@@ -92,7 +92,7 @@ def main() -> None:
     }
     if fp_t:
         result["ratio_ours_over_filterpy"] = result["ours_dual_step_median_ms"] / result["filterpy_weight_step_median_ms"]
-    print(json.dumps(result, indent=2))
+    emit("ukf", result)
 
 
 if __name__ == "__main__":

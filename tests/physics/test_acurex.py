@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from workbench.physics import oil
-from workbench.physics.field import CALIBRATED_OPTICAL_EFFICIENCY, FieldParameters
+from workbench.physics.field import CALIBRATED_OPTICAL_EFFICIENCY, N_LOOPS, FieldParameters
 from workbench.physics.steady_state import calibrate_optical_efficiency, steady_state_flow_l_s, steady_state_outlet_c
 from workbench.sim.field import AcurexField
 
@@ -151,3 +151,49 @@ def test_bad_inputs_are_rejected_with_the_field_named():
         FieldParameters(cell_length_m=0.0)
     with pytest.raises(ValueError, match="not reachable"):
         steady_state_flow_l_s(FieldParameters(), 50.0, 185.0, 25.0, 300.0)
+
+
+def test_array_program_matches_the_plain_reference_scheme(monkeypatch):
+    """The cell-major, in-place, blocked and threaded sub-steps compute what the plain
+    formulation of the same scheme computes (tests/physics/reference_substeps.py), to 1e-9 °C
+    over 200 samples of varying flow, sun, inlet, closed loops and soiled optics."""
+    import reference_substeps
+    from workbench.physics import distributed, field_substeps
+
+    rng = np.random.default_rng(7)
+    b, n = 24, 200
+    flow = rng.uniform(2.0, 12.0, (n, b))
+    irr = rng.uniform(0.0, 950.0, (n, b))
+    t_in = rng.uniform(150.0, 200.0, (n, b))
+    loop_open = np.ones((b, N_LOOPS), dtype=bool)
+    loop_open[3, [2, 7]] = False
+    optics = rng.uniform(0.8, 1.0, (b, N_LOOPS))
+    monkeypatch.setattr(field_substeps, "BLOCK_CELLS", 3000)  # several blocks, shared by threads
+    fast = AcurexField(batch_size=b, t_init_c=160.0)
+    plain = AcurexField(batch_size=b, t_init_c=160.0)
+    for k in range(n):
+        out_fast = fast.step(flow[k], irr[k], t_in[k], 25.0, loop_open=loop_open, optical_factor=optics)
+        with monkeypatch.context() as m:
+            m.setattr(distributed, "integrate", reference_substeps.integrate)
+            out_plain = plain.step(flow[k], irr[k], t_in[k], 25.0, loop_open=loop_open, optical_factor=optics)
+    np.testing.assert_allclose(out_fast.t_out_c, out_plain.t_out_c, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.t_fluid_c, plain.t_fluid_c, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(fast.t_metal_c, plain.t_metal_c, rtol=0, atol=1e-9)
+
+
+def test_batch_of_256_equals_one_by_one_to_1e_9():
+    """Fields of every sub-step count in one batch of 256 (threads and blocks at the
+    default sizes) against the same fields one by one."""
+    rng = np.random.default_rng(11)
+    b, n = 256, 12
+    flow = rng.uniform(2.0, 12.0, (n, b))
+    irr = rng.uniform(300.0, 950.0, (n, b))
+    batch = AcurexField(batch_size=b, t_init_c=170.0)
+    for k in range(n):
+        batch.step(flow[k], irr[k], 180.0, 25.0)
+    for i in rng.choice(b, size=6, replace=False):
+        single = AcurexField(t_init_c=170.0)
+        for k in range(n):
+            single.step(flow[k, i], irr[k, i], 180.0, 25.0)
+        np.testing.assert_allclose(single.t_fluid_c[0], batch.t_fluid_c[i], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(single.t_metal_c[0], batch.t_metal_c[i], rtol=0, atol=1e-9)

@@ -1,0 +1,42 @@
+"""What every benchmark prints beside its figures: the code it measured and the machine.
+
+Not a benchmark itself (the leading underscore keeps it out of ``make bench``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def code_version() -> str:
+    """``git describe --always --dirty`` of the checkout, or "unknown" outside a git tree."""
+    try:
+        out = subprocess.run(["git", "describe", "--always", "--dirty", "--tags"], cwd=ROOT, capture_output=True,
+                             text=True, timeout=30, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return out.stdout.strip() or "unknown"
+
+
+def machine() -> dict:
+    """Cores, CPU and library versions of this machine."""
+    return {"cores": os.cpu_count(), "cpu": platform.processor() or platform.machine(),
+            "platform": platform.platform(), "python": platform.python_version(), "numpy": np.__version__,
+            "torch": torch.__version__, "torch_threads": torch.get_num_threads()}
+
+
+def emit(name: str, result: dict) -> None:
+    """Print one benchmark's result as strict JSON, with the code version and the machine."""
+    out = {"benchmark": name, "code_version": code_version(), "machine": machine(), **result}
+    print(json.dumps(out, indent=2, allow_nan=False))
+    sys.stdout.flush()

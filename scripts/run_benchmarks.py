@@ -1,0 +1,64 @@
+"""Run every benchmark (``scripts/bench/*.py``) and write their results into one JSON file.
+
+``make bench`` runs this. Each benchmark runs in its own process and prints one JSON object;
+the file maps each benchmark's name to that object (or to its error and the tail of its
+output when it failed) and is written atomically: it appears whole or not at all.
+
+Usage: ``python scripts/run_benchmarks.py [--out bench.json] [--only NAME ...]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parent / "bench"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--out", type=Path, default=Path("bench.json"), help="the JSON file written")
+    parser.add_argument("--only", nargs="+", metavar="NAME", help="run only these benchmarks (file stems)")
+    args = parser.parse_args()
+    scripts = sorted(p for p in BENCH.glob("*.py") if not p.name.startswith("_"))
+    if args.only:
+        unknown = sorted(set(args.only) - {p.stem for p in scripts})
+        if unknown:
+            print(f"run_benchmarks: unknown benchmark(s) {unknown}; known: {[p.stem for p in scripts]}", file=sys.stderr)
+            return 2
+        scripts = [p for p in scripts if p.stem in args.only]
+    results: dict = {}
+    failed = 0
+    for i, script in enumerate(scripts, 1):
+        print(f"[{i}/{len(scripts)}] {script.stem} ...", file=sys.stderr, flush=True)
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        try:
+            results[script.stem] = {**json.loads(proc.stdout), "bench_wall_s": wall} if proc.returncode == 0 else None
+        except json.JSONDecodeError:
+            results[script.stem] = None
+        if results[script.stem] is None:
+            failed += 1
+            results[script.stem] = {"error": f"exit code {proc.returncode}", "bench_wall_s": wall,
+                                    "stderr_tail": proc.stderr[-2000:]}
+        print(f"[{i}/{len(scripts)}] {script.stem}: {'failed' if 'error' in results[script.stem] else 'done'} "
+              f"in {wall:.0f} s", file=sys.stderr, flush=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=args.out.parent, suffix=".tmp", delete=False) as f:
+        json.dump(results, f, indent=2, allow_nan=False)
+        tmp = f.name
+    os.replace(tmp, args.out)
+    print(f"wrote {args.out} ({len(results) - failed} of {len(results)} benchmarks succeeded)", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,227 @@
+"""The sub-steps of one sample of the field PDE, as one array program over all fields.
+
+:func:`integrate` advances the oil and metal of every loop of every field of a batch through
+the sub-steps of one sample (the scheme of :mod:`workbench.physics.distributed`): Strang
+splitting S(h/2) [A(h) S(h)]… A(h) S(h/2), with A the flux-limited (van Leer) Lax–Wendroff
+advection and S the Crank–Nicolson metal–fluid exchange and losses, coefficients frozen over
+the sub-step.
+
+How it is laid out for speed, without changing what is computed:
+
+- **cell-major**: the state is held as (cell, field, loop), so a shift along the loop
+  (advection) and the active/passive split are contiguous blocks, and every operation is one
+  long vectorised loop instead of one short loop per loop of every field;
+- **in place**: each operation writes into a preallocated work array, no temporaries;
+- **fields of different sub-step counts together**: each field takes ``n`` sub-steps of
+  ``dt/n`` (its own CFL count); a batch runs the largest count, and the steps a field does
+  not take are applied with zero Courant number and zero length, which leave its state
+  unchanged (to rounding, ~1e-16 relative);
+- **blocks that stay in cache**: the batch is cut into blocks of about
+  :data:`BLOCK_CELLS` cells, each taken through all the sub-steps of the sample while its
+  work arrays fit in the core's cache, and the blocks are shared among
+  :func:`workbench.parallel.array_threads` threads (numpy releases the GIL inside its loops).
+
+The Crank–Nicolson step on (Tm, Tf) per cell, each row multiplied by its capacity, with
+g = τ/2·Li·Ht and l = τ/2·G·Hl (the absorbed power a, ambient Ta)::
+
+    A x' = (2 D − A) x + c,   A = [[cm + l + g, −g], [−g, cf + g]],  D = diag(cm, cf),
+    c = (τ a + 2 l Ta, 0)
+
+is solved for the increment x' − x = 2 A⁻¹ ((D − A) x + c/2), in closed form (det A > 0
+always); a step of zero length leaves the state exactly as it is.
+
+Examples
+--------
+>>> import numpy as np
+>>> from workbench.physics.field import NOMINAL_FIELD as p
+>>> nc, na = p.n_active_cells + p.n_passive_cells, p.n_active_cells
+>>> tf, tm = np.full((1, p.n_loops, nc), 200.0), np.full((1, p.n_loops, na), 200.0)
+>>> shape = (1, p.n_loops)
+>>> tf2, tm2 = integrate(p, tf, tm, velocity_m_s=np.full(shape, 1.0), n_sub=np.array([15]),
+...                      absorbed_w_m=np.zeros(shape), q_ht_m3_s=np.full(shape, 5e-4),
+...                      t_in_c=np.array([200.0]), t_amb_c=np.array([25.0]), dt_s=15.0)
+>>> bool(tf2[0, 0, -1] < 200.0)  # no sun: the oil loses heat
+True
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from workbench.parallel import array_threads
+from workbench.physics.field import FieldParameters
+
+__all__ = ["BLOCK_CELLS", "integrate"]
+
+#: Cells (loop cells × loops × fields) per block taken through a sample at once: its work
+#: arrays (sixteen of them) stay within a core's cache.
+BLOCK_CELLS = 65536
+
+# ρf·Cf = (903 − 0.672 T)(1820 + 3.478 T) = RC0 + RC1 T + RC2 T² [J/(m³·K)] and the
+# metal–fluid factor Hv(T) = HV0 + HV1 T + … + HV4 T⁴ (:mod:`workbench.physics.oil`).
+_RC = (903.0 * 1820.0, 903.0 * 3.478 - 0.672 * 1820.0, -0.672 * 3.478)
+_HV = (2.17e6, -5.01e4, 4.53e2, -1.64, 2.1e-3)
+_T_RANGE_C = (0.0, 350.0)
+
+_pool: ThreadPoolExecutor | None = None
+
+
+class _Work:
+    """Preallocated work arrays of one block, cell-major."""
+
+    def __init__(self, n_active: int, n_cells: int, fields: int, loops: int) -> None:
+        a, f = (n_active, fields, loops), (n_cells, fields, loops)
+        self.t, self.cf, self.g, self.l, self.r1, self.r2 = (np.empty(a) for _ in range(6))
+        self.a11, self.a22, self.det, self.tmp = (np.empty(a) for _ in range(4))
+        self.up, self.au, self.slope, self.face, self.ftmp = (np.empty(f) for _ in range(5))
+
+
+def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, half_tau: np.ndarray, kq: np.ndarray,
+              absorbed: np.ndarray, tam: np.ndarray, w: _Work) -> np.ndarray:
+    """Crank–Nicolson step of length 2·``half_tau`` (fields × loops) of the local terms, in
+    place on the fluid ``tf`` and the metal ``tm`` (returned)."""
+    na, af, cm = p.n_active_cells, p.fluid_area_m2, p.metal_capacity_j_m_k
+    tfa = tf[:na]
+    t = np.clip(tfa, *_T_RANGE_C, out=w.t)
+    cf = np.multiply(t, _RC[2] * af, out=w.cf)
+    cf += _RC[1] * af
+    cf *= t
+    cf += _RC[0] * af
+    g = np.multiply(t, _HV[4], out=w.g)  # Horner form of Hv
+    for c in _HV[3:0:-1]:
+        g += c
+        g *= t
+    g += _HV[0]
+    g *= half_tau * kq
+    # l = τ/2·G·max(0.00249 (Tm − Ta) − 0.06133, 0) (oil.thermal_loss_coefficient_w_m2_k)
+    l = np.multiply(tm, half_tau * (p.aperture_width_m * 0.00249), out=w.l)
+    l += half_tau * (p.aperture_width_m * (-0.00249 * tam - 0.06133))
+    np.maximum(l, 0.0, out=l)
+    # The increment x' − x = 2 A⁻¹ ρ with ρ = (D − A) x + c/2: exactly zero for a step of
+    # zero length, which a field with fewer sub-steps than its batch takes.
+    gd = np.subtract(tfa, tm, out=w.r2)
+    gd *= g  # g (Tf − Tm); ρ2 = −gd
+    rho1 = np.subtract(tam, tm, out=w.r1)
+    rho1 *= l
+    rho1 += gd
+    rho1 += half_tau * absorbed
+    a11 = np.add(l, g, out=w.a11)
+    a11 += cm
+    a22 = np.add(cf, g, out=w.a22)
+    two_over_det = np.multiply(a11, a22, out=w.det)
+    two_over_det -= np.multiply(g, g, out=w.tmp)
+    np.divide(2.0, two_over_det, out=two_over_det)
+    d_metal = np.multiply(a22, rho1, out=a22)
+    d_metal -= np.multiply(g, gd, out=w.tmp)
+    d_metal *= two_over_det
+    tm += d_metal
+    d_fluid = np.multiply(g, rho1, out=rho1)
+    d_fluid -= np.multiply(a11, gd, out=a11)
+    d_fluid *= two_over_det
+    tfa += d_fluid
+    if p.passive_loss_w_m_k > 0:  # passive pipe: exact decay towards ambient at frozen ρc
+        tp = tf[na:]
+        tc = np.clip(tp, *_T_RANGE_C)
+        cp = tc * (_RC[2] * af)
+        cp += _RC[1] * af
+        cp *= tc
+        cp += _RC[0] * af
+        share = np.divide((-2.0 * p.passive_loss_w_m_k) * half_tau, cp, out=cp)
+        np.expm1(share, out=share)  # exp(−Up τ/ρc) − 1
+        tc = np.subtract(tp, tam, out=tc)
+        tc *= share
+        tp += tc
+    return tm
+
+
+def _advect(tf: np.ndarray, courant: np.ndarray, tin: np.ndarray, w: _Work) -> None:
+    """Flux-limited (van Leer) Lax–Wendroff step of ∂T/∂t + v ∂T/∂x = 0 along the cell axis,
+    inflow T = Tin, zero-gradient outflow (in place)."""
+    up, au, slope, tmp = w.up, w.au, w.slope, w.ftmp
+    np.subtract(tf[0], tin, out=up[0])  # T_i − T_{i−1}
+    np.subtract(tf[1:], tf[:-1], out=up[1:])
+    np.abs(up, out=au)
+    s, t2 = slope[:-1], tmp[:-1]  # the downstream difference of cell i is up[i + 1]
+    np.multiply(up[:-1], au[1:], out=s)
+    s += np.multiply(au[:-1], up[1:], out=t2)
+    np.add(au[:-1], au[1:], out=t2)
+    t2 += 1e-300
+    s /= t2
+    slope[-1] = 0.0
+    face = np.multiply(slope, 0.5 * (1.0 - courant), out=w.face)  # value at face i + 1/2
+    face += tf
+    tf[0] -= courant * (face[0] - tin)
+    flux = np.subtract(face[1:], face[:-1], out=tmp[1:])
+    flux *= courant
+    tf[1:] -= flux
+
+
+def _integrate_block(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, courant: np.ndarray, n_sub: np.ndarray,
+                     h: np.ndarray, kq: np.ndarray, absorbed: np.ndarray, tin: np.ndarray,
+                     tam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """All sub-steps of one sample for one block (cell-major arrays, per-loop (F, L) ones)."""
+    w = _Work(p.n_active_cells, tf.shape[0], tf.shape[1], tf.shape[2])
+    n_max = int(n_sub.max())
+    uniform = bool(np.all(n_sub == n_max))
+    n = n_sub[:, None].astype(float)
+    tm = _exchange(p, tf, tm, 0.25 * h, kq, absorbed, tam, w)
+    for i in range(n_max):
+        if uniform:
+            c_i, half_tau = courant, (0.5 * h if i < n_max - 1 else 0.25 * h)
+        else:  # the steps a field does not take: zero Courant number, zero length
+            c_i = np.where(i < n, courant, 0.0)
+            half_tau = np.where(i < n - 1, 0.5 * h, np.where(i == n - 1, 0.25 * h, 0.0))
+        _advect(tf, c_i, tin, w)
+        tm = _exchange(p, tf, tm, half_tau, kq, absorbed, tam, w)
+    return tf, tm
+
+
+def integrate(p: FieldParameters, t_fluid_c: np.ndarray, t_metal_c: np.ndarray, velocity_m_s: np.ndarray,
+              n_sub: np.ndarray, absorbed_w_m: np.ndarray, q_ht_m3_s: np.ndarray, t_in_c: np.ndarray,
+              t_amb_c: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """One sample of ``dt_s`` [s] in ``n_sub`` sub-steps per field; new ``(t_fluid_c, t_metal_c)``.
+
+    Parameters
+    ----------
+    p : FieldParameters
+    t_fluid_c : (B, L, active + passive cells) and t_metal_c : (B, L, active cells), °C.
+    velocity_m_s : (B, L) oil velocity in each loop [m/s].
+    n_sub : (B,) sub-steps of each field.
+    absorbed_w_m : (B, L) absorbed solar power per metre of tube [W/m].
+    q_ht_m3_s : (B, L) flow of the heat-transfer coefficient (floored) [m³/s].
+    t_in_c, t_amb_c : (B,) inlet and ambient temperature [°C].
+    dt_s : float, sample time [s].
+    """
+    b, loops = t_fluid_c.shape[:2]
+    tf = np.ascontiguousarray(np.moveaxis(t_fluid_c, -1, 0))
+    tm = np.ascontiguousarray(np.moveaxis(t_metal_c, -1, 0))
+    per_loop = (b, loops)
+    h = np.broadcast_to((dt_s / n_sub.astype(float))[:, None], per_loop)
+    args = (np.ascontiguousarray(velocity_m_s * h / p.dx_m), n_sub, np.ascontiguousarray(h),
+            p.inner_perimeter_m * np.ascontiguousarray(q_ht_m3_s) ** 0.8, np.ascontiguousarray(absorbed_w_m),
+            np.ascontiguousarray(np.broadcast_to(t_in_c[:, None], per_loop)),
+            np.ascontiguousarray(np.broadcast_to(t_amb_c[:, None], per_loop)))
+    step = max(1, BLOCK_CELLS // (tf.shape[0] * loops))
+    blocks = [slice(i, min(i + step, b)) for i in range(0, b, step)]
+
+    def run(block: slice) -> None:
+        tf_block, tm_block = _integrate_block(p, np.ascontiguousarray(tf[:, block]), np.ascontiguousarray(tm[:, block]),
+                                              *(a[block] for a in args))
+        tf[:, block], tm[:, block] = tf_block, tm_block
+
+    threads = min(array_threads(), len(blocks))
+    if threads > 1:
+        list(_thread_pool(threads).map(run, blocks))
+    else:
+        for block in blocks:
+            run(block)
+    return np.ascontiguousarray(np.moveaxis(tf, 0, -1)), np.ascontiguousarray(np.moveaxis(tm, 0, -1))
+
+
+def _thread_pool(threads: int) -> ThreadPoolExecutor:
+    global _pool
+    if _pool is None or _pool._max_workers < threads:
+        _pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="field")
+    return _pool

@@ -7,13 +7,25 @@ import pandas as pd
 import pytest
 
 from workbench.cli import main
+from workbench.io.strict_json import loads_strict
 from workbench.model.checkpoint import load_checkpoint
 
 
 def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
+    """Run a command in-process; its ``--json`` output must be strict JSON (no NaN/Infinity)."""
     code = main(list(argv))
     out, err = capsys.readouterr()
+    if "--json" in argv and code == 0:
+        loads_strict(out)
     return code, out, err
+
+
+@pytest.fixture(autouse=True)
+def every_json_file_written_is_strict(tmp_path):
+    """After each test, every .json file the commands wrote parses with a strict parser."""
+    yield
+    for path in tmp_path.rglob("*.json"):
+        loads_strict(path.read_text())
 
 
 def test_help_on_every_command(capsys):

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import sys
 from contextlib import contextmanager
 from typing import Any, Iterator
@@ -12,6 +10,7 @@ from typing import Any, Iterator
 from tqdm import tqdm
 
 from workbench.progress import ProgressCallback
+from workbench.io.strict_json import dumps
 
 __all__ = ["output_options", "overwrite_option", "seed", "print_json", "print_table", "progress_bar"]
 
@@ -41,19 +40,9 @@ def overwrite_option(p: argparse.ArgumentParser) -> None:
                    help="replace an existing output file, or a previous output of another workbench command")
 
 
-def _strict(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _strict(x) for k, x in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_strict(x) for x in value]
-    return value
-
-
 def print_json(obj: Any) -> None:
     """Strict JSON on stdout: non-finite numbers become null."""
-    print(json.dumps(_strict(obj), indent=2, allow_nan=False, default=str))
+    print(dumps(obj, indent=2))
 
 
 def print_table(rows: dict[str, Any]) -> None:

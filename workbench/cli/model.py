@@ -22,6 +22,7 @@ from workbench.model.data import NONFINITE_POLICIES, SegmentSummary, files_hash,
 from workbench.model.evaluate import WARMUP_SAMPLES, evaluate
 from workbench.model.nssnn import NSSNNConfig
 from workbench.model.train import TrainConfig, train
+from workbench.io.strict_json import dumps
 
 __all__ = ["register"]
 
@@ -170,7 +171,7 @@ def cmd_adapt(args: argparse.Namespace) -> int:
             }, args.date, metadata={"replay": {"metrics": result.metrics, "checkpoint": str(args.checkpoint)}})
             record.to_parquet(tmp / "replay.parquet", index=False)
             plot_replay(record, tmp / "figure.png", args.horizon, f"{ckpt.outputs[0]} [{unit}]")
-            (tmp / "metrics.json").write_text(json.dumps(report, indent=2, default=str) + "\n")
+            (tmp / "metrics.json").write_text(dumps(report, indent=2) + "\n")
         report["out"] = str(args.out)
     if args.json:
         print_json(report)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ from workbench.io.tables import write_table
 from workbench.loop import Controller
 from workbench.signals import clock_s
 from workbench.sim.scenarios import SCENARIOS, Scenario, get_scenario
+from workbench.io.strict_json import dumps
 
 __all__ = ["register", "solve_stats"]
 
@@ -132,7 +132,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     with atomic_path(out / "comparison.md") as tmp:
         tmp.write_text(table)
     with atomic_path(out / "comparison.json") as tmp:
-        tmp.write_text(json.dumps(report, indent=2, default=str) + "\n")
+        tmp.write_text(dumps(report, indent=2) + "\n")
     if args.json:
         print_json(report)
     else:

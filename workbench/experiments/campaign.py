@@ -53,6 +53,7 @@ from workbench.progress import ProgressCallback, report
 from workbench.sim.runner import run_batch
 from workbench.sim.scenarios import Scenario, get_scenario
 from workbench.validation import split_settings
+from workbench.io.strict_json import dumps
 
 __all__ = ["BACKENDS", "JOB_RESULT", "JOB_SIGNALS", "MANIFEST", "LOCK", "build_controller", "check_variants", "is_batchable", "JobOutcome",
            "run_jobs", "chunks", "job_status", "run_campaign", "load_results"]
@@ -237,7 +238,7 @@ def _store(out_dir: Path, outcome: JobOutcome) -> None:
     with atomic_directory(out_dir / "jobs" / outcome.job_id) as tmp:
         if outcome.signals_parquet is not None:
             (tmp / JOB_SIGNALS).write_bytes(outcome.signals_parquet)
-        (tmp / JOB_RESULT).write_text(json.dumps(outcome.result, indent=1, default=float) + "\n")
+        (tmp / JOB_RESULT).write_text(dumps(outcome.result, indent=1) + "\n")
 
 
 def run_campaign(

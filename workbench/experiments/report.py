@@ -25,6 +25,7 @@ import pandas as pd
 
 from workbench.experiments.campaign import MANIFEST, load_results
 from workbench.io.atomic import atomic_path
+from workbench.io.strict_json import dumps
 
 __all__ = ["REPORT_METRICS", "ALL_KINDS", "campaign_report", "report_markdown", "pivot_markdown", "write_report"]
 
@@ -145,7 +146,7 @@ def write_report(out_dir: str | Path) -> dict[str, Any]:
     out_dir = Path(out_dir)
     report = campaign_report(out_dir)
     with atomic_path(out_dir / "report.json") as tmp:
-        tmp.write_text(json.dumps(report, indent=1) + "\n")
+        tmp.write_text(dumps(report, indent=1) + "\n")
     with atomic_path(out_dir / "report.md") as tmp:
         pivots = [pivot_markdown(report, m) for m in ("iae_c_h", "max_t_out_c", "sensor_fault_true_mae_c")
                   if report["table"] and m in report["table"][0]["metrics"]]

@@ -23,6 +23,7 @@ from workbench.io.atomic import atomic_directory
 from workbench.io.mcap_log import topics_for, write_mcap
 from workbench.io.plots import plot_run
 from workbench.sim.runner import RunResult
+from workbench.io.strict_json import dumps
 
 __all__ = ["write_run"]
 
@@ -38,6 +39,6 @@ def write_run(result: RunResult, out_dir: str | Path) -> Path:
         result.signals.to_parquet(tmp / "signals.parquet", index=False)
         windows = [(f.start_s, f.end_s, f.label) for f in s.faults]
         plot_run(result.signals, tmp / "figure.png", f"{s.name} ({s.date}) — {result.controller}", windows, s.t_out_max_c)
-        (tmp / "metrics.json").write_text(json.dumps(result.metrics, indent=2) + "\n")
-        (tmp / "config.json").write_text(json.dumps(result.config, indent=2, default=str) + "\n")
+        (tmp / "metrics.json").write_text(dumps(result.metrics, indent=2) + "\n")
+        (tmp / "config.json").write_text(dumps(result.config, indent=2) + "\n")
     return out_dir

@@ -22,6 +22,7 @@ from typing import Any
 from workbench._version import __version__
 from workbench.errors import DataError
 from workbench.io.atomic import atomic_path
+from workbench.io.strict_json import dumps
 
 __all__ = ["MANIFEST", "file_sha256", "write_manifest", "read_manifest"]
 
@@ -42,7 +43,7 @@ def write_manifest(directory: str | Path, kind: str, fields: dict[str, Any], con
     if content_hash is not None:
         manifest["content_hash"] = content_hash
     with atomic_path(Path(directory) / name) as tmp:
-        tmp.write_text(json.dumps(manifest, indent=1, allow_nan=False) + "\n")
+        tmp.write_text(dumps(manifest, indent=1) + "\n")
     return manifest
 
 

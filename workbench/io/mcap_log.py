@@ -32,6 +32,7 @@ from workbench._version import __version__
 from workbench.errors import DataError
 from workbench.io.atomic import atomic_path
 from workbench.physics.sun import PSA, Site, local_times
+from workbench.io.strict_json import dumps
 
 __all__ = ["TOPICS", "topics_for", "epoch_ns", "write_mcap", "read_mcap"]
 
@@ -128,7 +129,7 @@ def write_mcap(
                 "properties": {"time_s": {"type": "number", "description": "seconds of the local day"}}
                 | {c: {"type": [_json_type(signals[c]), "null"]} for c in cols},
             }
-            sid = writer.register_schema(name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode())
+            sid = writer.register_schema(name=schema["title"], encoding="jsonschema", data=dumps(schema).encode())
             channels[topic] = writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
         columns = {topic: [(c, signals[c].to_numpy()) for c in cols] for topic, cols in all_topics.items()}
         time_s = signals["time_s"].to_numpy()
@@ -137,10 +138,10 @@ def write_mcap(
                 msg = {"time_s": float(time_s[i])} | {c: _json_value(v[i]) for c, v in cols}
                 writer.add_message(
                     channel_id=channels[topic], log_time=int(stamps[i]), publish_time=int(stamps[i]),
-                    sequence=i, data=json.dumps(msg).encode(),
+                    sequence=i, data=dumps(msg).encode(),
                 )
         for name, data in (metadata or {}).items():
-            writer.add_metadata(name, {k: json.dumps(v) for k, v in data.items()})
+            writer.add_metadata(name, {k: dumps(v) for k, v in data.items()})
         writer.finish()
 
 

@@ -29,6 +29,7 @@ import os
 from pathlib import Path
 
 from workbench.errors import ConfigError
+from workbench.io.strict_json import dumps
 
 __all__ = ["MARKER", "write_marker", "output_command", "check_output_dir", "check_output_file"]
 
@@ -38,7 +39,7 @@ MARKER = ".workbench-output.json"
 
 def write_marker(directory: str | Path, command: str) -> None:
     """Mark ``directory`` as the output of ``command``."""
-    (Path(directory) / MARKER).write_text(json.dumps({"command": command}) + "\n")
+    (Path(directory) / MARKER).write_text(dumps({"command": command}) + "\n")
 
 
 def output_command(directory: str | Path) -> str | None:

@@ -290,3 +290,19 @@ def test_a_reader_that_closes_stdout_early_gets_no_traceback(tmp_path):
     err = proc.stderr.read().decode()
     proc.wait(timeout=60)
     assert "Traceback" not in err and "BrokenPipeError" not in err
+
+
+def test_config_records_the_controller_that_ran_and_its_settings(capsys, tmp_path):
+    """paper-5.3's default controller is pi-ff; the record names nmpc-oc, its settings
+    (the --pww given) and, with diagnosis, the supervisor around it."""
+    out_dir = tmp_path / "run"
+    code, _, _ = run_cli(capsys, "run", "paper-5.3", "--controller", "nmpc-oc", "--pww", "2e-5", "--diagnosis", "on",
+                         "--start", "13:00", "--end", "13:05", "--out", str(out_dir), "--no-progress")
+    assert code == 0
+    config = json.loads((out_dir / "config.json").read_text())
+    assert "controller" not in config["scenario"]
+    ran = config["controller"]
+    assert ran["name"] == "nmpc-oc+diag" and ran["class"] == "Supervisor"
+    assert ran["inner"]["name"] == "nmpc-oc" and ran["inner"]["class"] == "NeuralMPC"
+    assert ran["inner"]["config"]["offset"] is True and ran["inner"]["config"]["filter"]["p_ww0"] == 2e-5
+    assert ran["inner"]["model"]["inputs"]

@@ -15,16 +15,18 @@ operator's set-point programme makes known in advance). :func:`reference_now` an
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Protocol, Sequence, Union
+from typing import Any, Protocol, Sequence, Union
 
 import numpy as np
 
 from workbench.errors import ConfigError, DivergenceError
 from workbench.signals import SIGNALS
 
-__all__ = ["Reference", "Observation", "ControlAction", "Controller", "reference_now", "reference_ahead"]
+__all__ = ["Reference", "Observation", "ControlAction", "Controller", "reference_now", "reference_ahead",
+           "describe_controller"]
 
 #: r(k) [°C], or [r(k), r(k+1), …, r(k+n)] for a controller with ``preview_samples = n``.
 Reference = Union[float, Sequence[float], np.ndarray]
@@ -131,3 +133,34 @@ class Controller(Protocol):
     def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
         """u(k) for the readings of sample k and the set point r(k) (or its preview) [°C]."""
         ...
+
+
+def describe_controller(controller: Controller) -> dict[str, Any]:
+    """What a run records of the controller that ran: its name and class, its configuration
+    (a dataclass ``config``, every field), the model it was built on (a ``checkpoint`` with
+    ``inputs`` and ``data_hash``) and, for a wrapper (a ``controller`` attribute, e.g. the
+    diagnosing supervisor), the same of the controller inside.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Gains:
+    ...     kp: float = 0.5
+    >>> class P:
+    ...     name, config = "p-only", Gains()
+    ...     def step(self, observation, reference_c): ...
+    >>> describe_controller(P())
+    {'name': 'p-only', 'class': 'P', 'config': {'kp': 0.5}}
+    """
+    out: dict[str, Any] = {"name": str(controller.name), "class": type(controller).__name__}
+    config = getattr(controller, "config", None)
+    if dataclasses.is_dataclass(config) and not isinstance(config, type):
+        out["config"] = dataclasses.asdict(config)
+    checkpoint = getattr(controller, "checkpoint", None)
+    if checkpoint is not None and hasattr(checkpoint, "inputs"):
+        out["model"] = {"inputs": list(checkpoint.inputs), "data_hash": getattr(checkpoint, "data_hash", "")}
+    inner = getattr(controller, "controller", None)
+    if inner is not None and hasattr(inner, "step"):
+        out["inner"] = describe_controller(inner)
+    return out

@@ -32,3 +32,26 @@ def test_pump_saturates_and_rate_limits():
         pump.step(float("nan"), 15.0)
     with pytest.raises(ValueError, match="max_total_l_s"):
         PumpConfig(min_total_l_s=5.0, max_total_l_s=4.0)
+
+
+@pytest.mark.parametrize("command_l_s, saturated", [(2.0, True), (1.0, True), (12.0, True), (15.0, True),
+                                                    (2.01, False), (6.0, False), (11.99, False)])
+def test_a_flow_at_either_pump_limit_counts_as_saturated(command_l_s, saturated):
+    """Asked for exactly its 2 l/s minimum or 12 l/s maximum (what a controller that clips its
+    own command asks for), the pump sits at a limit as much as when asked for more."""
+    pump = Pump(PumpConfig(min_total_l_s=2.0, max_total_l_s=12.0, max_rate_l_s2=10.0), initial_l_s=6.0)
+    assert pump.step(command_l_s, 15.0).saturated is saturated
+
+
+def test_pump_saturated_fraction_counts_both_limits():
+    import pandas as pd
+
+    from workbench.sim.metrics import compute_metrics
+
+    n = 8
+    flow = np.array([2.0, 2.0, 6.0, 6.0, 12.0, 12.0, 12.0, 6.0])
+    pump = Pump(PumpConfig(min_total_l_s=2.0, max_total_l_s=12.0, max_rate_l_s2=10.0), initial_l_s=6.0)
+    saturated = [pump.step(q, 15.0).saturated for q in flow]
+    signals = pd.DataFrame({"time_s": 15.0 * np.arange(n), "reference_c": 250.0, "t_out_true_c": 250.0,
+                            "power_w": 1e5, "flow_total_l_s": flow, "pump_saturated": saturated})
+    assert compute_metrics(signals, 15.0, [])["pump_saturated_fraction"] == pytest.approx(5 / 8)

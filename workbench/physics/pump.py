@@ -56,7 +56,8 @@ class PumpOutput:
     flow_total_l_s : float
         Total flow delivered over the sample [l/s].
     saturated : bool
-        The command was outside the pump's range.
+        The pump was asked for its minimum or maximum flow or beyond (to 1e-6 of its range):
+        the flow sits at a limit of the pump.
     rate_limited : bool
         The change from the previous flow was cut to the rate limit.
     """
@@ -73,7 +74,8 @@ def pump_response(flow_prev_l_s: float, command_total_l_s: float, dt_s: float, c
     if not math.isfinite(command_total_l_s):
         raise DataError(f"pump command_total_l_s must be finite, got {command_total_l_s!r}")
     target = c.clip(command_total_l_s)
-    saturated = target != command_total_l_s
+    tol = 1e-6 * (c.max_total_l_s - c.min_total_l_s)
+    saturated = target <= c.min_total_l_s + tol or target >= c.max_total_l_s - tol
     max_change = c.max_rate_l_s2 * dt_s
     change = min(max(target - flow_prev_l_s, -max_change), max_change)
     rate_limited = abs(change) < abs(target - flow_prev_l_s)

@@ -43,7 +43,7 @@ import pandas as pd
 
 from workbench._version import __version__
 from workbench.errors import ConfigError, DivergenceError
-from workbench.loop import Controller, Observation
+from workbench.loop import Controller, Observation, describe_controller
 from workbench.physics.field import NOMINAL_FIELD, FieldParameters
 from workbench.physics.pump import ACUREX_PUMP, PumpConfig
 from workbench.physics.steady_state import steady_flow_in_pump_range
@@ -298,9 +298,11 @@ class _FieldRun:
         change_times = scenario.reference_step_times_s() + self.schedule.change_times_s()
         metrics = compute_metrics(signals, self.ts, change_times, scenario.t_out_max_c,
                                   (self.pump_config.min_total_l_s, self.pump_config.max_total_l_s))
+        scenario_dict = scenario.to_dict()
+        scenario_dict.pop("controller", None)  # the scenario's default; the one that ran is below
         config = {
-            "scenario": scenario.to_dict(),
-            "controller": self.ctrl.name,
+            "scenario": scenario_dict,
+            "controller": describe_controller(self.ctrl),
             "seed": self.seed,
             "initial_flow_total_l_s": self.q0,
             "workbench_version": __version__,

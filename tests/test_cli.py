@@ -20,6 +20,22 @@ def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
     return code, out, err
 
 
+def assert_figures(directory: Path, *names: str) -> None:
+    """Each figure NAME exists as a valid SVG (XML with an <svg> root) and a 200-dpi PNG."""
+    import xml.etree.ElementTree as ET
+
+    from PIL import Image
+
+    for name in names:
+        root = ET.parse(directory / f"{name}.svg").getroot()
+        assert root.tag.endswith("svg"), name
+        png = directory / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+        with Image.open(png) as image:
+            image.verify()
+            assert image.info["dpi"] == pytest.approx((200, 200), abs=0.5), name
+
+
 @pytest.fixture(autouse=True)
 def every_json_file_written_is_strict(tmp_path):
     """After each test, every .json file the commands wrote parses with a strict parser."""
@@ -49,7 +65,8 @@ def test_run_then_log(capsys, tmp_path):
     report = json.loads(out)
     assert report["metrics"]["n_samples"] == 80
     assert sorted(p.name for p in out_dir.iterdir()) == [".workbench-output.json", "config.json", "figure.png",
-                                                        "log.mcap", "metrics.json", "signals.parquet"]
+                                                        "figure.svg", "log.mcap", "metrics.json", "signals.parquet"]
+    assert_figures(out_dir, "figure")
     assert json.loads((out_dir / "metrics.json").read_text())["n_samples"] == 80
     signals = pd.read_parquet(out_dir / "signals.parquet")
     assert "loop_disconnection" in set(signals["faults"])
@@ -126,10 +143,14 @@ def test_make_dataset_train_evaluate(capsys, tmp_path):
     assert train_info["history"][0]["iteration"] == 0  # the linear model's validation
     trained = json.loads(out)
     assert trained["n_weights"] == 2 * 2 + 2 * 3 + 2 + 4 + 4
-    code, out, _ = run_cli(capsys, "evaluate", "--checkpoint", str(ckpt), "--data", str(ds / "day_000.mcap"), "--json")
+    code, out, _ = run_cli(capsys, "evaluate", "--checkpoint", str(ckpt), "--data", str(ds / "day_000.mcap"),
+                           "--out", str(tmp_path / "ev"), "--json")
     assert code == 0
     ev = json.loads(out)
-    assert ev["unit"] == "°C" and ev["n_samples"] > 1000
+    assert ev["unit"] == "°C" and ev["n_samples"] > 1000 and ev["horizon_rmse"] > 0
+    assert_figures(tmp_path / "ev", "figure")
+    predictions = pd.read_parquet(tmp_path / "ev" / "predictions.parquet")
+    assert {"time_s", "y", "free_run", "pred_h"} <= set(predictions.columns)
     # the MCAP log and the table of the same day give the same free-run error
     assert ev["free_run_rmse"] == pytest.approx(trained["train_free_run_rmse"], rel=1e-6)
     # a volume-step model: its checkpoint and report hold the fitted step scale
@@ -170,8 +191,9 @@ def test_adapt_replays_and_writes_outputs(capsys, tmp_path):
     assert report["config"]["settle_samples"] == 20  # the unscored warm-up
     for mode in ("adapted", "frozen"):
         assert report[mode]["one_step_rmse"] > 0 and report[mode]["n_horizon_samples"] == 199 - 20 - 5 + 1
-    assert sorted(p.name for p in out.iterdir()) == [".workbench-output.json", "figure.png", "log.mcap", "metrics.json",
-                                                   "replay.parquet"]
+    assert sorted(p.name for p in out.iterdir()) == [".workbench-output.json", "figure.png", "figure.svg", "log.mcap",
+                                                   "metrics.json", "replay.parquet"]
+    assert_figures(out, "figure")
     code, _, err = run_cli(capsys, "adapt", "--checkpoint", str(root / "checkpoints" / "acurex-paper.pt"), "--data",
                            str(short), "--horizon", "0")
     assert code == 2 and "horizon" in err
@@ -192,6 +214,8 @@ def test_compare_writes_table(capsys, tmp_path):
     table = (tmp_path / "cmp" / "comparison.md").read_text()
     assert "| nmpc-fixed |" in table and "iae_at_flow_limit_c_h" in table
     assert (tmp_path / "cmp" / "nmpc-fixed" / "log.mcap").exists()
+    assert_figures(tmp_path / "cmp", "comparison", "comparison-metrics")
+    assert_figures(tmp_path / "cmp" / "nmpc-fixed", "figure")
     # with --preview the neural MPC is labelled as such; pi-ff does not preview
     code, out, _ = run_cli(capsys, "compare", str(short), "--controllers", "pi-ff", "nmpc-fixed", "--preview",
                            "--out", str(tmp_path / "cmp-preview"), "--json", "--no-progress")
@@ -211,7 +235,7 @@ def test_run_oracle_bound(capsys, tmp_path):
     assert signals["ctrl_oracle_twin_t_out_c"].to_numpy() == pytest.approx(signals["t_out_true_c"].to_numpy(), abs=1e-9)
 
 
-def test_faultset_classifier_commands(capsys, tmp_path):
+def test_faultset_classifier_commands(capsys, tmp_path, monkeypatch):
     fs = tmp_path / "fs"
     code, out, _ = run_cli(capsys, "make-faultset", "--n", "3", "--seed", "4", "--out", str(fs), "--json", "--no-progress")
     assert code == 0 and (fs / "faultset.parquet").exists() and json.loads(out)["n"] == 3
@@ -237,7 +261,8 @@ def test_faultset_classifier_commands(capsys, tmp_path):
     code, out, _ = run_cli(capsys, "train-classifier", "--data", str(fs), "--kind", "recurrent", "--epochs", "1",
                            "--hidden", "4", "--members", "2", "--workers", "2", "--out", str(ens), "--json", "--no-progress")
     assert code == 0 and load_classifier(ens).config.members == 2
-    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(ens), "--data", str(fs), "--json")
+    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(ens), "--data", str(fs), "--out",
+                           str(tmp_path / "ev-ens"), "--json")
     assert code == 0 and 0 <= json.loads(out)["macro_f1"] <= 1
     for flag, value in (("--members", "0"), ("--workers", "0")):
         code, _, err = run_cli(capsys, "train-classifier", "--data", str(fs), "--kind", "neural", flag, value,
@@ -246,18 +271,23 @@ def test_faultset_classifier_commands(capsys, tmp_path):
     code, _, err = run_cli(capsys, "train-classifier", "--data", str(fs), "--kind", "neural", "--hidden", "0",
                            "--out", str(tmp_path / "bad.pt"))
     assert code == 2 and "hidden" in err and not (tmp_path / "bad.pt").exists()
+    data_files = sorted(p.name for p in fs.iterdir())
+    monkeypatch.chdir(tmp_path)  # the default output folder is runs/eval-classifier-NAME, never the data's
     code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(rec), "--data", str(fs), "--json")
     assert code == 0 and 0 <= json.loads(out)["macro_f1"] <= 1
-    png = tmp_path / "cm.png"
+    assert sorted(p.name for p in fs.iterdir()) == data_files
+    assert_figures(tmp_path / "runs" / "eval-classifier-recurrent", "confusion")
+    png = tmp_path / "ev"
     code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png), "--json")
     report = json.loads(out)
-    assert code == 0 and png.exists() and 0 <= report["accuracy"] <= 1 and "macro_f1" in report
+    assert code == 0 and 0 <= report["accuracy"] <= 1 and "macro_f1" in report
+    assert_figures(png, "confusion")
+    assert json.loads((png / "metrics.json").read_text())["macro_f1"] == report["macro_f1"]
     lo, hi = report["macro_f1_ci95"]
     assert 0 <= lo <= hi <= 1
-    code, _, err = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png))
-    assert code == 2 and "exists; pass --overwrite" in err  # a file is not replaced unasked
-    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png),
-                           "--overwrite")
+    code, _, err = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(fs))
+    assert code == 2 and "make-faultset" in err  # another command's output is not replaced unasked
+    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png))
     assert code == 0 and "macro_f1_ci95 (cases resampled)" in out
     code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png),
                            "--baseline", str(rec), "--json", "--overwrite")

@@ -63,7 +63,7 @@ def cmd_campaign_report(args: argparse.Namespace) -> int:
     else:
         print(report_markdown(report))
         print(f"written: {args.dir / 'report.md'}, {args.dir / 'report.json'}"
-              + (f", {args.dir / 'report.png'}" if report["table"] else ""))
+              + (f", {args.dir / 'report.svg'} and .png" if report["table"] else ""))
     return 0
 
 
@@ -86,7 +86,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("campaign-report", help="metric distributions of a campaign",
                        description="Median and 5th/95th percentiles of each run metric per controller and fault "
-                       "kind; writes report.md, report.json and report.png into DIR.")
+                       "kind; writes report.md, report.json and report.svg / .png into DIR.")
     p.add_argument("dir", type=Path, help="campaign directory")
     output_options(p, progress=False)
     p.set_defaults(func=cmd_campaign_report)

@@ -10,6 +10,7 @@ from typing import Any, Iterator
 from tqdm import tqdm
 
 from workbench.progress import ProgressCallback
+from workbench.io.figures import metric_unit
 from workbench.io.strict_json import dumps
 
 __all__ = ["output_options", "overwrite_option", "seed", "print_json", "print_table", "progress_bar"]
@@ -45,11 +46,17 @@ def print_json(obj: Any) -> None:
     print(dumps(obj, indent=2))
 
 
-def print_table(rows: dict[str, Any]) -> None:
-    """``key  value`` lines, numbers to four significant digits."""
+def print_table(rows: dict[str, Any], unit: str | None = None) -> None:
+    """``key  value unit`` lines, numbers to four significant digits; the unit is ``unit``
+    for every number when given, else the one the key's suffix names (``iae_c_h`` → °C·h)."""
     width = max(len(k) for k in rows)
     for k, v in rows.items():
-        print(f"  {k:<{width}}  {v:.4g}" if isinstance(v, float) else f"  {k:<{width}}  {v}")
+        if isinstance(v, float):
+            u = unit if unit is not None else metric_unit(k)
+            text = "n/a" if v != v else f"{v:.4g}"
+            print(f"  {k:<{width}}  {text} {u}".rstrip())
+        else:
+            print(f"  {k:<{width}}  {v}")
 
 
 @contextmanager

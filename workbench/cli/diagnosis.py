@@ -13,8 +13,10 @@ from workbench.diagnosis.classifier_training import train_classifier
 from workbench.diagnosis.classifiers import ClassifierConfig, load_classifier, save_classifier
 from workbench.diagnosis.metrics import classification_metrics, detection_metrics, macro_f1_interval
 from workbench.errors import ConfigError, DataError
+from workbench.io.atomic import atomic_directory
 from workbench.io.output import check_output_dir, check_output_file
-from workbench.io.plots import plot_confusion
+from workbench.io.strict_json import dumps
+from workbench.io.summary_plots import plot_confusion
 
 __all__ = ["register"]
 
@@ -64,8 +66,8 @@ def cmd_train_classifier(args: argparse.Namespace) -> int:
 
 
 def cmd_eval_classifier(args: argparse.Namespace) -> int:
-    if args.out:
-        check_output_file(args.out, args.overwrite)
+    out = Path(args.out) if args.out is not None else Path("runs") / f"eval-classifier-{Path(args.checkpoint).stem}"
+    check_output_dir(out, "eval-classifier", args.overwrite)
     fs = load_faultset(args.data)
     table, y, classes = fs.table, fs.y, fs.classes
     case_ids = table["case_id"].to_numpy()
@@ -90,9 +92,12 @@ def cmd_eval_classifier(args: argparse.Namespace) -> int:
                               "macro_f1_difference_ci95": list(macro_f1_interval(case_ids, y, pred, len(classes),
                                                                                  y_pred_baseline=base))}
         report["baseline"]["macro_f1_difference"] = report["macro_f1"] - report["baseline"]["macro_f1"]
-    png = Path(args.out) if args.out else Path(args.data) / f"confusion-{Path(args.checkpoint).stem}.png"
-    plot_confusion(report["confusion_matrix"], classes, png, f"{Path(args.checkpoint).name} on {args.data}")
-    report["confusion_png"] = str(png)
+    report["out"] = str(out)
+    with atomic_directory(out, marker="eval-classifier") as tmp:
+        plot_confusion(report["confusion_matrix"], classes, tmp / "confusion.png",
+                       f"{Path(args.checkpoint).name} on {Path(args.data).name}",
+                       f1=[report["per_class"][c]["f1"] if c in report["per_class"] else None for c in classes])
+        (tmp / "metrics.json").write_text(dumps(report, indent=2) + "\n")
     if args.json:
         print_json(report)
     else:
@@ -105,7 +110,7 @@ def cmd_eval_classifier(args: argparse.Namespace) -> int:
             lo, hi = b["macro_f1_difference_ci95"]
             print(f"  against {args.baseline}: macro_f1 {b['macro_f1']:.4g}, difference {b['macro_f1_difference']:+.4f} "
                   f"(95 % interval {lo:+.4f} to {hi:+.4f}, cases resampled)")
-        print(f"  confusion matrix: {png}")
+        print(f"  confusion matrix and per-class F1: {out / 'confusion.svg'} and .png; metrics: {out / 'metrics.json'}")
     return 0
 
 
@@ -145,11 +150,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("eval-classifier", help="evaluate a classifier on a fault set",
                        description="Accuracy, macro-F1 with its 95% interval over resampled cases, per-class "
-                       "precision and recall, confusion matrix (also PNG), detection delay, false-alarm and "
+                       "precision and recall, confusion matrix (also as a figure), detection delay, false-alarm and "
                        "missed-detection rates; with --baseline, the difference to another classifier.")
     p.add_argument("--checkpoint", type=Path, required=True, help="classifier file")
     p.add_argument("--data", type=Path, required=True, help="fault-set directory")
-    p.add_argument("--out", type=Path, help="confusion-matrix PNG (default DATA/confusion-NAME.png)")
+    p.add_argument("--out", type=Path, help="output directory: metrics.json and confusion.svg/.png (the confusion "
+                   "matrix and per-class F1); default runs/eval-classifier-CHECKPOINT")
     p.add_argument("--baseline", type=Path,
                    help="another classifier file: also report the macro-F1 difference and its 95%% interval "
                    "(paired, the same cases resampled for both)")

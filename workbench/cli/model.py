@@ -8,21 +8,25 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
+import numpy as np
+import pandas as pd
+
 from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar, seed
 from workbench.datasets.identification import make_dataset
 from workbench.errors import ConfigError
 from workbench.estimation.dual_ukf import preset
-from workbench.estimation.replay import replay
+from workbench.estimation.replay import predict_ahead, replay
 from workbench.io.atomic import atomic_directory
+from workbench.io.figures import quantity_label
 from workbench.io.mcap_log import write_mcap
 from workbench.io.output import check_output_dir, check_output_file
-from workbench.io.plots import plot_replay
+from workbench.io.plots import plot_prediction, plot_replay
+from workbench.io.strict_json import dumps
 from workbench.model.checkpoint import Checkpoint, guess_unit, load_checkpoint, save_checkpoint
 from workbench.model.data import NONFINITE_POLICIES, SegmentSummary, files_hash, load_segments, parse_column_spec
-from workbench.model.evaluate import WARMUP_SAMPLES, evaluate
+from workbench.model.evaluate import WARMUP_SAMPLES, evaluate, free_run
 from workbench.model.nssnn import NSSNNConfig
 from workbench.model.train import TrainConfig, train
-from workbench.io.strict_json import dumps
 
 __all__ = ["register"]
 
@@ -125,22 +129,36 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     ckpt = load_checkpoint(args.checkpoint)
+    out = Path(args.out) if args.out is not None else Path("runs") / f"evaluate-{Path(args.checkpoint).stem}"
+    check_output_dir(out, "evaluate", args.overwrite)
     time_col = args.time_col or ckpt.info.get("time_col", "time_s")
     segments, summary = load_segments(args.data, ckpt.inputs, ckpt.outputs, time_col, ckpt.sample_time_s, args.where,
                                       **_data_policy(args))
     _warn_dropped(summary)
     metrics = evaluate(ckpt.model, segments)
+    frame = pd.concat([pd.DataFrame({"segment": i, "time_s": seg.time_s, "y": seg.outputs[:, 0],
+                                     "free_run": free_run(ckpt.model, seg)[:, 0]}) for i, seg in enumerate(segments)])
+    ahead = predict_ahead(ckpt.model, segments, args.horizon)
+    frame = frame.merge(ahead, on=["segment", "time_s"], how="left")
+    scored = frame.dropna(subset=["pred_h"])
     unit = ckpt.units.get(ckpt.outputs[0], "")
     report = {"checkpoint": str(args.checkpoint), "output": ckpt.outputs[0], "unit": unit,
               "free_run_rmse": metrics["free_run_rmse"], "free_run_mae": metrics["free_run_mae"],
-              "n_samples": metrics["n_samples"], "segments": metrics["segments"],
-              "rows_nonfinite": summary.rows_nonfinite}
+              "n_samples": metrics["n_samples"], "horizon": args.horizon,
+              "horizon_rmse": float(np.sqrt(np.mean((scored["pred_h"] - scored["y"]) ** 2))),
+              "segments": metrics["segments"], "rows_nonfinite": summary.rows_nonfinite, "out": str(out)}
+    with atomic_directory(out, marker="evaluate") as tmp:
+        frame.to_parquet(tmp / "predictions.parquet", index=False)
+        plot_prediction(frame, tmp / "figure.png", args.horizon,
+                        quantity_label(ckpt.outputs[0]), unit)
+        (tmp / "metrics.json").write_text(dumps(report, indent=2) + "\n")
     if args.json:
         print_json(report)
     else:
-        print(f"{args.checkpoint} on {len(segments)} segment(s):")
-        print_table({"free_run_rmse": metrics["free_run_rmse"], "free_run_mae": metrics["free_run_mae"],
-                      "n_samples": metrics["n_samples"]})
+        print(f"{args.checkpoint} on {len(segments)} segment(s) -> {out}/")
+        print_table({"free_run_rmse": metrics["free_run_rmse"], f"horizon_rmse ({args.horizon} samples)":
+                     report["horizon_rmse"], "free_run_mae": metrics["free_run_mae"]}, unit=unit)
+        print(f"  n_samples  {metrics['n_samples']}")
     return 0
 
 
@@ -170,7 +188,7 @@ def cmd_adapt(args: argparse.Namespace) -> int:
                 "/replay/frozen": ["frozen_pred_1", "frozen_pred_h", "frozen_error_h", "frozen_nis"],
             }, args.date, metadata={"replay": {"metrics": result.metrics, "checkpoint": str(args.checkpoint)}})
             record.to_parquet(tmp / "replay.parquet", index=False)
-            plot_replay(record, tmp / "figure.png", args.horizon, f"{ckpt.outputs[0]} [{unit}]")
+            plot_replay(record, tmp / "figure.png", args.horizon, quantity_label(ckpt.outputs[0]), unit)
             (tmp / "metrics.json").write_text(dumps(report, indent=2) + "\n")
         report["out"] = str(args.out)
     if args.json:
@@ -245,14 +263,20 @@ def _register_use(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "evaluate", help="free-run error of a checkpoint on logged data",
         description="Simulate each contiguous segment free-running from an initial state estimated on its first "
-        "20 samples; report free_run_rmse, free_run_mae (output unit) and n_samples over the rest.",
+        "20 samples; report free_run_rmse, free_run_mae (output unit) and n_samples over the rest, and the "
+        "RMSE of the prediction HORIZON samples ahead from the state the UKF filters; writes the measured output, "
+        "the free run and the prediction, with their errors, as a figure.",
     )
     p.add_argument("--checkpoint", type=Path, required=True, help="checkpoint file")
     p.add_argument("--data", type=Path, nargs="+", required=True, help="data files")
     p.add_argument("--where", help="condition selecting operating rows (the same expression language)")
     p.add_argument("--time-col", help="time column (default: the one used in training)")
+    p.add_argument("--horizon", type=int, default=10, help="prediction horizon of the k-step prediction [samples]")
+    p.add_argument("--out", type=Path, help="write predictions.parquet, metrics.json and figure.svg/.png here "
+                   "(default runs/evaluate-CHECKPOINT)")
     _data_options(p)
     output_options(p, progress=False)
+    overwrite_option(p)
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser(
@@ -276,7 +300,7 @@ def _register_use(sub: argparse._SubParsersAction) -> None:
                    help="hold the weights for the first N samples of each segment while the state filter "
                         "settles (default: the unscored warm-up, 20 samples; 0 = adapt from the first sample)")
     p.add_argument("--date", default="2000-01-01", help="date of the log for MCAP timestamps (default 2000-01-01)")
-    p.add_argument("--out", type=Path, help="write log.mcap, replay.parquet, figure.png, metrics.json here")
+    p.add_argument("--out", type=Path, help="write log.mcap, replay.parquet, figure.svg/.png, metrics.json here")
     _data_options(p)
     output_options(p)
     overwrite_option(p)

@@ -22,6 +22,7 @@ from workbench.loop import Controller
 from workbench.signals import clock_s
 from workbench.sim.scenarios import SCENARIOS, Scenario, get_scenario
 from workbench.io.strict_json import dumps
+from workbench.io.summary_plots import plot_comparison, plot_comparison_metrics
 
 __all__ = ["register", "solve_stats"]
 
@@ -108,11 +109,15 @@ COMPARE_KEYS = ["iae_c_h", "iae_at_flow_limit_c_h", "rmse_c", "settled_mae_c", "
                 "flagged_solves"]
 
 
+#: Metrics of the comparison's bar chart.
+COMPARE_FIGURE_KEYS = ["iae_c_h", "rmse_c", "settled_mae_c", "max_t_out_c", "energy_mwh", "flow_total_variation_l_s"]
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
     out = Path(args.out) if args.out is not None else Path("runs") / f"compare-{scenario.name}"
     check_output_dir(out, "compare", args.overwrite)
-    rows = []
+    rows, runs = [], {}
     controllers = [_controller(args, name, scenario) for name in args.controllers]  # every name checked first
     for ctrl in controllers:
         label = str(ctrl.name)
@@ -120,6 +125,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
             result = run_experiment(scenario, ctrl, seed=args.seed, progress=progress)
         write_run(result, out / label.replace("+", "-"))
         rows.append({"controller": label, **result.metrics, **solve_stats(result.signals)})
+        runs[label] = result.signals
     keys = COMPARE_KEYS
     lines = [f"# {scenario.name} ({scenario.date}), seed {args.seed}", "",
              "| controller | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
@@ -133,6 +139,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
         tmp.write_text(table)
     with atomic_path(out / "comparison.json") as tmp:
         tmp.write_text(dumps(report, indent=2) + "\n")
+    title = f"{scenario.name} ({scenario.date}), seed {args.seed}"
+    plot_comparison(runs, out / "comparison.png", title)
+    plot_comparison_metrics(rows, COMPARE_FIGURE_KEYS, out / "comparison-metrics.png", title)
     if args.json:
         print_json(report)
     else:
@@ -213,7 +222,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "compare", help="run several controllers on the same scenario and seed",
         description="Run controllers on the same scenario, day and seed; write each run and a table "
-        "(comparison.md, comparison.json) of the metrics, solve-time statistics and flagged solves.",
+        "(comparison.md, comparison.json) of the metrics, solve-time statistics and flagged solves, an overlay of "
+        "the controllers' outlet temperature and flow (comparison.svg/.png) and a bar chart of their metrics "
+        "(comparison-metrics.svg/.png).",
     )
     p.add_argument("scenario", help="scenario name or .json file")
     p.add_argument("--controllers", nargs="+", default=["pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc"],

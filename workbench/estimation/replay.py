@@ -40,7 +40,7 @@ from workbench.model.evaluate import WARMUP_SAMPLES
 from workbench.model.nssnn import NSSNN
 from workbench.progress import ProgressCallback, report
 
-__all__ = ["ReplayResult", "replay"]
+__all__ = ["ReplayResult", "replay", "predict_ahead"]
 
 
 @dataclass
@@ -134,3 +134,20 @@ def replay(model: NSSNN, segments: Sequence[Segment], config: DualUKFConfig | No
         "weight_projections": adapted["weight_projections"],
     }
     return ReplayResult(metrics=metrics, record=record)
+
+
+def predict_ahead(model: NSSNN, segments: Sequence[Segment], horizon: int = 10,
+                  config: DualUKFConfig | None = None) -> pd.DataFrame:
+    """The frozen model's prediction ``horizon`` samples ahead of every sample: from the state
+    the UKF filters from the measurements up to sample k, with the logged inputs after it.
+
+    Returns one row per predicted sample: ``segment``, ``time_s`` (the time predicted, k +
+    horizon) and ``pred_h`` (output unit); the model is not modified.
+    """
+    if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
+        raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
+    frame, _ = _run(copy.deepcopy(model), config or DualUKFConfig(), segments, horizon, True, None, 0, 0)
+    frame = frame[np.isfinite(frame["y_pred_h"])]
+    predicted_at = [float(segments[i].time_s[k + horizon]) for i, k in zip(frame["segment"], frame["k"])]
+    return pd.DataFrame({"segment": frame["segment"].to_numpy(), "time_s": predicted_at,
+                         "pred_h": frame["y_pred_h"].to_numpy()})

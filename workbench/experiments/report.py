@@ -4,7 +4,7 @@ For every controller label and fault kind (and all kinds together) the report gi
 each metric, the median and the 5th and 95th percentiles over the campaign's successful
 jobs (NaNs — e.g. ``sensor_fault_true_mae_c`` of a run without a sensor fault — are left
 out, and ``n`` says how many values remain). It is written beside the jobs as
-``report.json``, ``report.md`` and ``report.png``.
+``report.json``, ``report.md`` and ``report.svg`` / ``report.png``.
 
 Examples
 --------
@@ -26,6 +26,7 @@ import pandas as pd
 from workbench.experiments.campaign import MANIFEST, load_results
 from workbench.io.atomic import atomic_path
 from workbench.io.strict_json import dumps
+from workbench.io.summary_plots import plot_campaign
 
 __all__ = ["REPORT_METRICS", "ALL_KINDS", "campaign_report", "report_markdown", "pivot_markdown", "write_report"]
 
@@ -140,8 +141,7 @@ def pivot_markdown(report: dict[str, Any], metric: str) -> str:
 
 
 def write_report(out_dir: str | Path) -> dict[str, Any]:
-    """Compute the report and write report.json, report.md and report.png into ``out_dir``."""
-    from workbench.io.plots import plot_campaign
+    """Compute the report and write report.json, report.md and report.svg / report.png into ``out_dir``."""
 
     out_dir = Path(out_dir)
     report = campaign_report(out_dir)

@@ -1,4 +1,4 @@
-"""A run's output directory: log.mcap, signals.parquet, figure.png, metrics.json, config.json.
+"""A run's output directory: log.mcap, signals.parquet, figure.svg and .png, metrics.json, config.json.
 
 Written whole or not at all (:func:`workbench.io.atomic.atomic_directory`).
 
@@ -11,7 +11,7 @@ Examples
 >>> result = run_experiment(replace(get_scenario("paper-5.1"), end="12:05"), "pi-ff")
 >>> out = write_run(result, pathlib.Path(tempfile.mkdtemp()) / "run")
 >>> sorted(p.name for p in out.iterdir())
-['.workbench-output.json', 'config.json', 'figure.png', 'log.mcap', 'metrics.json', 'signals.parquet']
+['.workbench-output.json', 'config.json', 'figure.png', 'figure.svg', 'log.mcap', 'metrics.json', 'signals.parquet']
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from workbench.sim.runner import RunResult
 from workbench.io.strict_json import dumps
 
 __all__ = ["write_run"]
+
 
 def write_run(result: RunResult, out_dir: str | Path) -> Path:
     """Write the run's files into ``out_dir`` (replacing a previous run there)."""

@@ -1,13 +1,18 @@
-"""Figures laid out like the paper's (Cardoso et al., Figs. 5–7): outlet temperature and
-reference; flow per loop; inlet temperature; irradiance; fault windows shaded.
+"""Figures of runs laid out like the paper's (Cardoso et al., Figs. 5–7): outlet temperature
+and reference over the flow, the inlet temperature and the irradiance, fault windows
+shaded; and of a model's predictions against the measurements. Each figure is written as
+SVG beside a 200-dpi PNG (:func:`workbench.io.figures.save_figure`).
 
 Examples
 --------
 >>> import tempfile, pathlib
->>> png = pathlib.Path(tempfile.mkdtemp()) / "confusion.png"
->>> plot_confusion([[3, 1], [0, 4]], ["none", "fault"], png, "example")
->>> png.stat().st_size > 0
-True
+>>> import numpy as np, pandas as pd
+>>> t = 43200.0 + 15.0 * np.arange(40)
+>>> frame = pd.DataFrame({"time_s": t, "segment": 0, "y": 250.0 + np.sin(t / 600), "free_run": 250.0,
+...                       "pred_h": 250.0 + np.sin(t / 600) + 0.1})
+>>> out = pathlib.Path(tempfile.mkdtemp()) / "prediction.png"
+>>> sorted(p.suffix for p in plot_prediction(frame, out, 10, "outlet temperature", "°C"))
+['.png', '.svg']
 """
 
 from __future__ import annotations
@@ -15,15 +20,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Sequence
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
+from workbench.io.figures import legend_outside, plt, save_figure
 
-from workbench.io.atomic import atomic_path  # noqa: E402
-
-__all__ = ["plot_run", "plot_replay", "plot_confusion", "plot_campaign"]
+__all__ = ["plot_run", "plot_replay", "plot_prediction"]
 
 
 def plot_run(
@@ -33,7 +35,7 @@ def plot_run(
     fault_windows: Sequence[tuple[float, float, str]] = (),
     t_out_max_c: float = 305.0,
 ) -> None:
-    """Write the paper-style four-panel figure of a run as a PNG (atomically).
+    """Write the paper-style figure of a run: ``path`` as SVG and 200-dpi PNG (atomically).
 
     Parameters
     ----------
@@ -48,46 +50,45 @@ def plot_run(
     fig, axes = plt.subplots(6 if diag else 4, 1, figsize=(9, 14 if diag else 10), sharex=True, constrained_layout=True)
     ax = axes[0]
     ax.plot(hours, signals["reference_c"], "k--", lw=1.2, label="reference")
-    ax.plot(hours, signals["t_out_c"], color="tab:red", lw=0.8, label="outlet (measured)")
+    ax.plot(hours, signals["t_out_c"], color="tab:red", lw=0.8, label="outlet, measured")
     if "t_out_true_c" in signals:
-        ax.plot(hours, signals["t_out_true_c"], color="tab:blue", lw=1.0, label="outlet (true)")
+        ax.plot(hours, signals["t_out_true_c"], color="tab:blue", lw=1.0, label="outlet, true")
     ax.axhline(t_out_max_c, color="grey", lw=0.8, ls=":", label=f"limit {t_out_max_c:.0f} °C")
-    ax.set_ylabel("outlet T [°C]")
-    ax.legend(loc="lower right", fontsize=8, ncol=2)
+    ax.set_ylabel("outlet temperature [°C]")
+    legend_outside(ax)
     ax = axes[1]
-    ax.plot(hours, signals["flow_cmd_l_s"], color="tab:green", lw=1.0, label="u (command, per loop)")
-    ax.plot(hours, signals["loop_flow_l_s"], color="tab:olive", lw=0.8, ls="--", label="flow per open loop")
-    ax.set_ylabel("flow per loop [l/s]")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.plot(hours, signals["flow_cmd_l_s"], color="tab:green", lw=1.0, label="command per loop")
+    ax.plot(hours, signals["loop_flow_l_s"], color="tab:olive", lw=0.8, ls="--", label="delivered per open loop")
+    ax.set_ylabel("oil flow per loop [l/s]")
+    legend_outside(ax)
     ax = axes[2]
-    ax.plot(hours, signals["t_in_c"], color="tab:purple", lw=0.8, label="inlet (measured)")
+    ax.plot(hours, signals["t_in_c"], color="tab:purple", lw=0.8, label="inlet, measured")
     if "t_in_true_c" in signals:
-        ax.plot(hours, signals["t_in_true_c"], color="tab:pink", lw=1.0, ls="--", label="inlet (true)")
-    ax.set_ylabel("inlet T [°C]")
-    ax.legend(loc="upper right", fontsize=8)
+        ax.plot(hours, signals["t_in_true_c"], color="tab:pink", lw=1.0, ls="--", label="inlet, true")
+    ax.set_ylabel("inlet temperature [°C]")
+    legend_outside(ax)
     ax = axes[3]
-    ax.plot(hours, signals["irradiance_w_m2"], color="tab:orange", lw=0.8)
+    ax.plot(hours, signals["irradiance_w_m2"], color="tab:orange", lw=0.8, label="effective direct")
     ax.set_ylabel("irradiance [W/m²]")
+    legend_outside(ax)
     if diag:
         ax = axes[4]
-        ax.plot(hours, signals["ctrl_res_innovation"].clip(-20, 20), lw=0.8, label="innovation [σ] (clipped ±20)")
+        ax.plot(hours, signals["ctrl_res_innovation"].clip(-20, 20), lw=0.8, label="model innovation [σ], clipped at ±20")
         ax.plot(hours, signals["ctrl_res_energy_balance_c"], lw=0.8, label="energy balance [°C]")
-        ax.plot(hours, 10 * signals["ctrl_res_flow_l_s"], lw=0.8, label="flow ×10 [l/s]")
-        ax.set_ylabel("residuals")
-        ax.legend(fontsize=7, loc="upper right")
+        ax.plot(hours, 10 * signals["ctrl_res_flow_l_s"], lw=0.8, label="flow, command − measured, ×10 [l/s]")
+        ax.set_ylabel("residual [see legend]")
+        legend_outside(ax)
         ax = axes[5]
         ax.step(hours, signals["ctrl_diag_class"], where="post", color="k", lw=1.0, label="isolated class")
-        ax.set_ylabel("isolated class")
-        ax.set_yticks(range(5))
+        ax.set_ylabel("isolated fault class")
+        ax.set_yticks(range(5), ["none", "outlet sensor", "inlet sensor", "actuator", "parameter"], fontsize=7)
         ax.set_ylim(-0.3, 4.3)
         twin = ax.twinx()
         twin.plot(hours, signals["ctrl_diag_bias_t_out_c"], color="tab:red", lw=0.8, label="outlet bias [°C]")
         twin.plot(hours, signals["ctrl_diag_bias_t_in_c"], color="tab:purple", lw=0.8, label="inlet bias [°C]")
         twin.set_ylabel("sensor bias estimate [°C]")
-        twin.legend(fontsize=7, loc="upper left")
-        ax.text(1.0, 0.02, "classes: 0 none, 1 outlet sensor, 2 inlet sensor, 3 actuator, 4 parameter",
-                transform=ax.transAxes, fontsize=6, ha="right")
-    axes[-1].set_xlabel("local time [h]")
+        twin.legend(loc="upper left", bbox_to_anchor=(1.08, 1.0), borderaxespad=0.0, fontsize=8, frameon=False)
+    axes[-1].set_xlabel("local time of day [h]")
     for start, end, label in fault_windows:
         for i, a in enumerate(axes):
             a.axvspan(start / 3600.0, end / 3600.0, color="tab:red", alpha=0.12, lw=0)
@@ -95,13 +96,12 @@ def plot_run(
     for a in axes:
         a.grid(alpha=0.3)
     axes[0].set_title(title)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
 
 
-def plot_replay(record: pd.DataFrame, path: str | Path, horizon: int, ylabel: str) -> None:
-    """Measured against predicted output (one step and ``horizon`` ahead), and the horizon errors."""
+def plot_replay(record: pd.DataFrame, path: str | Path, horizon: int, quantity: str, unit: str) -> None:
+    """Measured against predicted output ``horizon`` samples ahead, adapted and frozen, and
+    their errors below; ``quantity`` and ``unit`` name the output in words."""
     fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True)
     hours = record["time_s"].to_numpy() / 3600.0
     shifted = record.groupby("segment")["time_s"].shift(-horizon).to_numpy() / 3600.0
@@ -109,84 +109,46 @@ def plot_replay(record: pd.DataFrame, path: str | Path, horizon: int, ylabel: st
     ax.plot(hours, record["y"], "k", lw=1.0, label="measured")
     ax.plot(shifted, record["adapted_pred_h"], color="tab:blue", lw=0.8, label=f"adapted, {horizon} ahead")
     ax.plot(shifted, record["frozen_pred_h"], color="tab:red", lw=0.8, ls="--", label=f"frozen, {horizon} ahead")
-    ax.set_ylabel(ylabel)
-    ax.legend(fontsize=8)
+    ax.set_ylabel(f"{quantity} [{unit}]")
+    legend_outside(ax)
     ax = axes[1]
     ax.plot(shifted, record["adapted_error_h"], color="tab:blue", lw=0.8, label="adapted")
     ax.plot(shifted, record["frozen_error_h"], color="tab:red", lw=0.8, label="frozen")
     ax.axhline(0.0, color="grey", lw=0.6)
-    ax.set_ylabel(f"{horizon}-step error")
-    ax.set_xlabel("time [h]")
-    ax.legend(fontsize=8)
+    ax.set_ylabel(f"{horizon}-step prediction error [{unit}]")
+    ax.set_xlabel("time of day [h]")
+    legend_outside(ax)
     for a in axes:
         a.grid(alpha=0.3)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
 
 
-def plot_confusion(matrix: Sequence[Sequence[int]], classes: Sequence[str], path: str | Path, title: str) -> None:
-    """Row-normalised confusion matrix (true class down, predicted across) as a PNG."""
-    import numpy as np
+def plot_prediction(frame: pd.DataFrame, path: str | Path, horizon: int, quantity: str, unit: str) -> list[Path]:
+    """A model against the measurements: the measured output, the free run and the
+    prediction ``horizon`` samples ahead (each at the time it predicts), and both errors
+    below; ``frame`` has ``time_s``, ``segment``, ``y``, ``free_run`` and ``pred_h``."""
+    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True,
+                             gridspec_kw={"height_ratios": [2, 1]})
+    hours = frame["time_s"].to_numpy() / 3600.0
+    breaks = np.flatnonzero(np.diff(frame["segment"].to_numpy()) != 0) + 1  # no line across segments
 
-    cm = np.asarray(matrix, dtype=float)
-    rows = cm.sum(axis=1, keepdims=True)
-    norm = np.divide(cm, rows, out=np.zeros_like(cm), where=rows > 0)
-    fig, ax = plt.subplots(figsize=(8, 7), constrained_layout=True)
-    im = ax.imshow(norm, cmap="Blues", vmin=0, vmax=1)
-    ax.set_xticks(range(len(classes)), classes, rotation=60, ha="right", fontsize=7)
-    ax.set_yticks(range(len(classes)), classes, fontsize=7)
-    for i in range(len(classes)):
-        for j in range(len(classes)):
-            if cm[i, j]:
-                ax.text(j, i, f"{int(cm[i, j])}", ha="center", va="center", fontsize=6,
-                        color="white" if norm[i, j] > 0.5 else "black")
-    ax.set_xlabel("predicted")
-    ax.set_ylabel("true")
-    ax.set_title(title, fontsize=9)
-    fig.colorbar(im, ax=ax, fraction=0.04)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    def line(ax: plt.Axes, y: np.ndarray, **kw) -> None:
+        for i, (h, v) in enumerate(zip(np.split(hours, breaks), np.split(y, breaks))):
+            ax.plot(h, v, **(kw if i == 0 else {k: x for k, x in kw.items() if k != "label"}))
 
-
-def plot_campaign(report: dict, path: str | Path,
-                  metrics: Sequence[str] = ("iae_c_h", "max_t_out_c", "sensor_fault_true_mae_c", "false_alarm_fraction")) -> None:
-    """Metric distributions of a campaign report: per fault kind, per controller, the median
-    (marker) and the 5th–95th percentile range (bar), one panel per metric."""
-    import numpy as np
-
-    rows = report["table"]
-    metrics = [m for m in metrics if rows and m in rows[0]["metrics"]]
-    kinds = list(dict.fromkeys(r["fault_kind"] for r in rows))
-    labels = list(dict.fromkeys(r["controller"] for r in rows))
-    fig, axes = plt.subplots(len(metrics), 1, figsize=(max(8, 0.7 * len(kinds) + 3), 2.6 * len(metrics) + 0.3 * len(labels)),
-                             sharex=True, constrained_layout=True, squeeze=False)
-    width = 0.8 / max(len(labels), 1)
-    for ax, metric in zip(axes[:, 0], metrics):
-        for j, label in enumerate(labels):
-            xs, med, lo, hi = [], [], [], []
-            for r in rows:
-                s = r["metrics"][metric]
-                if r["controller"] == label and s["n"]:
-                    xs.append(kinds.index(r["fault_kind"]) - 0.4 + (j + 0.5) * width)
-                    med.append(s["median"])
-                    lo.append(s["median"] - s["p5"])
-                    hi.append(s["p95"] - s["median"])
-            if xs:
-                ax.errorbar(xs, med, yerr=np.array([lo, hi]), fmt="o", ms=4, capsize=2, lw=1, label=label, color=f"C{j}")
-        unit = report.get("units", {}).get(metric, "")
-        ax.set_ylabel(f"{metric}\n[{unit}]" if unit else metric, fontsize=8)
-        ax.grid(alpha=0.3)
-    legend: dict = {}
-    for ax in axes[:, 0]:
-        for h, n in zip(*ax.get_legend_handles_labels()):
-            legend.setdefault(n, h)
-    names = [n for n in labels if n in legend]
-    handles = [legend[n] for n in names]
-    fig.legend(handles, names, loc="outside lower center", fontsize=7, ncol=1 if max(map(len, labels)) > 30 else len(labels))
-    axes[0, 0].set_title(f"campaign {report.get('campaign')}: median and 5–95 % range", fontsize=9)
-    axes[-1, 0].set_xticks(range(len(kinds)), kinds, rotation=45, ha="right", fontsize=7)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    ax = axes[0]
+    line(ax, frame["y"].to_numpy(), color="k", lw=1.0, label="measured")
+    line(ax, frame["free_run"].to_numpy(), color="tab:red", lw=0.9, label="free run")
+    line(ax, frame["pred_h"].to_numpy(), color="tab:blue", lw=0.8, ls="--", label=f"{horizon} samples ahead")
+    ax.set_ylabel(f"{quantity} [{unit}]")
+    legend_outside(ax)
+    ax = axes[1]
+    line(ax, (frame["free_run"] - frame["y"]).to_numpy(), color="tab:red", lw=0.8, label="free run")
+    line(ax, (frame["pred_h"] - frame["y"]).to_numpy(), color="tab:blue", lw=0.8, label=f"{horizon} samples ahead")
+    ax.axhline(0.0, color="grey", lw=0.6)
+    ax.set_ylabel(f"prediction error [{unit}]")
+    ax.set_xlabel("time of day [h]")
+    legend_outside(ax)
+    for a in axes:
+        a.grid(alpha=0.3)
+    return save_figure(fig, path)

@@ -336,3 +336,36 @@ def test_config_records_the_controller_that_ran_and_its_settings(capsys, tmp_pat
     assert ran["inner"]["name"] == "nmpc-oc" and ran["inner"]["class"] == "NeuralMPC"
     assert ran["inner"]["config"]["offset"] is True and ran["inner"]["config"]["filter"]["p_ww0"] == 2e-5
     assert ran["inner"]["model"]["inputs"]
+
+
+@pytest.mark.parametrize("checkpoint", ["acurex-physics-volume.pt", "acurex-disturbances.pt"])
+def test_adapt_with_its_defaults_improves_on_the_frozen_model_on_the_shipped_data(capsys, checkpoint):
+    """`workbench adapt` as a user first runs it (no settings): the adapted model predicts the
+    held-out simulated day 150 s ahead better than the same model frozen."""
+    root = Path(__file__).resolve().parents[1]
+    code, out, _ = run_cli(capsys, "adapt", "--checkpoint", str(root / "checkpoints" / checkpoint), "--data",
+                           str(root / "datasets" / "acurex-sim" / "day_005.parquet"), "--json", "--no-progress")
+    report = json.loads(out)
+    assert code == 0 and report["preset"] == "replay"
+    assert report["adapted"]["horizon_rmse"] < report["frozen"]["horizon_rmse"]
+
+
+def test_campaign_list_names_every_shipped_spec(capsys):
+    from workbench.resources import builtin_campaigns
+
+    code, out, _ = run_cli(capsys, "campaign", "--list", "--json")
+    rows = json.loads(out)
+    assert code == 0 and [r["name"] for r in rows] == sorted(builtin_campaigns())
+    assert all(r["jobs"] > 0 and r["description"] for r in rows)
+    code, _, err = run_cli(capsys, "campaign")
+    assert code == 2 and "--list" in err
+
+
+def test_help_shows_the_defaults(capsys):
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "Adam iterations at most (default: 1000)" in text and "(default: time_s)" in text
+    with pytest.raises(SystemExit):
+        main(["adapt", "--help"])
+    assert "(default: replay)" in " ".join(capsys.readouterr().out.split())

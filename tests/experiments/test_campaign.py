@@ -228,13 +228,16 @@ def test_cli_campaign_and_report(tmp_path, capsys, monkeypatch):
     summary = json.loads(capsys.readouterr().out)
     assert summary["ok"] == 2 and summary["failed_total"] == 0
     assert main(["campaign-report", str(out), "--json"]) == 0
-    report = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    report = json.loads(captured.out)
+    assert "rest on fewer than 10 jobs (as few as 1)" in captured.err  # one job per row
     labels = {r["controller"] for r in report["table"]}
     assert labels == {"pi-ff", "nmpc-oc+diag"}
     diag = next(r for r in report["table"] if r["controller"] == "nmpc-oc+diag" and r["fault_kind"] == "all")
     assert diag["metrics"]["fault_detected"]["n"] == 1
-    for name in ("report.md", "report.json", "report.png"):
+    for name in ("report.md", "report.json", "report.png", "report.svg"):
         assert (out / name).stat().st_size > 0
+    assert "**Warning**: 4 of 4 rows rest on fewer than 10 jobs" in (out / "report.md").read_text()
     assert main(["campaign-report", str(tmp_path)]) == 2
     assert "not a campaign directory" in capsys.readouterr().err
     assert main(["campaign", "no-such-spec", "--out", str(out)]) == 2

@@ -15,6 +15,7 @@ from typing import Sequence
 
 from workbench import __version__
 from workbench.cli import campaign, diagnosis, model, plant, run
+from workbench.cli.common import use_help_formatter
 from workbench.errors import WorkbenchError
 
 __all__ = ["EXIT_USAGE", "build_parser", "main"]
@@ -32,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in (run, plant, model, diagnosis, campaign):
         module.register(sub)
+    use_help_formatter(parser)
     return parser
 
 

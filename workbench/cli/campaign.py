@@ -10,8 +10,8 @@ from pathlib import Path
 from workbench.cli.common import output_options, print_json, progress_bar
 from workbench.errors import ConfigError
 from workbench.experiments.campaign import MANIFEST, job_status, run_campaign
-from workbench.experiments.campaign_spec import load_spec
-from workbench.experiments.report import report_markdown, write_report
+from workbench.experiments.campaign_spec import count_jobs, load_spec
+from workbench.experiments.report import MIN_JOBS_FOR_PERCENTILES, few_jobs_rows, report_markdown, write_report
 from workbench.io.manifest import read_manifest
 from workbench.io.output import check_output_dir
 from workbench.resources import builtin_campaigns
@@ -19,7 +19,27 @@ from workbench.resources import builtin_campaigns
 __all__ = ["register"]
 
 
+def _list_specs(args: argparse.Namespace) -> int:
+    """The shipped campaign specs, a line each: name, jobs, what it runs."""
+    rows = []
+    for name in sorted(builtin_campaigns()):
+        spec, _ = load_spec(name)
+        rows.append({"name": name, "jobs": count_jobs(spec), "description": spec.description})
+    if args.json:
+        print_json(rows)
+    else:
+        width = max(len(r["name"]) for r in rows)
+        for r in rows:
+            print(f"{r['name']:<{width}}  {r['jobs']:>4} jobs  {r['description']}")
+        print("run one: workbench campaign NAME [--workers N] [--out DIR]")
+    return 0
+
+
 def cmd_campaign(args: argparse.Namespace) -> int:
+    if args.list:
+        return _list_specs(args)
+    if args.spec is None:
+        raise ConfigError("campaign needs a SPEC (a TOML file or a built-in name; --list shows the built-in ones)")
     spec, raw = load_spec(args.spec)
     out = Path(args.out) if args.out is not None else Path("runs") / "campaigns" / spec.name
     if not (out / MANIFEST).exists():  # a campaign's own folder resumes; any other must be new or empty
@@ -58,6 +78,11 @@ def cmd_campaign_report(args: argparse.Namespace) -> int:
     if not (args.dir / MANIFEST).exists():
         raise ConfigError(f"{args.dir} is not a campaign directory (no {MANIFEST}); run `workbench campaign` first")
     report = write_report(args.dir)
+    few = few_jobs_rows(report)
+    if few:
+        print(f"workbench: warning: {len(few)} of {len(report['table'])} rows rest on fewer than "
+              f"{MIN_JOBS_FOR_PERCENTILES} jobs (as few as {min(r['jobs'] for r in few)}): their 5th and 95th "
+              "percentiles are little more than the extremes", file=sys.stderr)
     if args.json:
         print_json(report)
     else:
@@ -75,7 +100,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "per job under OUT/jobs. Finished jobs are skipped, so rerunning resumes; a failed job is "
                        "recorded with its error and the others go on (exit code 1 if any job failed). SPEC is a "
                        "TOML file or a built-in spec name (" + ", ".join(builtin_campaigns()) + ").")
-    p.add_argument("spec", help="campaign spec: TOML file or built-in name")
+    p.add_argument("spec", nargs="?", help="campaign spec: TOML file or built-in name")
+    p.add_argument("--list", action="store_true", help="list the built-in specs, a line each, and exit")
     p.add_argument("--backend", choices=["local", "ray"], default="local",
                    help="local process pool (default) or Ray (pip install 'workbench[ray]')")
     p.add_argument("--workers", type=int, help="worker processes / Ray CPUs (default: all cores)")

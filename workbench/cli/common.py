@@ -13,7 +13,27 @@ from workbench.progress import ProgressCallback
 from workbench.io.figures import metric_unit
 from workbench.io.strict_json import dumps
 
-__all__ = ["output_options", "overwrite_option", "seed", "print_json", "print_table", "progress_bar"]
+__all__ = ["HelpFormatter", "use_help_formatter", "output_options", "overwrite_option", "seed", "print_json", "print_table", "progress_bar"]
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """``--help`` with every option's default after its text (none where the default is
+    unset, off or empty: the text says what happens then)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        default = action.default
+        if default is None or default is False or default is argparse.SUPPRESS or default == []:
+            return action.help
+        return super()._get_help_string(action)
+
+
+def use_help_formatter(parser: argparse.ArgumentParser) -> None:
+    """Give ``parser`` and all its sub-commands (at any depth) the :class:`HelpFormatter`."""
+    parser.formatter_class = HelpFormatter
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                use_help_formatter(sub)
 
 
 def output_options(p: argparse.ArgumentParser, progress: bool = True) -> None:

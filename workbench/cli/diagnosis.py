@@ -123,7 +123,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=seed, default=0, help="seed")
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes")
     p.add_argument("--batch-size", type=int, default=16,
-                   help="cases simulated at once on the batched plant (default 16; the set does not depend on it)")
+                   help="cases simulated at once on the batched plant (the set does not depend on it)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     output_options(p)
     overwrite_option(p)
@@ -134,15 +134,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", type=Path, nargs="+", required=True, help="fault-set directories (their rows are pooled)")
     p.add_argument("--kind", choices=["fuzzy", "neural", "recurrent"], required=True,
                    help="classifier kind: fuzzy (Takagi-Sugeno rules), neural (per-sample MLP), recurrent (GRU over each case)")
-    p.add_argument("--epochs", type=int, default=40, help="training epochs (default 40)")
-    p.add_argument("--hidden", type=int, default=64, help="width of the neural and recurrent models (default 64)")
-    p.add_argument("--lr", type=float, default=3e-3, help="Adam learning rate (default 3e-3)")
+    p.add_argument("--epochs", type=int, default=40, help="training epochs")
+    p.add_argument("--hidden", type=int, default=64, help="width of the neural and recurrent models")
+    p.add_argument("--lr", type=float, default=3e-3, help="Adam learning rate")
     p.add_argument("--lr-schedule", choices=["constant", "cosine"], default="constant",
                    help="constant learning rate (default) or cosine annealing to 0 over the epochs")
     p.add_argument("--seed", type=seed, default=0, help="seed (of the first member: member i has SEED + i)")
     p.add_argument("--members", type=int, default=1,
-                   help="train an ensemble of this many models, their log-probabilities averaged (default 1)")
-    p.add_argument("--workers", type=int, default=1, help="parallel processes for an ensemble's members (default 1)")
+                   help="train an ensemble of this many models, their log-probabilities averaged")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes for an ensemble's members")
     p.add_argument("--out", type=Path, required=True, help="classifier file (.pt)")
     output_options(p)
     overwrite_option(p)

@@ -212,7 +212,7 @@ def _register_training(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--days", type=int, required=True, help="number of days")
     p.add_argument("--seed", type=seed, default=0, help="seed (days, clouds, excitation, noise)")
     p.add_argument("--batch-size", type=int, default=8,
-                   help="days simulated at once on the batched plant (default 8; the days do not depend on it)")
+                   help="days simulated at once on the batched plant (the days do not depend on it)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     output_options(p)
     overwrite_option(p)
@@ -226,8 +226,8 @@ def _register_training(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", type=Path, nargs="+", required=True, help="training files")
     p.add_argument("--inputs", nargs="+", required=True, help="input columns (NAME or NAME=EXPR)")
     p.add_argument("--output", required=True, help="output column")
-    p.add_argument("--time-col", default="time_s", help="time column in seconds (default time_s)")
-    p.add_argument("--ts", type=float, default=15.0, help="model sample time [s] (default 15)")
+    p.add_argument("--time-col", default="time_s", help="time column in seconds")
+    p.add_argument("--ts", type=float, default=15.0, help="model sample time [s]")
     p.add_argument("--where", help="condition selecting operating rows, e.g. 'focus > 0.5 and mass_flow_kg_s > 0.5'")
     p.add_argument("--val-data", type=Path, nargs="+", help="validation files (early stopping)")
     p.add_argument("--states", type=int, default=2, help="hyperstate dimension (paper: 2)")
@@ -237,10 +237,10 @@ def _register_training(sub: argparse._SubParsersAction) -> None:
                    help="the input (by name) whose pumped volume sets each sample's step: the state advances by "
                         "the fraction flow/max training flow of eq. (7)'s step (not in the paper; "
                         "workbench.model.nssnn)")
-    p.add_argument("--iterations", type=int, default=600, help="Adam iterations at most (default 600)")
-    p.add_argument("--window", type=int, default=120, help="multiple-shooting window [samples] (default 120)")
+    p.add_argument("--iterations", type=int, default=1000, help="Adam iterations at most")
+    p.add_argument("--window", type=int, default=120, help="multiple-shooting window [samples]")
     p.add_argument("--lr", type=float, default=0.01, help="Adam learning rate")
-    p.add_argument("--lbfgs", type=int, default=0, help="L-BFGS polish iterations (default 0)")
+    p.add_argument("--lbfgs", type=int, default=0, help="L-BFGS polish iterations")
     p.add_argument("--bound", choices=["paper", "strict"], default="paper", help="stability bound to enforce")
     p.add_argument("--level-shift", type=float, nargs="+", default=[], metavar="DELTA_C",
                    help="level augmentation: also train on copies of the data with the output and the "
@@ -248,7 +248,7 @@ def _register_training(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--level-input", nargs="+", default=[], metavar="NAME",
                    help="input names shifted with the output by --level-shift (e.g. t_in_c)")
     p.add_argument("--linear-warmup", type=int, default=0, metavar="N",
-                   help="first fit the linear part alone (W_D held at 0) for N Adam iterations (default 0: none)")
+                   help="first fit the linear part alone (W_D held at 0) for N Adam iterations (0: none)")
     p.add_argument("--nonlinear-lr", type=float, metavar="LR",
                    help="Adam learning rate of the full model after --linear-warmup (default: --lr)")
     p.add_argument("--seed", type=seed, default=0, help="seed")
@@ -289,8 +289,9 @@ def _register_use(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--data", type=Path, nargs="+", required=True, help="data files")
     p.add_argument("--where", help="condition selecting operating rows (the same expression language)")
     p.add_argument("--time-col", help="time column (default: the one used in training)")
-    p.add_argument("--horizon", type=int, default=10, help="prediction horizon [samples] (default 10)")
-    p.add_argument("--preset", default="paper-5.1", choices=["paper-5.1", "paper-5.2"], help="filter settings")
+    p.add_argument("--horizon", type=int, default=10, help="prediction horizon [samples]")
+    p.add_argument("--preset", default="replay", choices=["replay", "paper-5.1", "paper-5.2"],
+                   help="filter settings: replay (tuned for replays of logged data) or the paper's")
     p.add_argument("--mu", type=float, help="forgetting factor (overrides the preset)")
     p.add_argument("--pww", type=float, help="initial weight covariance Pww(0) = PWW·I")
     p.add_argument("--pxx", type=float, help="initial state covariance Pxx(0) = PXX·I")
@@ -299,7 +300,7 @@ def _register_use(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--settle", type=int, metavar="N",
                    help="hold the weights for the first N samples of each segment while the state filter "
                         "settles (default: the unscored warm-up, 20 samples; 0 = adapt from the first sample)")
-    p.add_argument("--date", default="2000-01-01", help="date of the log for MCAP timestamps (default 2000-01-01)")
+    p.add_argument("--date", default="2000-01-01", help="date of the log for MCAP timestamps")
     p.add_argument("--out", type=Path, help="write log.mcap, replay.parquet, figure.svg/.png, metrics.json here")
     _data_options(p)
     output_options(p)

@@ -207,13 +207,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--controller", help=f"controller name: {names} (the oracles are performance bounds; "
                    "default: the scenario's)")
     p.add_argument("--out", help="output directory (default runs/SCENARIO-CONTROLLER)")
-    p.add_argument("--seed", type=seed, default=0, help="seed of clouds and measurement noise (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="seed of clouds and measurement noise")
     p.add_argument("--profile", type=Path, help="logged disturbance profile (CSV/parquet with time_s) to drive the plant")
     p.add_argument("--start", help="override the start, local 'HH:MM'")
     p.add_argument("--end", help="override the end, local 'HH:MM' (clouds are drawn over the run's span: "
                    "another start or end gives other clouds)")
     p.add_argument("--diagnosis", choices=["off", "on"], default="off",
-                   help="fault diagnosis and accommodation around the controller (default off)")
+                   help="fault diagnosis and accommodation around the controller")
     _nmpc_options(p)
     output_options(p)
     overwrite_option(p)
@@ -229,7 +229,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("scenario", help="scenario name or .json file")
     p.add_argument("--controllers", nargs="+", default=["pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc"],
                    help=f"controllers ({names}); the oracles know the plant exactly and are slow: minutes per day")
-    p.add_argument("--seed", type=seed, default=0, help="seed (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="seed")
     p.add_argument("--out", help="output directory (default runs/compare-SCENARIO)")
     _nmpc_options(p)
     output_options(p)

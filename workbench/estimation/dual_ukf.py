@@ -117,14 +117,21 @@ class DualUKFConfig:
             raise ConfigError(f"DualUKFConfig.reject_gated must be true or false, got {self.reject_gated!r}")
 
 
+#: Filter settings by name: the paper's two experiments, and ``replay``, the settings of a
+#: replay of logged data (``workbench adapt``): a weight covariance small enough for the
+#: workbench's unit-variance scaling (the paper's 5e-3 makes the replayed prediction worse
+#: than the frozen model's), an output noise of 1 °C² and a state process noise of 1e-2, which
+#: let the state filter follow a real loop's unmodelled moves so that the weights learn only
+#: what persists (docs/model.md has the measurements behind them).
 PRESETS: dict[str, DualUKFConfig] = {
+    "replay": DualUKFConfig(p_xx0=1.0, p_ww0=1e-7, mu=0.9986, r_output=1.0, q_x=1e-2),
     "paper-5.1": DualUKFConfig(p_xx0=1.0, p_ww0=5e-3, mu=0.9986),
     "paper-5.2": DualUKFConfig(p_xx0=1.0, p_ww0=2e-3, mu=0.9987),
 }
 
 
 def preset(name: str, **overrides: float | int | None) -> DualUKFConfig:
-    """A preset by name ('paper-5.1', 'paper-5.2') with optional field overrides."""
+    """A preset by name ('replay', 'paper-5.1', 'paper-5.2') with optional field overrides."""
     if name not in PRESETS:
         raise ConfigError(f"unknown dual-UKF preset {name!r}; available: {sorted(PRESETS)}")
     return replace(PRESETS[name], **{k: v for k, v in overrides.items() if v is not None})

@@ -28,7 +28,8 @@ from workbench.io.atomic import atomic_path
 from workbench.io.strict_json import dumps
 from workbench.io.summary_plots import plot_campaign
 
-__all__ = ["REPORT_METRICS", "ALL_KINDS", "campaign_report", "report_markdown", "pivot_markdown", "write_report"]
+__all__ = ["REPORT_METRICS", "ALL_KINDS", "MIN_JOBS_FOR_PERCENTILES", "campaign_report", "few_jobs_rows", "report_markdown",
+           "pivot_markdown", "write_report"]
 
 #: Metrics reported, with their units, in the order of the tables.
 REPORT_METRICS = {
@@ -101,6 +102,10 @@ def campaign_report(out_dir: str | Path) -> dict[str, Any]:
     }
 
 
+#: Jobs below which a row's 5th and 95th percentiles are flagged as resting on too few.
+MIN_JOBS_FOR_PERCENTILES = 10
+
+
 def _cell(stat: dict[str, Any]) -> str:
     if not stat["n"]:
         return "–"
@@ -118,8 +123,17 @@ def report_markdown(report: dict[str, Any], metrics: tuple[str, ...] | None = No
         cells += [_cell(row["metrics"][m]) if m in row["metrics"] else "–" for m in metrics]
         lines.append("| " + " | ".join(cells) + " |")
     counts = ", ".join(f"{v} {k}" for k, v in sorted(report["status"].items()))
+    few = few_jobs_rows(report)
+    note = (f"\n**Warning**: {len(few)} of {len(report['table'])} rows rest on fewer than {MIN_JOBS_FOR_PERCENTILES} "
+            "jobs; their 5th and 95th percentiles are little more than the extremes.\n") if few else ""
     return (f"Campaign `{report['campaign']}`: {report['jobs']} jobs ({counts}). "
-            "Each cell: median [5th, 95th percentile].\n\n" + "\n".join(lines) + "\n")
+            "Each cell: median [5th, 95th percentile].\n\n" + "\n".join(lines) + "\n" + note)
+
+
+def few_jobs_rows(report: dict[str, Any]) -> list[dict[str, Any]]:
+    """The rows of the report whose percentiles rest on fewer than
+    :data:`MIN_JOBS_FOR_PERCENTILES` jobs."""
+    return [row for row in report["table"] if row["jobs"] < MIN_JOBS_FOR_PERCENTILES]
 
 
 def pivot_markdown(report: dict[str, Any], metric: str) -> str:

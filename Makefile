@@ -13,10 +13,15 @@ STAMP := $(VENV)/.installed
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
+# pip shows its own progress bars on a terminal; each step says what it does and how long it took.
 $(STAMP): $(BIN)/python pyproject.toml Makefile
-	$(BIN)/python -m pip install --quiet "$(TORCH_SPEC)"
-	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
-	touch $(STAMP)
+	@echo "== [1/2] PyTorch, CPU build ($(TORCH_SPEC))"; start=$$(date +%s); \
+	$(BIN)/python -m pip install --progress-bar on "$(TORCH_SPEC)" && \
+	echo "== [1/2] done in $$(( $$(date +%s) - start )) s"
+	@echo "== [2/2] the workbench and its dependencies (editable, extras $(EXTRAS))"; start=$$(date +%s); \
+	$(BIN)/python -m pip install --progress-bar on -e ".[$(EXTRAS)]" && \
+	echo "== [2/2] done in $$(( $$(date +%s) - start )) s"
+	@touch $(STAMP)
 
 install: $(STAMP)
 

@@ -369,3 +369,23 @@ def test_help_shows_the_defaults(capsys):
     with pytest.raises(SystemExit):
         main(["adapt", "--help"])
     assert "(default: replay)" in " ".join(capsys.readouterr().out.split())
+
+
+def test_progress_bars_show_an_eta_on_a_terminal_and_nothing_elsewhere(monkeypatch):
+    import io
+
+    from workbench.cli.common import progress_bar
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    for stream, expect_bar in ((Terminal(), True), (io.StringIO(), False)):
+        monkeypatch.setattr("sys.stderr", stream)
+        with progress_bar(True, "replay", "sample") as progress:
+            assert (progress is not None) is expect_bar
+            if progress:
+                progress(5, 20)
+        assert ("<" in stream.getvalue() and "5/20" in stream.getvalue()) is expect_bar  # "elapsed<remaining"
+    with progress_bar(False, "replay", "sample") as progress:  # --no-progress
+        assert progress is None

@@ -82,8 +82,8 @@ def print_table(rows: dict[str, Any], unit: str | None = None) -> None:
 @contextmanager
 def progress_bar(enabled: bool, desc: str, unit: str) -> Iterator[ProgressCallback | None]:
     """A tqdm bar with ETA on stderr fed by a ``progress(done, total)`` callback, or None
-    when disabled."""
-    if not enabled:
+    when disabled or when stderr is not a terminal (a log file gets no bar)."""
+    if not enabled or not sys.stderr.isatty():
         yield None
         return
     bar = tqdm(desc=desc, unit=unit, leave=False, file=sys.stderr)

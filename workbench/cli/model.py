@@ -138,7 +138,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     metrics = evaluate(ckpt.model, segments)
     frame = pd.concat([pd.DataFrame({"segment": i, "time_s": seg.time_s, "y": seg.outputs[:, 0],
                                      "free_run": free_run(ckpt.model, seg)[:, 0]}) for i, seg in enumerate(segments)])
-    ahead = predict_ahead(ckpt.model, segments, args.horizon)
+    with progress_bar(not args.no_progress, f"{args.horizon}-step prediction", "sample") as progress:
+        ahead = predict_ahead(ckpt.model, segments, args.horizon, progress=progress)
     frame = frame.merge(ahead, on=["segment", "time_s"], how="left")
     scored = frame.dropna(subset=["pred_h"])
     unit = ckpt.units.get(ckpt.outputs[0], "")
@@ -275,7 +276,7 @@ def _register_use(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, help="write predictions.parquet, metrics.json and figure.svg/.png here "
                    "(default runs/evaluate-CHECKPOINT)")
     _data_options(p)
-    output_options(p, progress=False)
+    output_options(p)
     overwrite_option(p)
     p.set_defaults(func=cmd_evaluate)
 

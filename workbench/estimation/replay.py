@@ -38,6 +38,7 @@ from workbench.estimation.dual_ukf import DualUKF, DualUKFConfig
 from workbench.model.data import Segment
 from workbench.model.evaluate import WARMUP_SAMPLES
 from workbench.model.nssnn import NSSNN
+from workbench.parallel import torch_threads
 from workbench.progress import ProgressCallback, report
 
 __all__ = ["ReplayResult", "replay", "predict_ahead"]
@@ -116,8 +117,9 @@ def replay(model: NSSNN, segments: Sequence[Segment], config: DualUKFConfig | No
                           f"longest has {longest} samples, {WARMUP_SAMPLES} of them warm-up)")
     config = config or DualUKFConfig()
     total = sum(len(s) for s in segments)
-    adapted_frame, adapted = _run(copy.deepcopy(model), config, segments, horizon, False, progress, 0, 2 * total)
-    frozen_frame, frozen = _run(copy.deepcopy(model), config, segments, horizon, True, progress, total, 2 * total)
+    with torch_threads(1):  # tiny tensors: a second thread only slows the filter down
+        adapted_frame, adapted = _run(copy.deepcopy(model), config, segments, horizon, False, progress, 0, 2 * total)
+        frozen_frame, frozen = _run(copy.deepcopy(model), config, segments, horizon, True, progress, total, 2 * total)
     record = adapted_frame[["segment", "time_s", "k", "y"]].copy()
     for name, frame in (("adapted", adapted_frame), ("frozen", frozen_frame)):
         record[f"{name}_pred_1"] = frame["y_pred_1"].to_numpy()
@@ -137,16 +139,19 @@ def replay(model: NSSNN, segments: Sequence[Segment], config: DualUKFConfig | No
 
 
 def predict_ahead(model: NSSNN, segments: Sequence[Segment], horizon: int = 10,
-                  config: DualUKFConfig | None = None) -> pd.DataFrame:
+                  config: DualUKFConfig | None = None, progress: ProgressCallback | None = None) -> pd.DataFrame:
     """The frozen model's prediction ``horizon`` samples ahead of every sample: from the state
     the UKF filters from the measurements up to sample k, with the logged inputs after it.
 
     Returns one row per predicted sample: ``segment``, ``time_s`` (the time predicted, k +
-    horizon) and ``pred_h`` (output unit); the model is not modified.
+    horizon) and ``pred_h`` (output unit); the model is not modified. ``progress(done,
+    total)`` is called after each segment, in samples.
     """
     if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
         raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
-    frame, _ = _run(copy.deepcopy(model), config or DualUKFConfig(), segments, horizon, True, None, 0, 0)
+    total = sum(len(s) for s in segments)
+    with torch_threads(1):
+        frame, _ = _run(copy.deepcopy(model), config or DualUKFConfig(), segments, horizon, True, progress, 0, total)
     frame = frame[np.isfinite(frame["y_pred_h"])]
     predicted_at = [float(segments[i].time_s[k + horizon]) for i, k in zip(frame["segment"], frame["k"])]
     return pd.DataFrame({"segment": frame["segment"].to_numpy(), "time_s": predicted_at,

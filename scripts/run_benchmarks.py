@@ -18,7 +18,8 @@ import tempfile
 import time
 from pathlib import Path
 
-BENCH = Path(__file__).resolve().parent / "bench"
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "scripts" / "bench"
 
 
 def main() -> int:
@@ -34,12 +35,14 @@ def main() -> int:
             print(f"run_benchmarks: unknown benchmark(s) {unknown}; known: {[p.stem for p in scripts]}", file=sys.stderr)
             return 2
         scripts = [p for p in scripts if p.stem in args.only]
+    # the benchmarks and the commands they time import the workbench of this checkout
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
     results: dict = {}
     failed = 0
     for i, script in enumerate(scripts, 1):
         print(f"[{i}/{len(scripts)}] {script.stem} ...", file=sys.stderr, flush=True)
         t0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True)
+        proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, cwd=ROOT)
         wall = time.perf_counter() - t0
         try:
             results[script.stem] = {**json.loads(proc.stdout), "bench_wall_s": wall} if proc.returncode == 0 else None

@@ -197,3 +197,15 @@ def test_batch_of_256_equals_one_by_one_to_1e_9():
             single.step(flow[k, i], irr[k, i], 180.0, 25.0)
         np.testing.assert_allclose(single.t_fluid_c[0], batch.t_fluid_c[i], rtol=0, atol=1e-9)
         np.testing.assert_allclose(single.t_metal_c[0], batch.t_metal_c[i], rtol=0, atol=1e-9)
+
+
+def test_advance_leaves_the_given_state_unchanged_even_for_one_loop():
+    """A one-loop field of a batch of one (whose cell-major view is already contiguous)."""
+    from workbench.physics import distributed
+
+    params = dataclasses.replace(FieldParameters(), n_loops=1)
+    tf, tm = distributed.uniform_state(params, 1, 200.0)
+    before = tf.copy(), tm.copy()
+    distributed.advance(params, tf, tm, flow_total_l_s=0.6, irradiance_w_m2=900.0, t_in_c=180.0, t_amb_c=25.0)
+    np.testing.assert_array_equal(tf, before[0])
+    np.testing.assert_array_equal(tm, before[1])

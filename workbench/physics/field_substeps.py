@@ -46,6 +46,7 @@ True
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -66,6 +67,15 @@ _HV = (2.17e6, -5.01e4, 4.53e2, -1.64, 2.1e-3)
 _T_RANGE_C = (0.0, 350.0)
 
 _pool: ThreadPoolExecutor | None = None
+
+
+def _forget_pool_after_fork() -> None:
+    """A forked child has none of its parent's threads: it makes its own pool if it needs one."""
+    global _pool
+    _pool = None
+
+
+os.register_at_fork(after_in_child=_forget_pool_after_fork)
 
 
 class _Work:
@@ -195,8 +205,8 @@ def integrate(p: FieldParameters, t_fluid_c: np.ndarray, t_metal_c: np.ndarray, 
     dt_s : float, sample time [s].
     """
     b, loops = t_fluid_c.shape[:2]
-    tf = np.ascontiguousarray(np.moveaxis(t_fluid_c, -1, 0))
-    tm = np.ascontiguousarray(np.moveaxis(t_metal_c, -1, 0))
+    tf = np.moveaxis(t_fluid_c, -1, 0).copy()  # a copy always: the caller's state is not changed
+    tm = np.moveaxis(t_metal_c, -1, 0).copy()
     per_loop = (b, loops)
     h = np.broadcast_to((dt_s / n_sub.astype(float))[:, None], per_loop)
     args = (np.ascontiguousarray(velocity_m_s * h / p.dx_m), n_sub, np.ascontiguousarray(h),

@@ -1,0 +1,149 @@
+"""Render the README's results table from ``bench.json`` (what ``make bench`` writes).
+
+Usage: ``python scripts/bench_table.py [bench.json] [--update README.md]``. Without
+``--update`` the table is printed; with it, the part of the README between the
+``<!-- bench-table -->`` and ``<!-- /bench-table -->`` markers is replaced by it. Every
+figure of the table comes from the file; a benchmark that did not run shows as such.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+START, END = "<!-- bench-table -->", "<!-- /bench-table -->"
+
+
+def _get(data: dict, *keys: str) -> Any:
+    for key in keys:
+        if not isinstance(data, dict) or key not in data:
+            return None
+        data = data[key]
+    return data
+
+
+def _f(value: Any, digits: int = 3) -> str:
+    return "–" if value is None else f"{value:.{digits}g}"
+
+
+def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
+    """(what, figure of the benchmarks, target) per row."""
+    def plant(b: dict) -> str:
+        p = b["plant"]
+        return (f"{_f(p['batch_256']['median_sim_s_per_wall_s_all_fields'])} field-s per s aggregate; "
+                f"{_f(p['batch_speedup_per_field'])}× per field over one field alone "
+                f"({_f(p['one_field']['median_sim_s_per_wall_s_per_field'])} sim-s per s)")
+
+    def recipe(b: dict) -> str:
+        r = b["train"]["readme_recipe"]
+        return (f"{_f(r['command_cpu_s'])} s of CPU, {_f(r['command_wall_s'])} s wall; held-out free-run RMSE "
+                f"{_f(r['heldout_free_run_rmse'])} °C")
+
+    def float32(b: dict) -> str:
+        r = b["train"]["float32_against_float64"]
+        return (f"float32 {_f(r['float32']['wall_s'])} s, {_f(r['float32']['heldout_free_run_rmse'])} °C; "
+                f"float64 {_f(r['float64']['wall_s'])} s, {_f(r['float64']['heldout_free_run_rmse'])} °C")
+
+    def sample(b: dict) -> str:
+        t = b["mpc"]["paper_5_2_nmpc_oc_timing"]
+        return (f"{_f(t['closed_loop_sample_ms_median'])} ms per sample; re-solve {_f(t['resolve_over_clarabel_median'])}"
+                f" × Clarabel's own solve time")
+
+    def gap(b: dict) -> str:
+        cells = []
+        for day in ("paper-5.2", "cloudy-day"):
+            c = b["mpc"]["comparison"][day]
+            o = b["oracle"]["scenarios"][day]
+            pi, oc, bound = c["pi-ff"]["iae_c_h"], c["nmpc-oc"]["iae_c_h"], o["oracle-no-forecast"]["iae_c_h"]
+            cells.append(f"{day}: IAE {_f(oc)} against pi-ff {_f(pi)} and the bound {_f(bound)} °C·h, "
+                         f"{_f(100 * (pi - oc) / (pi - bound), 2)} % of the gap closed")
+        return "; ".join(cells)
+
+    def campaigns(b: dict) -> str:
+        c = b["campaign"]
+        return (f"nmpc-oc {_f(c['nmpc_oc_campaign']['median_field_days_per_wall_min'])}, with diagnosis "
+                f"{_f(c['nmpc_oc_diagnosis_campaign']['median_field_days_per_wall_min'])}; pi-ff "
+                f"{_f(c['pi_ff_campaign']['batched']['median_field_days_per_wall_min'])} batched "
+                f"({_f(c['pi_ff_campaign']['speedup'])}× one by one)")
+
+    def faultset(b: dict) -> str:
+        f = b["campaign"]["faultset_generation"]
+        return (f"{_f(f['batched']['median_field_days_per_wall_min'])} field-days per wall minute "
+                f"({_f(f['batched']['median_cpu_s_per_case'])} s of CPU per 90-min case)")
+
+    def adapt(b: dict) -> str:
+        s = b["adapt"]["structures"]
+        key = next((k for k in s if "volume" in k), next(iter(s)))
+        r = s[key]
+        return (f"adapted {', '.join(_f(x) for x in r['heldout_adapted_horizon_rmse'])} against frozen "
+                f"{', '.join(_f(x) for x in r['heldout_frozen_horizon_rmse'])} °C (seeds 0–2)")
+
+    def classifier(b: dict) -> str:
+        c = b["diagnosis"]["classifiers"]["recurrent"]
+        lo, hi = c.get("macro_f1_ci95", (None, None))
+        return f"macro-F1 {_f(c['macro_f1'])} (95 % interval {_f(lo)}–{_f(hi)}) on {b['diagnosis']['classifiers']['heldout_samples']} samples"
+
+    def sensor(b: dict) -> str:
+        p = b["diagnosis"]["paper_5_3_nmpc_oc"]
+        return (f"{_f(p['on']['sensor_fault_true_mae_c'])} °C with diagnosis, {_f(p['off']['sensor_fault_true_mae_c'])}"
+                " °C without")
+
+    def ukf(b: dict) -> str:
+        u = b["ukf"]
+        return f"{_f(u['ours_dual_step_median_ms'])} ms per dual step"
+
+    return [
+        ("batched plant, 256 fields (`plant`)", plant, "≥ 10× per field"),
+        ("README training recipe, as commands (`train`)", recipe, "≤ 60 s CPU, ≤ 180 s wall"),
+        ("the same model in float32 and float64 (`train`)", float32, "—"),
+        ("closed-loop sample, nmpc-oc on paper-5.2 (`mpc`)", sample, "≤ 5 ms; ≤ 2×"),
+        ("tracking: share of the pi-ff → oracle-no-forecast gap (`mpc`, `oracle`)", gap, "—"),
+        ("campaign jobs, field-days per wall minute on 2 workers (`campaign`)", campaigns, "nmpc-oc ≥ 20"),
+        ("`make-faultset --workers 2`, as the command (`campaign`)", faultset, "≥ 20"),
+        ("150-s prediction on the held-out PSA day (`adapt`)", adapt, "adapted ≤ 1.0 °C and < frozen"),
+        ("recurrent isolation classifier, held-out fault set (`diagnosis`)", classifier, "macro-F1 ≥ 0.95"),
+        ("true outlet error during paper-5.3's sensor faults (`diagnosis`)", sensor, "≤ 0.5 °C"),
+        ("dual UKF (`ukf`)", ukf, "—"),
+    ]
+
+
+def render(bench: dict) -> str:
+    """The markdown table of the benchmarks' figures."""
+    versions = sorted({b.get("code_version", "?") for b in bench.values() if isinstance(b, dict)})
+    cores = sorted({str(_get(b, "machine", "cores")) for b in bench.values() if isinstance(b, dict)})
+    lines = [f"Measured by `make bench` (code {', '.join(versions)}, {', '.join(cores)} cores):", "",
+             "| what | measured | target |", "|---|---|---|"]
+    for what, figure, target in _rows(bench):
+        try:
+            cell = figure(bench)
+        except (KeyError, TypeError, IndexError, ZeroDivisionError):
+            cell = "not measured (the benchmark did not run or failed)"
+        lines.append(f"| {what} | {cell} | {target} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("bench", type=Path, nargs="?", default=Path("bench.json"), help="results of make bench")
+    parser.add_argument("--update", type=Path, metavar="README", help="replace the table between the markers")
+    args = parser.parse_args()
+    table = render(json.loads(args.bench.read_text()))
+    if not args.update:
+        print(table, end="")
+        return 0
+    text = args.update.read_text()
+    if START not in text or END not in text:
+        print(f"bench_table: {args.update} has no {START} … {END} markers", file=sys.stderr)
+        return 2
+    head, rest = text.split(START, 1)
+    _, tail = rest.split(END, 1)
+    args.update.write_text(f"{head}{START}\n{table}{END}{tail}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

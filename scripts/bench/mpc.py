@@ -75,8 +75,8 @@ def main() -> None:
         for ctrl in CONTROLLERS:
             label, _, model = ctrl.partition("@")
             base, _, extra = label.partition("+")
-            controller = make_controller(base, {"checkpoint": CHECKPOINTS[model],
-                                                "mpc.reference_preview": extra == "preview"})
+            settings = {"checkpoint": CHECKPOINTS[model], "mpc.reference_preview": extra == "preview"}
+            controller = make_controller(base, settings if base.startswith("nmpc") else {})
             if name == "paper-5.2" and ctrl == "nmpc-oc":
                 solve = controller.mpc.solve
 

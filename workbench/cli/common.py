@@ -66,13 +66,14 @@ def print_json(obj: Any) -> None:
     print(dumps(obj, indent=2))
 
 
-def print_table(rows: dict[str, Any], unit: str | None = None) -> None:
-    """``key  value unit`` lines, numbers to four significant digits; the unit is ``unit``
-    for every number when given, else the one the key's suffix names (``iae_c_h`` → °C·h)."""
+def print_table(rows: dict[str, Any], unit: str | None = None, units: dict[str, str] | None = None) -> None:
+    """``key  value unit`` lines, numbers to four significant digits; a number's unit is
+    ``units[key]``, else ``unit`` when given, else the one the key's suffix names
+    (``iae_c_h`` → °C·h)."""
     width = max(len(k) for k in rows)
     for k, v in rows.items():
         if isinstance(v, float):
-            u = unit if unit is not None else metric_unit(k)
+            u = (units or {}).get(k, unit if unit is not None else metric_unit(k))
             text = "n/a" if v != v else f"{v:.4g}"
             print(f"  {k:<{width}}  {text} {u}".rstrip())
         else:

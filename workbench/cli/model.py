@@ -123,7 +123,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         print_json(report)
     else:
         print(f"trained {model_config.n_weights} weights on {summary.samples_kept} samples -> {args.out}")
-        print_table({k: v for k, v in report.items() if k not in ("model", "out") and v is not None})
+        out_unit = guess_unit(parse_column_spec(outputs[0])[0])
+        print_table({k: v for k, v in report.items() if k not in ("model", "out") and v is not None},
+                    units={"train_free_run_rmse": out_unit, "val_free_run_rmse": out_unit})
     return 0
 
 

@@ -26,7 +26,9 @@ def _get(data: dict, *keys: str) -> Any:
 
 
 def _f(value: Any, digits: int = 3) -> str:
-    return "–" if value is None else f"{value:.{digits}g}"
+    if value is None:
+        return "–"
+    return f"{value:,.0f}" if abs(value) >= 10 ** digits else f"{value:.{digits}g}"
 
 
 def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
@@ -84,7 +86,7 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
     def classifier(b: dict) -> str:
         c = b["diagnosis"]["classifiers"]["recurrent"]
         lo, hi = c.get("macro_f1_ci95", (None, None))
-        return f"macro-F1 {_f(c['macro_f1'])} (95 % interval {_f(lo)}–{_f(hi)}) on {b['diagnosis']['classifiers']['heldout_samples']} samples"
+        return f"macro-F1 {_f(c['macro_f1'])} (95 % interval {_f(lo)}–{_f(hi)}) on {b['diagnosis']['classifiers']['heldout_samples']:,} samples"
 
     def sensor(b: dict) -> str:
         p = b["diagnosis"]["paper_5_3_nmpc_oc"]

@@ -269,11 +269,11 @@ def test_report_names_swept_variants(tmp_path):
     assert names == {"pi-ff [kp=0.3]", "pi-ff [kp=0.6]"}
 
 
-def test_the_readme_example_and_the_shipped_specs_expand():
+def test_the_documented_example_and_the_shipped_specs_expand():
     import re
 
     tomllib = S.tomllib  # tomllib, or tomli on Python 3.10
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[2] / "docs" / "cli.md").read_text()
     block = re.search(r"## Campaigns.*?```toml\n(.*?)```", readme, re.S).group(1)
     jobs = S.expand(S.spec_from_dict(tomllib.loads(block)))
     # 2 scenarios x 2 fault entries, each run by 3 pi-ff gains and the diagnosing nmpc-oc

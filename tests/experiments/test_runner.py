@@ -166,7 +166,9 @@ def test_actuator_faults_act_on_the_delivered_flow_after_the_pump_limits(command
     np.testing.assert_allclose(before["flow_total_l_s"], 10 * command_l_s, rtol=0, atol=1e-12)
     np.testing.assert_allclose(during["flow_total_l_s"], delivered_l_s, rtol=0, atol=1e-12)
     np.testing.assert_allclose(after["flow_total_l_s"], 10 * command_l_s, rtol=0, atol=1e-12)
-    assert not during["pump_saturated"].any()  # the command itself stays inside the limits
+    # the pump reports a limit when asked for exactly its 2 or 12 l/s, and not in between
+    at_limit = 10 * command_l_s in (2.0, 12.0)
+    assert (during["pump_saturated"] == at_limit).all()
 
 
 def test_a_stuck_pump_holds_the_flow_it_delivered_at_onset():

@@ -103,7 +103,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("spec", nargs="?", help="campaign spec: TOML file or built-in name")
     p.add_argument("--list", action="store_true", help="list the built-in specs, a line each, and exit")
     p.add_argument("--backend", choices=["local", "ray"], default="local",
-                   help="local process pool (default) or Ray (pip install 'workbench[ray]')")
+                   help="local process pool or Ray (pip install 'workbench[ray]')")
     p.add_argument("--workers", type=int, help="worker processes / Ray CPUs (default: all cores)")
     p.add_argument("--address", help="Ray cluster address (e.g. auto or ray://host:10001); default: start a local Ray")
     p.add_argument("--out", type=Path, help="campaign directory (default runs/campaigns/NAME)")

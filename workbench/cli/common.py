@@ -74,8 +74,8 @@ def print_table(rows: dict[str, Any], unit: str | None = None, units: dict[str, 
     for k, v in rows.items():
         if isinstance(v, float):
             u = (units or {}).get(k, unit if unit is not None else metric_unit(k))
-            text = "n/a" if v != v else f"{v:.4g}"
-            print(f"  {k:<{width}}  {text} {u}".rstrip())
+            text = "n/a" if v != v else f"{v:.4g} {u}"
+            print(f"  {k:<{width}}  {text}".rstrip())
         else:
             print(f"  {k:<{width}}  {v}")
 

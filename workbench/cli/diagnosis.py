@@ -138,7 +138,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--hidden", type=int, default=64, help="width of the neural and recurrent models")
     p.add_argument("--lr", type=float, default=3e-3, help="Adam learning rate")
     p.add_argument("--lr-schedule", choices=["constant", "cosine"], default="constant",
-                   help="constant learning rate (default) or cosine annealing to 0 over the epochs")
+                   help="constant learning rate or cosine annealing to 0 over the epochs")
     p.add_argument("--seed", type=seed, default=0, help="seed (of the first member: member i has SEED + i)")
     p.add_argument("--members", type=int, default=1,
                    help="train an ensemble of this many models, their log-probabilities averaged")

@@ -46,6 +46,7 @@ True
 
 from __future__ import annotations
 
+import math
 import os
 from concurrent.futures import ThreadPoolExecutor
 
@@ -213,7 +214,13 @@ def integrate(p: FieldParameters, t_fluid_c: np.ndarray, t_metal_c: np.ndarray, 
             p.inner_perimeter_m * np.ascontiguousarray(q_ht_m3_s) ** 0.8, np.ascontiguousarray(absorbed_w_m),
             np.ascontiguousarray(np.broadcast_to(t_in_c[:, None], per_loop)),
             np.ascontiguousarray(np.broadcast_to(t_amb_c[:, None], per_loop)))
-    step = max(1, BLOCK_CELLS // (tf.shape[0] * loops))
+    # blocks of at most about BLOCK_CELLS cells, as many as a multiple of the threads and of
+    # equal size, so that no thread waits for another's larger share
+    threads = max(1, array_threads())
+    cells_per_field = tf.shape[0] * loops
+    n_blocks = math.ceil(b * cells_per_field / BLOCK_CELLS)
+    n_blocks = min(b, threads * math.ceil(n_blocks / threads)) if n_blocks > 1 else 1
+    step = math.ceil(b / n_blocks)
     blocks = [slice(i, min(i + step, b)) for i in range(0, b, step)]
 
     def run(block: slice) -> None:
@@ -221,7 +228,7 @@ def integrate(p: FieldParameters, t_fluid_c: np.ndarray, t_metal_c: np.ndarray, 
                                               *(a[block] for a in args))
         tf[:, block], tm[:, block] = tf_block, tm_block
 
-    threads = min(array_threads(), len(blocks))
+    threads = min(threads, len(blocks))
     if threads > 1:
         list(_thread_pool(threads).map(run, blocks))
     else:

@@ -27,8 +27,24 @@ import numpy as np
 
 from workbench.errors import ConfigError, DataError
 
-__all__ = ["Signal", "SIGNAL_TABLE", "SIGNALS", "UNIT_RANGES", "plausible_range", "check_plausible", "clock_s",
-           "DisturbanceProfile", "HeldReadings"]
+__all__ = ["Signal", "SIGNAL_TABLE", "SIGNALS", "UNIT_RANGES", "UNIT_SUFFIXES", "unit_from_name", "plausible_range",
+           "check_plausible", "clock_s", "DisturbanceProfile", "HeldReadings"]
+
+#: The naming convention of the workbench's columns and metrics: a name ends in its unit
+#: (``t_out_c`` °C, ``iae_c_h`` °C·h, ``flow_l_s`` l/s), longest suffix first.
+UNIT_SUFFIXES = (("_c_h", "°C·h"), ("_w_m2", "W/m²"), ("_kg_s", "kg/s"), ("_l_s", "l/s"), ("_m_s", "m/s"),
+                 ("_mwh", "MWh"), ("_ms", "ms"), ("_fraction", "fraction"), ("_c", "°C"), ("_s", "s"))
+
+
+def unit_from_name(name: str) -> str:
+    """The unit a column or metric name ends in ('' when none).
+
+    Examples
+    --------
+    >>> unit_from_name("t_out_c"), unit_from_name("iae_c_h"), unit_from_name("segments")
+    ('°C', '°C·h', '')
+    """
+    return next((unit for suffix, unit in UNIT_SUFFIXES if name.endswith(suffix)), "")
 
 
 @dataclass(frozen=True)

@@ -137,9 +137,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     segments, summary = load_segments(args.data, ckpt.inputs, ckpt.outputs, time_col, ckpt.sample_time_s, args.where,
                                       **_data_policy(args))
     _warn_dropped(summary)
-    metrics = evaluate(ckpt.model, segments)
-    frame = pd.concat([pd.DataFrame({"segment": i, "time_s": seg.time_s, "y": seg.outputs[:, 0],
-                                     "free_run": free_run(ckpt.model, seg)[:, 0]}) for i, seg in enumerate(segments)])
+    runs = [free_run(ckpt.model, seg) for seg in segments]
+    metrics = evaluate(ckpt.model, segments, predictions=runs)
+    frame = pd.concat([pd.DataFrame({"segment": i, "time_s": seg.time_s, "y": seg.outputs[:, 0], "free_run": run[:, 0]})
+                       for i, (seg, run) in enumerate(zip(segments, runs))])
     with progress_bar(not args.no_progress, f"{args.horizon}-step prediction", "sample") as progress:
         ahead = predict_ahead(ckpt.model, segments, args.horizon, progress=progress)
     frame = frame.merge(ahead, on=["segment", "time_s"], how="left")

@@ -17,12 +17,12 @@ from workbench.experiments.rundir import write_run
 from workbench.io.atomic import atomic_path
 from workbench.io.mcap_log import read_mcap
 from workbench.io.output import check_output_dir, check_output_file, write_marker
+from workbench.io.strict_json import dumps
+from workbench.io.summary_plots import plot_comparison, plot_comparison_metrics
 from workbench.io.tables import write_table
 from workbench.loop import Controller
 from workbench.signals import clock_s
 from workbench.sim.scenarios import SCENARIOS, Scenario, get_scenario
-from workbench.io.strict_json import dumps
-from workbench.io.summary_plots import plot_comparison, plot_comparison_metrics
 
 __all__ = ["register", "solve_stats"]
 

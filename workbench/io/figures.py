@@ -22,7 +22,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from workbench.io.atomic import atomic_path  # noqa: E402
-from workbench.signals import SIGNAL_TABLE  # noqa: E402
+from workbench.signals import SIGNAL_TABLE, UNIT_SUFFIXES, unit_from_name  # noqa: E402
 
 __all__ = ["PNG_DPI", "FIGURE_FORMATS", "save_figure", "metric_label", "metric_unit", "quantity_label",
            "legend_outside"]
@@ -54,16 +54,11 @@ _METRICS: dict[str, tuple[str, str]] = {
     "free_run_mae": ("free-run mean absolute error", ""),
 }
 
-#: Key suffix → unit, for keys not listed above (longest suffix first).
-_SUFFIX_UNITS = (("_c_h", "°C·h"), ("_w_m2", "W/m²"), ("_l_s", "l/s"), ("_mwh", "MWh"), ("_ms", "ms"),
-                 ("_c", "°C"), ("_s", "s"), ("_fraction", "fraction"))
-
-
 def metric_unit(key: str) -> str:
     """The unit of a metric key ('' when it has none)."""
     if key in _METRICS:
         return _METRICS[key][1]
-    return next((unit for suffix, unit in _SUFFIX_UNITS if key.endswith(suffix)), "")
+    return unit_from_name(key)
 
 
 def metric_label(key: str, unit: str | None = None) -> str:
@@ -84,7 +79,7 @@ def quantity_label(column: str) -> str:
     """
     if column in SIGNAL_TABLE:
         return SIGNAL_TABLE[column].description
-    stem = next((column[: -len(suffix)] for suffix, _ in _SUFFIX_UNITS if column.endswith(suffix)), column)
+    stem = next((column[: -len(suffix)] for suffix, _ in UNIT_SUFFIXES if column.endswith(suffix)), column)
     return stem.replace("_", " ")
 
 

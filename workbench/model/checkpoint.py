@@ -30,6 +30,7 @@ from workbench.errors import ConfigError, DataError
 from workbench.io.torchfile import load_payload, save_payload
 from workbench.model.data import parse_column_spec
 from workbench.model.nssnn import NSSNN, NSSNNConfig
+from workbench.signals import unit_from_name
 
 __all__ = [
     "FORMAT", "FORMAT_VERSION", "REQUIRED", "guess_unit", "Checkpoint", "save_checkpoint", "load_checkpoint"
@@ -42,10 +43,7 @@ REQUIRED = ("format", "format_version", "model_config", "theta", "scaling", "inp
 
 def guess_unit(name: str) -> str:
     """Unit from the naming convention of the workbench's columns (``t_out_c`` → °C)."""
-    for suffix, unit in (("_c", "°C"), ("_w_m2", "W/m²"), ("_l_s", "l/s"), ("_kg_s", "kg/s"), ("_s", "s"), ("_m_s", "m/s")):
-        if name.endswith(suffix):
-            return unit
-    return ""
+    return unit_from_name(name)
 
 
 @dataclass

@@ -81,13 +81,20 @@ def free_run(model: NSSNN, segment: Segment, warmup: int = WARMUP_SAMPLES) -> np
     return pred.numpy()
 
 
-def evaluate(model: NSSNN, segments: Sequence[Segment], warmup: int = WARMUP_SAMPLES) -> dict:
-    """``free_run_rmse`` and ``free_run_mae`` (output unit) and ``n_samples`` after the warm-up."""
+def evaluate(model: NSSNN, segments: Sequence[Segment], warmup: int = WARMUP_SAMPLES,
+             predictions: Sequence[np.ndarray] | None = None) -> dict:
+    """``free_run_rmse`` and ``free_run_mae`` (output unit) and ``n_samples`` after the warm-up.
+
+    ``predictions``: the segments' free runs (:func:`free_run`) when the caller has them
+    already; otherwise they are run here.
+    """
+    if predictions is not None and len(predictions) != len(segments):
+        raise ValueError(f"{len(predictions)} predictions for {len(segments)} segments")
     errors, per_segment = [], []
-    for seg in segments:
+    for i, seg in enumerate(segments):
         if len(seg) <= warmup:
             raise DataError(f"segment of {len(seg)} samples from {seg.source} is not longer than the warm-up ({warmup})")
-        pred = free_run(model, seg, warmup)
+        pred = free_run(model, seg, warmup) if predictions is None else predictions[i]
         err = (pred - seg.outputs)[warmup:]
         errors.append(err)
         per_segment.append({"source": seg.source, "start_s": float(seg.time_s[0]), "n_samples": int(len(err)),

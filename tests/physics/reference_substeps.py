@@ -8,15 +8,17 @@ from workbench.physics import oil
 from workbench.physics.field import FieldParameters
 
 
-def integrate(p, t_fluid_c, t_metal_c, velocity_m_s, n_sub, absorbed_w_m, q_ht_m3_s, t_in_c, t_amb_c, dt_s):
+def integrate(p, t_fluid_c, t_metal_c, velocity_m_s, n_sub, absorbed_w_m, q_ht_m3_s, t_in_c, t_amb_c, dt_s,
+              heat_loss_factor=None):
     """Same arguments and result as :func:`workbench.physics.field_substeps.integrate`."""
+    loss = np.ones(velocity_m_s.shape) if heat_loss_factor is None else heat_loss_factor
     return _integrate(p, t_fluid_c.copy(), t_metal_c.copy(), velocity_m_s, n_sub, absorbed_w_m[..., None],
-                      q_ht_m3_s[..., None], t_in_c[:, None, None], t_amb_c[:, None, None], dt_s)
+                      q_ht_m3_s[..., None], t_in_c[:, None, None], t_amb_c[:, None, None], dt_s, loss[..., None])
 
 
 def _integrate(p: FieldParameters, t_fluid: np.ndarray, t_metal: np.ndarray, velocity: np.ndarray, n_sub: np.ndarray,
                absorbed_w_m: np.ndarray, q_ht: np.ndarray, tin3: np.ndarray, tam3: np.ndarray,
-               dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+               dt_s: float, loss: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The sub-steps of one sample, in place on ``t_fluid``; fields that need the same count
     of sub-steps (nearly always all of them) are integrated together."""
     groups = np.unique(n_sub)
@@ -29,7 +31,7 @@ def _integrate(p: FieldParameters, t_fluid: np.ndarray, t_metal: np.ndarray, vel
             tf, tm = t_fluid[sel], t_metal[sel]
         h = dt_s / int(n)
         courant = (velocity[sel] * h / p.dx_m)[..., None]
-        args = (absorbed_w_m[sel], q_ht[sel], tam3[sel])
+        args = (absorbed_w_m[sel], q_ht[sel], tam3[sel], loss[sel])
         # Strang splitting S(h/2) A(h) S(h/2) per sub-step, with the adjacent half exchange
         # steps of consecutive sub-steps merged into one full step (same order, half the work).
         tf, tm = _exchange(p, tf, tm, 0.5 * h, *args)
@@ -45,7 +47,7 @@ def _integrate(p: FieldParameters, t_fluid: np.ndarray, t_metal: np.ndarray, vel
 
 # Sub-step operators --------------------------------------------------------------------------
 def _exchange(p: FieldParameters, tf_all: np.ndarray, tm: np.ndarray, tau: float, absorbed_w_m: np.ndarray,
-              q_ht: np.ndarray, tam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+              q_ht: np.ndarray, tam: np.ndarray, loss: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Crank–Nicolson step of length ``tau`` for the local (non-advective) terms.
 
     ``tf_all`` (fluid, active then passive cells) is updated in place; the new metal
@@ -56,7 +58,7 @@ def _exchange(p: FieldParameters, tf_all: np.ndarray, tm: np.ndarray, tau: float
     cm = p.metal_capacity_j_m_k
     cf = oil.volumetric_heat_capacity_j_m3_k(tf) * p.fluid_area_m2
     hx = p.inner_perimeter_m * oil.metal_fluid_coefficient_w_m2_k(tf, q_ht)
-    hl = p.aperture_width_m * oil.thermal_loss_coefficient_w_m2_k(tm, tam)
+    hl = loss * p.aperture_width_m * oil.thermal_loss_coefficient_w_m2_k(tm, tam)
     # Crank–Nicolson on (Tm, Tf), each row multiplied by its capacity:
     #   (cm + l + g)·Tm' − g·Tf' = (cm − l − g)·Tm + g·Tf + τ·a + 2·l·Ta
     #   −g·Tm' + (cf + g)·Tf'    = g·Tm + (cf − g)·Tf
@@ -73,7 +75,7 @@ def _exchange(p: FieldParameters, tf_all: np.ndarray, tm: np.ndarray, tau: float
     if p.passive_loss_w_m_k > 0:
         tp = tf_all[..., na:]
         cp = oil.volumetric_heat_capacity_j_m3_k(tp) * p.fluid_area_m2
-        tf_all[..., na:] = tam + (tp - tam) * np.exp(-p.passive_loss_w_m_k * tau / cp)
+        tf_all[..., na:] = tam + (tp - tam) * np.exp(-loss * p.passive_loss_w_m_k * tau / cp)
     return tf_all, tm_new
 
 

@@ -168,14 +168,17 @@ def test_array_program_matches_the_plain_reference_scheme(monkeypatch):
     loop_open = np.ones((b, N_LOOPS), dtype=bool)
     loop_open[3, [2, 7]] = False
     optics = rng.uniform(0.8, 1.0, (b, N_LOOPS))
+    loss = rng.uniform(0.6, 1.6, (b, N_LOOPS))
     monkeypatch.setattr(field_substeps, "BLOCK_CELLS", 3000)  # several blocks, shared by threads
     fast = AcurexField(batch_size=b, t_init_c=160.0)
     plain = AcurexField(batch_size=b, t_init_c=160.0)
     for k in range(n):
-        out_fast = fast.step(flow[k], irr[k], t_in[k], 25.0, loop_open=loop_open, optical_factor=optics)
+        out_fast = fast.step(flow[k], irr[k], t_in[k], 25.0, loop_open=loop_open, optical_factor=optics,
+                             heat_loss_factor=loss)
         with monkeypatch.context() as m:
             m.setattr(distributed, "integrate", reference_substeps.integrate)
-            out_plain = plain.step(flow[k], irr[k], t_in[k], 25.0, loop_open=loop_open, optical_factor=optics)
+            out_plain = plain.step(flow[k], irr[k], t_in[k], 25.0, loop_open=loop_open, optical_factor=optics,
+                                   heat_loss_factor=loss)
     np.testing.assert_allclose(out_fast.t_out_c, out_plain.t_out_c, rtol=0, atol=1e-9)
     np.testing.assert_allclose(fast.t_fluid_c, plain.t_fluid_c, rtol=0, atol=1e-9)
     np.testing.assert_allclose(fast.t_metal_c, plain.t_metal_c, rtol=0, atol=1e-9)

@@ -30,7 +30,7 @@ from workbench.progress import ProgressCallback
 from workbench.resources import DEFAULT_RESIDUAL_MODEL, shipped_checkpoint
 from workbench.sim.runner import RunResult, run_scenario, scenario_profile
 from workbench.sim.scenarios import Scenario
-from workbench.sim.sensors import SensorSuiteConfig
+from workbench.sim.plant_spec import PlantSpec
 from workbench.validation import config_from_settings
 
 __all__ = ["build_controller", "run_experiment"]
@@ -38,24 +38,27 @@ __all__ = ["build_controller", "run_experiment"]
 
 def build_controller(name: str, scenario: Scenario, seed: int, settings: Mapping[str, Any] | None = None,
                      diagnosis: bool = False, supervisor_settings: Mapping[str, Any] | None = None,
-                     plant: FieldParameters | None = None, pump: PumpConfig | None = None,
-                     where: str = "options") -> Controller:
+                     field: FieldParameters | None = None, pump: PumpConfig | None = None,
+                     where: str = "options", plant: PlantSpec | None = None) -> Controller:
     """The controller ``name`` for a run of ``scenario`` with ``seed``.
 
     ``settings`` go to the controller's factory (:mod:`workbench.control.registry`);
     ``diagnosis`` wraps it in the :class:`~workbench.diagnosis.supervisor.Supervisor` with the
     shipped residual model and ``supervisor_settings`` (fields of
     :class:`~workbench.diagnosis.supervisor_config.SupervisorConfig`, ``"energy.threshold"``
-    for a CUSUM's); errors name ``where``.
+    for a CUSUM's); errors name ``where``. ``field`` and ``plant`` describe the simulated
+    field; only the oracle reads them (it is a bound, not an agent).
     """
-    plant = plant or NOMINAL_FIELD
+    field = field or NOMINAL_FIELD
     pump = pump or ACUREX_PUMP
     bound = name in EXACT_MODEL_BOUNDS
     if bound and scenario.faults:
         raise ConfigError(f"the oracle (exact-model bound) needs a fault-free scenario; {scenario.name!r} has faults")
+    if bound and plant is not None and not plant.is_nominal:
+        raise ConfigError(f"the oracle (exact-model bound) models the nominal plant only; got plant {plant.name!r}")
     context = ControllerContext(
         sample_time_s=scenario.sample_time_s, pump=pump,
-        plant=plant if bound else None,
+        plant=field if bound else None,
         disturbances=scenario_profile(scenario, seed) if bound else None,
         initial_reference_c=float(scenario.reference_c(scenario.times_s()[:1])[0]) if bound else None,
     )
@@ -70,18 +73,19 @@ def build_controller(name: str, scenario: Scenario, seed: int, settings: Mapping
 
 def run_experiment(scenario: Scenario, controller: str | Controller | None = None, seed: int = 0,
                    diagnosis: bool = False, settings: Mapping[str, Any] | None = None,
-                   plant: FieldParameters | None = None, sensors: SensorSuiteConfig | None = None,
+                   field: FieldParameters | None = None, plant: PlantSpec | None = None,
                    pump: PumpConfig | None = None, progress: ProgressCallback | None = None) -> RunResult:
     """Run ``scenario`` with a controller by name (default the scenario's) or a controller
-    object; ``diagnosis`` wraps either in the supervisor. ``plant``, ``sensors`` and ``pump``
-    describe the simulated world (default: as designed)."""
+    object; ``diagnosis`` wraps either in the supervisor. ``field`` (the design), ``plant``
+    (how this field differs from it, drawn from the seed) and ``pump`` describe the simulated
+    world (default: as designed)."""
     if controller is None or isinstance(controller, str):
         ctrl = build_controller(controller or scenario.controller, scenario, seed, settings, diagnosis,
-                                plant=plant, pump=pump)
+                                field=field, pump=pump, plant=plant)
     else:
         if settings:
             raise ConfigError("settings apply to a controller given by name, not to a controller object")
         ctrl = controller
         if diagnosis:
             ctrl = Supervisor.from_checkpoint(ctrl, shipped_checkpoint(DEFAULT_RESIDUAL_MODEL))
-    return run_scenario(scenario, ctrl, seed, plant, sensors, pump, progress)
+    return run_scenario(scenario, ctrl, seed, field, plant, pump, progress)

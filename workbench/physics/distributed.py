@@ -115,14 +115,23 @@ def _as_loops(name: str, value: ArrayLike | None, batch: int, n_loops: int, defa
     return arr
 
 
-def split_flow(flow_total_l_s: np.ndarray, loop_open: np.ndarray) -> np.ndarray:
-    """Flow per loop [l/s], shape (B, L): the total split equally among the open loops.
+def split_flow(flow_total_l_s: np.ndarray, loop_open: np.ndarray, share: np.ndarray | None = None) -> np.ndarray:
+    """Flow per loop [l/s], shape (B, L): the total split among the open loops, equally, or in
+    proportion to ``share`` (B, L) (the loops' hydraulic conductances; renormalised over the
+    open loops).
 
     Examples
     --------
     >>> split_flow(np.array([6.0]), np.array([[True, True, False]])).tolist()
     [[3.0, 3.0, 0.0]]
+    >>> split_flow(np.array([6.0]), np.array([[True, True, False]]), np.array([[2.0, 1.0, 5.0]])).tolist()
+    [[4.0, 2.0, 0.0]]
     """
+    if share is not None:
+        weight = share * loop_open
+        wsum = weight.sum(axis=-1, keepdims=True)
+        return np.divide(flow_total_l_s[:, None] * weight, wsum, out=np.zeros_like(weight, dtype=float),
+                         where=wsum > 0)
     n_open = loop_open.sum(axis=-1, keepdims=True)
     per_loop = np.divide(flow_total_l_s[:, None], n_open, out=np.zeros_like(n_open, dtype=float), where=n_open > 0)
     return per_loop * loop_open
@@ -172,6 +181,8 @@ def advance(
     loop_open: ArrayLike | None = None,
     optical_factor: ArrayLike | None = None,
     dt_s: float = 15.0,
+    heat_loss_factor: ArrayLike | None = None,
+    flow_share: ArrayLike | None = None,
 ) -> FieldStep:
     """Advance every field of the batch by one sample; the given state is not changed.
 
@@ -193,6 +204,12 @@ def advance(
         Multiplier of n0 per loop (soiling, partial defocus), default 1.
     dt_s : float
         Sample time [s].
+    heat_loss_factor : (L,) or (B, L), optional
+        Multiplier of each loop's heat losses (worn insulation, a receiver's lost vacuum),
+        default 1.
+    flow_share : (L,) or (B, L), optional
+        Relative hydraulic conductance of each loop: the flow splits in proportion among the
+        open loops (default equal shares).
 
     Returns
     -------
@@ -209,10 +226,15 @@ def advance(
     tam = as_batch("t_amb_c", t_amb_c, b)
     is_open = _as_loops("loop_open", loop_open, b, p.n_loops, 1.0) > 0.5
     opt = _as_loops("optical_factor", optical_factor, b, p.n_loops, 1.0)
+    loss = None if heat_loss_factor is None else _as_loops("heat_loss_factor", heat_loss_factor, b, p.n_loops, 1.0)
+    share = None if flow_share is None else _as_loops("flow_share", flow_share, b, p.n_loops, 1.0)
+    for name, arr in (("heat_loss_factor", loss), ("flow_share", share)):
+        if arr is not None and np.any(arr < 0):
+            raise DataError(f"{name} must be >= 0, got {arr.min()!r}")
     if not (math.isfinite(dt_s) and dt_s > 0):
         raise ConfigError(f"dt_s must be positive, got {dt_s!r}")
 
-    q_loop_l_s = split_flow(q_tot, is_open)
+    q_loop_l_s = split_flow(q_tot, is_open, share)
     q_loop = q_loop_l_s / L_S_PER_M3_S  # m³/s, (B, L)
     velocity = q_loop / p.fluid_area_m2  # m/s
     # Each field takes the sub-steps its own fastest loop needs (CFL), so a field's
@@ -222,7 +244,7 @@ def advance(
     ).astype(int)
     absorbed_w_m = p.optical_efficiency * p.aperture_width_m * irr[:, None] * opt * is_open
     q_ht = np.maximum(q_loop, p.ht_min_flow_m3_s)
-    t_fluid, t_metal = integrate(p, t_fluid_c, t_metal_c, velocity, n_sub, absorbed_w_m, q_ht, tin, tam, dt_s)
+    t_fluid, t_metal = integrate(p, t_fluid_c, t_metal_c, velocity, n_sub, absorbed_w_m, q_ht, tin, tam, dt_s, loss)
     loop_out = t_fluid[..., -1]
     weight = is_open * oil.volumetric_heat_capacity_j_m3_k(loop_out)
     wsum = weight.sum(axis=-1)

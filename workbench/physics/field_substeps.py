@@ -90,9 +90,10 @@ class _Work:
 
 
 def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, half_tau: np.ndarray, kq: np.ndarray,
-              absorbed: np.ndarray, tam: np.ndarray, w: _Work) -> np.ndarray:
+              absorbed: np.ndarray, tam: np.ndarray, loss: np.ndarray | None, w: _Work) -> np.ndarray:
     """Crank–Nicolson step of length 2·``half_tau`` (fields × loops) of the local terms, in
-    place on the fluid ``tf`` and the metal ``tm`` (returned)."""
+    place on the fluid ``tf`` and the metal ``tm`` (returned); ``loss`` multiplies the heat
+    losses of each loop (None: the nominal losses)."""
     na, af, cm = p.n_active_cells, p.fluid_area_m2, p.metal_capacity_j_m_k
     tfa = tf[:na]
     t = np.clip(tfa, *_T_RANGE_C, out=w.t)
@@ -110,6 +111,8 @@ def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, half_tau: np.n
     l = np.multiply(tm, half_tau * (p.aperture_width_m * 0.00249), out=w.l)
     l += half_tau * (p.aperture_width_m * (-0.00249 * tam - 0.06133))
     np.maximum(l, 0.0, out=l)
+    if loss is not None:
+        l *= loss
     # The increment x' − x = 2 A⁻¹ ρ with ρ = (D − A) x + c/2: exactly zero for a step of
     # zero length, which a field with fewer sub-steps than its batch takes.
     gd = np.subtract(tfa, tm, out=w.r2)
@@ -139,7 +142,7 @@ def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, half_tau: np.n
         cp += _RC[1] * af
         cp *= tc
         cp += _RC[0] * af
-        share = np.divide((-2.0 * p.passive_loss_w_m_k) * half_tau, cp, out=cp)
+        share = np.divide((-2.0 * p.passive_loss_w_m_k) * half_tau * (1.0 if loss is None else loss), cp, out=cp)
         np.expm1(share, out=share)  # exp(−Up τ/ρc) − 1
         tc = np.subtract(tp, tam, out=tc)
         tc *= share
@@ -171,13 +174,13 @@ def _advect(tf: np.ndarray, courant: np.ndarray, tin: np.ndarray, w: _Work) -> N
 
 def _integrate_block(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, courant: np.ndarray, n_sub: np.ndarray,
                      h: np.ndarray, kq: np.ndarray, absorbed: np.ndarray, tin: np.ndarray,
-                     tam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                     tam: np.ndarray, loss: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """All sub-steps of one sample for one block (cell-major arrays, per-loop (F, L) ones)."""
     w = _Work(p.n_active_cells, tf.shape[0], tf.shape[1], tf.shape[2])
     n_max = int(n_sub.max())
     uniform = bool(np.all(n_sub == n_max))
     n = n_sub[:, None].astype(float)
-    tm = _exchange(p, tf, tm, 0.25 * h, kq, absorbed, tam, w)
+    tm = _exchange(p, tf, tm, 0.25 * h, kq, absorbed, tam, loss, w)
     for i in range(n_max):
         if uniform:
             c_i, half_tau = courant, (0.5 * h if i < n_max - 1 else 0.25 * h)
@@ -185,13 +188,14 @@ def _integrate_block(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, courant
             c_i = np.where(i < n, courant, 0.0)
             half_tau = np.where(i < n - 1, 0.5 * h, np.where(i == n - 1, 0.25 * h, 0.0))
         _advect(tf, c_i, tin, w)
-        tm = _exchange(p, tf, tm, half_tau, kq, absorbed, tam, w)
+        tm = _exchange(p, tf, tm, half_tau, kq, absorbed, tam, loss, w)
     return tf, tm
 
 
 def integrate(p: FieldParameters, t_fluid_c: np.ndarray, t_metal_c: np.ndarray, velocity_m_s: np.ndarray,
               n_sub: np.ndarray, absorbed_w_m: np.ndarray, q_ht_m3_s: np.ndarray, t_in_c: np.ndarray,
-              t_amb_c: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+              t_amb_c: np.ndarray, dt_s: float,
+              heat_loss_factor: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """One sample of ``dt_s`` [s] in ``n_sub`` sub-steps per field; new ``(t_fluid_c, t_metal_c)``.
 
     Parameters
@@ -204,6 +208,7 @@ def integrate(p: FieldParameters, t_fluid_c: np.ndarray, t_metal_c: np.ndarray, 
     q_ht_m3_s : (B, L) flow of the heat-transfer coefficient (floored) [m³/s].
     t_in_c, t_amb_c : (B,) inlet and ambient temperature [°C].
     dt_s : float, sample time [s].
+    heat_loss_factor : (B, L), optional: multiplier of each loop's heat losses (default 1).
     """
     b, loops = t_fluid_c.shape[:2]
     tf = np.moveaxis(t_fluid_c, -1, 0).copy()  # a copy always: the caller's state is not changed
@@ -224,8 +229,9 @@ def integrate(p: FieldParameters, t_fluid_c: np.ndarray, t_metal_c: np.ndarray, 
     blocks = [slice(i, min(i + step, b)) for i in range(0, b, step)]
 
     def run(block: slice) -> None:
+        loss = None if heat_loss_factor is None else np.ascontiguousarray(heat_loss_factor[block])
         tf_block, tm_block = _integrate_block(p, np.ascontiguousarray(tf[:, block]), np.ascontiguousarray(tm[:, block]),
-                                              *(a[block] for a in args))
+                                              *(a[block] for a in args), loss)
         tf[:, block], tm[:, block] = tf_block, tm_block
 
     threads = min(threads, len(blocks))

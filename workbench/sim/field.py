@@ -64,11 +64,12 @@ class AcurexField:
 
     def step(self, flow_total_l_s: ArrayLike, irradiance_w_m2: ArrayLike, t_in_c: ArrayLike, t_amb_c: ArrayLike,
              loop_open: ArrayLike | None = None, optical_factor: ArrayLike | None = None,
-             dt_s: float = 15.0) -> FieldOutput:
+             dt_s: float = 15.0, heat_loss_factor: ArrayLike | None = None,
+             flow_share: ArrayLike | None = None) -> FieldOutput:
         """Advance every field by one sample (see :func:`workbench.physics.distributed.advance`
         for the arguments and their units)."""
         step = distributed.advance(self.params, self.t_fluid_c, self.t_metal_c, flow_total_l_s, irradiance_w_m2,
-                                   t_in_c, t_amb_c, loop_open, optical_factor, dt_s)
+                                   t_in_c, t_amb_c, loop_open, optical_factor, dt_s, heat_loss_factor, flow_share)
         self.t_fluid_c, self.t_metal_c = step.t_fluid_c, step.t_metal_c
         self.substeps_last = step.substeps
         return step.output

@@ -35,7 +35,7 @@ Examples
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Sequence
 
 import numpy as np
@@ -55,6 +55,8 @@ from workbench.sim.field import AcurexField
 from workbench.sim.metrics import compute_metrics
 from workbench.sim.pump import Pump
 from workbench.sim.scenarios import Scenario
+from workbench.sim.inlet import real_inlet_c
+from workbench.sim.plant_spec import PLANT_PRESETS, PlantDraw, PlantSpec
 from workbench.sim.sensors import SensorSuite, SensorSuiteConfig
 from workbench.sim.weather import make_profile
 
@@ -99,19 +101,32 @@ class RunResult:
     config: dict[str, Any] = field(default_factory=dict)
 
 
-def _run_rngs(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
-    """The weather's and the instruments' random generators of a run with ``seed``."""
+def _run_rngs(seed: int) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
+    """The weather's, the instruments' and the plant draw's random generators of a run with
+    ``seed`` (three independent streams: a plant drawn differently leaves clouds and noise)."""
     rng = np.random.default_rng(seed)
-    weather_rng, sensor_rng = (np.random.default_rng(s) for s in rng.integers(0, 2**63 - 1, size=2))
-    return weather_rng, sensor_rng
+    weather_rng, sensor_rng, plant_rng = (np.random.default_rng(s) for s in rng.integers(0, 2**63 - 1, size=3))
+    return weather_rng, sensor_rng, plant_rng
 
 
-def scenario_profile(scenario: Scenario, seed: int) -> DisturbanceProfile:
-    """The true disturbances at the samples of a run of ``scenario`` with ``seed``: the same
-    clouds, inlet and ambient temperatures as :func:`run_scenario` gives the plant (before
-    any process fault)."""
-    weather_rng, _ = _run_rngs(seed)
-    return make_profile(scenario.weather, scenario.date, scenario.times_s(), weather_rng)
+def _plant_world(scenario: Scenario, seed: int, plant: PlantSpec,
+                 n_loops: int) -> tuple[DisturbanceProfile, PlantDraw, SensorSuiteConfig, np.random.Generator]:
+    """The disturbances, the drawn plant, its instruments and the instruments' generator of
+    a run of ``scenario`` with ``seed`` on ``plant``."""
+    weather_rng, sensor_rng, plant_rng = _run_rngs(seed)
+    profile = make_profile(scenario.weather, scenario.date, scenario.times_s(), weather_rng)
+    draw = plant.draw(plant_rng, n_loops)
+    if draw.inlet == "real" and scenario.weather.logged_profile is None:  # a logged inlet is real already
+        profile = replace(profile, t_in_c=real_inlet_c(profile.t_in_c, profile.time_s, plant_rng))
+    return profile, draw, SensorSuiteConfig.for_plant(draw), sensor_rng
+
+
+def scenario_profile(scenario: Scenario, seed: int, plant: PlantSpec | None = None) -> DisturbanceProfile:
+    """The true disturbances at the samples of a run of ``scenario`` with ``seed`` on ``plant``
+    (default nominal): the same clouds, inlet and ambient temperatures as :func:`run_scenario`
+    gives the plant (before any process fault)."""
+    plant = plant or PLANT_PRESETS["nominal"]
+    return _plant_world(scenario, seed, plant, NOMINAL_FIELD.n_loops)[0]
 
 
 def run_scenario(
@@ -119,18 +134,20 @@ def run_scenario(
     controller: Controller,
     seed: int = 0,
     params: FieldParameters | None = None,
-    sensors: SensorSuiteConfig | None = None,
+    plant: PlantSpec | None = None,
     pump: PumpConfig | None = None,
     progress: ProgressCallback | None = None,
 ) -> RunResult:
     """Run ``scenario`` in closed loop with ``controller``.
 
-    The seed fixes clouds and measurement noise. The field starts in the steady state of
-    the first reference (as it would after the morning start-up). ``params`` and ``pump``
+    The seed fixes clouds, measurement noise and the draw of the plant. The field starts in
+    the steady state of the first reference at the start flow of the plant (the nominal plant:
+    exactly that steady state, as after the morning start-up). ``params`` (the field's design),
+    ``plant`` (how this field differs from it, :mod:`workbench.sim.plant_spec`) and ``pump``
     describe the simulated plant (default: as designed); ``progress(k, K)`` is called after
     each sample.
     """
-    return run_batch([scenario], [controller], [seed], params, sensors, pump, progress)[0]
+    return run_batch([scenario], [controller], [seed], params, plant, pump, progress)[0]
 
 
 def run_batch(
@@ -138,7 +155,7 @@ def run_batch(
     controllers: Sequence[Controller],
     seeds: Sequence[int],
     params: FieldParameters | None = None,
-    sensors: SensorSuiteConfig | None = None,
+    plant: PlantSpec | Sequence[PlantSpec] | None = None,
     pump: PumpConfig | None = None,
     progress: ProgressCallback | None = None,
 ) -> list[RunResult]:
@@ -148,7 +165,8 @@ def run_batch(
     PDE integration is vectorised over the fields. A field's trajectory does not depend on
     the batch (see :func:`workbench.physics.distributed.advance`), so each result equals
     :func:`run_scenario` of the same scenario, controller and seed. The scenarios must share
-    the sample time and the number of samples.
+    the sample time and the number of samples. ``plant`` is one description for every run,
+    or one per run; each run draws its plant from its own seed.
     """
     n = len(scenarios)
     if n == 0:
@@ -165,25 +183,29 @@ def run_batch(
             )
     params = params or NOMINAL_FIELD
     pump_config = pump or ACUREX_PUMP
+    plants = _per_run(plant, n)
     runs = [
-        _FieldRun(sc, ctrl, seed, params, sensors or SensorSuiteConfig(), pump_config)
-        for sc, ctrl, seed in zip(scenarios, controllers, seeds)
+        _FieldRun(sc, ctrl, seed, params, spec, pump_config)
+        for sc, ctrl, seed, spec in zip(scenarios, controllers, seeds, plants)
     ]
-    plant = AcurexField(params, batch_size=n)
-    plant.set_steady_state(
+    field_plant = AcurexField(params, batch_size=n)
+    field_plant.set_steady_state(
         [r.profile.irradiance_w_m2[0] for r in runs], [r.profile.t_in_c[0] for r in runs],
-        [r.profile.t_amb_c[0] for r in runs], [r.q0 for r in runs],
+        [r.profile.t_amb_c[0] for r in runs], [r.q_start for r in runs],
     )
-    t_out = plant.t_fluid_c[:, 0, -1].copy()
-    loop_out = plant.t_fluid_c[:, :, -1].copy()
+    heat_loss = _stack_loops([r.draw.loop_array("heat_loss_factor") for r in runs], params.n_loops)
+    share = _stack_loops([r.draw.loop_array("loop_flow_share_factor") for r in runs], params.n_loops)
+    t_out = field_plant.t_fluid_c[:, 0, -1].copy()
+    loop_out = field_plant.t_fluid_c[:, :, -1].copy()
     power = np.zeros(n)
     for k in range(n_samples):
         inputs = [r.decide(k, float(t_out[i]), loop_out[i], float(power[i])) for i, r in enumerate(runs)]
         started = time.perf_counter()
-        out = plant.step(
+        out = field_plant.step(
             [u.flow_total_l_s for u in inputs], [u.irradiance_w_m2 for u in inputs], [u.t_in_c for u in inputs],
             [u.t_amb_c for u in inputs], loop_open=np.stack([u.loop_open for u in inputs]),
             optical_factor=np.stack([u.optical_factor for u in inputs]), dt_s=ts,
+            heat_loss_factor=heat_loss, flow_share=share,
         )
         plant_share_ms = (time.perf_counter() - started) * 1e3 / n
         for r in runs:  # a sample's wall time includes its field's share of the plant step
@@ -200,6 +222,23 @@ def run_batch(
     return [r.result() for r in runs]
 
 
+def _per_run(plant: PlantSpec | Sequence[PlantSpec] | None, n: int) -> list[PlantSpec]:
+    """One plant description per run."""
+    if plant is None or isinstance(plant, PlantSpec):
+        return [plant or PLANT_PRESETS["nominal"]] * n
+    plants = list(plant)
+    if len(plants) != n:
+        raise ValueError(f"run_batch: {n} scenarios but {len(plants)} plant descriptions")
+    return plants
+
+
+def _stack_loops(arrays: list[np.ndarray | None], n_loops: int) -> np.ndarray | None:
+    """(B, L) of per-loop arrays, None where every run has the nominal value (bit-for-bit path)."""
+    if all(a is None for a in arrays):
+        return None
+    return np.stack([np.ones(n_loops) if a is None else a for a in arrays])
+
+
 @dataclass
 class _PlantInputs:
     flow_total_l_s: float
@@ -214,7 +253,7 @@ class _FieldRun:
     """One scenario's loop around its field: disturbances, faults, instruments, controller, pump."""
 
     def __init__(self, scenario: Scenario, controller: Controller, seed: int,
-                 params: FieldParameters, sensors: SensorSuiteConfig, pump: PumpConfig) -> None:
+                 params: FieldParameters, plant: PlantSpec, pump: PumpConfig) -> None:
         self.scenario = scenario
         self.seed = seed
         self.params = params
@@ -224,11 +263,11 @@ class _FieldRun:
             raise TypeError(f"the runner needs a controller object with a step method, got {controller!r}")
         ctrl = controller
         self.ctrl = ctrl
-        weather_rng, sensor_rng = _run_rngs(seed)
         self.times = scenario.times_s()
         if len(self.times) < 2:
             raise ConfigError(f"scenario {scenario.name!r} has fewer than two samples")
-        self.profile = make_profile(scenario.weather, scenario.date, self.times, weather_rng)
+        self.profile, self.draw, sensors, sensor_rng = _plant_world(scenario, seed, plant, params.n_loops)
+        self.optical = np.asarray(self.draw.optical_efficiency_factor, dtype=float)
         # a controller that plans ahead gets the schedule's next set points, past the end too
         self.preview_samples = int(getattr(ctrl, "preview_samples", 0) or 0)
         ahead = self.times[-1] + self.ts * np.arange(1, self.preview_samples + 1)
@@ -237,10 +276,12 @@ class _FieldRun:
         p0 = self.profile
         self.q0 = steady_flow_in_pump_range(params, pump, p0.irradiance_w_m2[0], p0.t_in_c[0], p0.t_amb_c[0],
                                             float(self.reference[0]))
-        self.actuator = Pump(pump, initial_l_s=self.q0)
-        self.instruments = SensorSuite(sensors, sensor_rng)
+        # a plant that starts away from the set point's steady state (a warm-up transient)
+        self.q_start = pump.clip(self.q0 * self.draw.start_flow_factor)
+        self.actuator = Pump(pump, initial_l_s=self.q_start)
+        self.instruments = SensorSuite(sensors, sensor_rng, self.ts)
         self.schedule = FaultSchedule(scenario.faults)
-        self.flow_delivered = self.q0
+        self.flow_delivered = self.q_start
         self.rows: list[dict[str, Any]] = []
 
     def decide(self, k: int, t_out_true: float, loop_out: np.ndarray, power_w: float) -> _PlantInputs:
@@ -250,7 +291,7 @@ class _FieldRun:
         started = time.perf_counter()
         profile, schedule = self.profile, self.schedule
         process = ProcessInputs(
-            t_in_c=float(profile.t_in_c[k]), loop_open=np.ones(n_loops, dtype=bool), optical_factor=np.ones(n_loops)
+            t_in_c=float(profile.t_in_c[k]), loop_open=np.ones(n_loops, dtype=bool), optical_factor=self._optics(t)
         )
         schedule.apply_process(t, process)
         true = {
@@ -291,6 +332,15 @@ class _FieldRun:
         return _PlantInputs(flow_total, true["irradiance_w_m2"], process.t_in_c, true["t_amb_c"],
                             process.loop_open, process.optical_factor * action.focus)
 
+    def _optics(self, t: float) -> np.ndarray:
+        """The plant's optical efficiency per loop at ``t`` [s]: its drawn factor, less the
+        soiling since the last cleaning (which goes on during the run)."""
+        d = self.draw
+        if d.soiling_loss_per_day == 0.0:
+            return self.optical.copy()
+        days = d.days_since_cleaning + (t - float(self.times[0])) / 86400.0
+        return self.optical * max(0.0, 1.0 - d.soiling_loss_per_day * days)
+
     def result(self) -> RunResult:
         scenario, params, pump_config = self.scenario, self.params, self.pump_config
         signals = pd.DataFrame(self.rows)
@@ -304,9 +354,10 @@ class _FieldRun:
             "scenario": scenario_dict,
             "controller": describe_controller(self.ctrl),
             "seed": self.seed,
-            "initial_flow_total_l_s": self.q0,
+            "initial_flow_total_l_s": self.q_start,
             "workbench_version": __version__,
-            "plant": {k: getattr(params, k) for k in params.__dataclass_fields__},
+            "plant": self.draw.to_dict(),
+            "field_parameters": {k: getattr(params, k) for k in params.__dataclass_fields__},
             "pump": {k: getattr(pump_config, k) for k in pump_config.__dataclass_fields__},
         }
         return RunResult(scenario=scenario, controller=self.ctrl.name, seed=self.seed, signals=signals,

@@ -156,10 +156,10 @@ def test_a_directory_of_another_campaign_is_refused(tmp_path):
 def test_a_failing_job_is_recorded_and_the_others_finish(tmp_path, monkeypatch):
     real = C.build_controller
 
-    def build(variant, scenario, seed):
+    def build(variant, scenario, seed, plant=None):
         if variant["label"] == "pi-ff-soft" and variant["options"].get("kp") == 0.3:
             raise RuntimeError("injected controller failure")
-        return real(variant, scenario, seed)
+        return real(variant, scenario, seed, plant)
 
     monkeypatch.setattr(C, "build_controller", build)
     spec = S.spec_from_dict(_spec(tmp_path))

@@ -44,7 +44,11 @@ def test_fault_cases_equal_the_shipped_rows():
     table = pd.read_parquet(shipped / "faultset.parquet")
     for case, got in zip(cases, frames):
         want = table[table["case_id"] == case.case_id].reset_index(drop=True)
-        pd.testing.assert_frame_equal(got.reset_index(drop=True), want, check_exact=False, rtol=1e-6, atol=1e-5)
+        got = got.reset_index(drop=True)
+        if "fault_sensor" not in want:  # a set made before labels named the failed sensor
+            sensor = got.pop("fault_sensor")
+            assert set(sensor[got["label"] == "none"]) <= {"none"}
+        pd.testing.assert_frame_equal(got, want, check_exact=False, rtol=1e-6, atol=1e-5)
         assert got["label"].tolist() == want["label"].tolist()
 
 

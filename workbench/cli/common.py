@@ -13,7 +13,8 @@ from workbench.progress import ProgressCallback
 from workbench.io.figures import metric_unit
 from workbench.io.strict_json import dumps
 
-__all__ = ["HelpFormatter", "use_help_formatter", "output_options", "overwrite_option", "seed", "print_json", "print_table", "progress_bar"]
+__all__ = ["HelpFormatter", "use_help_formatter", "output_options", "overwrite_option", "plant_option", "seed",
+           "print_json", "print_table", "progress_bar"]
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -41,6 +42,14 @@ def output_options(p: argparse.ArgumentParser, progress: bool = True) -> None:
     if progress:
         p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def plant_option(p: argparse.ArgumentParser) -> None:
+    """``--plant``: the simulated field, a preset or a plant description file."""
+    p.add_argument("--plant", default="nominal",
+                   help="simulated plant: 'nominal' (the field as designed), 'realistic' (the spreads of fields in "
+                        "service) or a plant .json file (docs/plants.md; `workbench plant show` prints a preset); "
+                        "each run draws its plant from its seed")
 
 
 def seed(text: str) -> int:

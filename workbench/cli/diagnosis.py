@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 import numpy as np
 
-from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar, seed
+from workbench.cli.common import output_options, overwrite_option, plant_option, print_json, print_table, progress_bar
+from workbench.cli.common import seed
 from workbench.datasets.faultset import load_faultset, make_faultset
 from workbench.diagnosis.classifier_training import train_classifier
 from workbench.diagnosis.classifiers import ClassifierConfig, load_classifier, save_classifier
@@ -17,17 +19,21 @@ from workbench.io.atomic import atomic_directory
 from workbench.io.output import check_output_dir, check_output_file
 from workbench.io.strict_json import dumps
 from workbench.io.summary_plots import plot_confusion
+from workbench.sim.plant_spec import load_plant
 
 __all__ = ["register"]
 
 
 def cmd_make_faultset(args: argparse.Namespace) -> int:
+    plant = load_plant(args.plant)
+    if not (math.isfinite(args.onset_from_min) and 0.0 <= args.onset_from_min <= 30.0):
+        raise ConfigError(f"--onset-from-min must be in 0 to 30 min, got {args.onset_from_min}")
     check_output_dir(args.out, "make-faultset", args.overwrite)
     with progress_bar(not args.no_progress, "fault cases", "case") as progress:
         manifest = make_faultset(args.n, args.seed, args.out, workers=args.workers, batch_size=args.batch_size,
-                                 progress=progress)
-    report = {"out": str(args.out), "n": args.n, "seed": args.seed, "content_hash": manifest["content_hash"],
-              "classes": manifest["classes"]}
+                                 progress=progress, plant=plant, earliest_onset_s=60.0 * args.onset_from_min)
+    report = {"out": str(args.out), "n": args.n, "seed": args.seed, "plant": plant.name,
+              "content_hash": manifest["content_hash"], "classes": manifest["classes"]}
     if args.json:
         print_json(report)
     else:
@@ -125,6 +131,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--batch-size", type=int, default=16,
                    help="cases simulated at once on the batched plant (the set does not depend on it)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--onset-from-min", type=float, default=5.0,
+                   help="earliest fault onset after a case's start [min], 0 to 30")
+    plant_option(p)
     output_options(p)
     overwrite_option(p)
     p.set_defaults(func=cmd_make_faultset)

@@ -11,7 +11,8 @@ from typing import Any, Sequence
 import numpy as np
 import pandas as pd
 
-from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar, seed
+from workbench.cli.common import output_options, overwrite_option, plant_option, print_json, print_table, progress_bar
+from workbench.cli.common import seed
 from workbench.datasets.identification import make_dataset
 from workbench.errors import ConfigError
 from workbench.estimation.dual_ukf import preset
@@ -27,6 +28,7 @@ from workbench.model.data import NONFINITE_POLICIES, SegmentSummary, files_hash,
 from workbench.model.evaluate import WARMUP_SAMPLES, evaluate, free_run
 from workbench.model.nssnn import NSSNNConfig
 from workbench.model.train import TrainConfig, train
+from workbench.sim.plant_spec import load_plant
 
 __all__ = ["register"]
 
@@ -53,10 +55,13 @@ def _data_options(p: argparse.ArgumentParser) -> None:
 def cmd_make_dataset(args: argparse.Namespace) -> int:
     if args.days < 1:
         raise ConfigError(f"--days must be >= 1, got {args.days}")
+    plant = load_plant(args.plant)
     check_output_dir(args.out, "make-dataset", args.overwrite)
     with progress_bar(not args.no_progress, "days", "day") as progress:
-        manifest = make_dataset(args.days, args.seed, args.out, batch_size=args.batch_size, progress=progress)
-    report = {"out": str(args.out), "days": args.days, "seed": args.seed, "content_hash": manifest["content_hash"],
+        manifest = make_dataset(args.days, args.seed, args.out, batch_size=args.batch_size, progress=progress,
+                                plant=plant)
+    report = {"out": str(args.out), "days": args.days, "seed": args.seed, "plant": plant.name,
+              "content_hash": manifest["content_hash"],
               "files": sorted(manifest["files"])}
     if args.json:
         print_json(report)
@@ -218,6 +223,7 @@ def _register_training(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--batch-size", type=int, default=8,
                    help="days simulated at once on the batched plant (the days do not depend on it)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
+    plant_option(p)
     output_options(p)
     overwrite_option(p)
     p.set_defaults(func=cmd_make_dataset)

@@ -11,6 +11,7 @@ from workbench.physics.field import NOMINAL_FIELD
 from workbench.physics.pump import ACUREX_PUMP
 from workbench.signals import SIGNAL_TABLE
 from workbench.physics.steady_state import steady_state_flow_l_s, steady_state_outlet_c
+from workbench.sim.plant_spec import PLANT_PARAMETERS, PLANT_PRESETS, load_plant
 
 __all__ = ["register"]
 
@@ -43,6 +44,22 @@ def cmd_steady_state(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_show(args: argparse.Namespace) -> int:
+    spec = load_plant(args.plant)
+    data = spec.to_dict()
+    # every parameter, the unset ones at their nominal value: a file ready to edit
+    data["parameters"] = {name: data["parameters"].get(name, info.nominal) for name, info in PLANT_PARAMETERS.items()}
+    if args.json:
+        print_json(data)
+    else:
+        print(f"plant {spec.name}: inlet {spec.inlet}")
+        for name, info in PLANT_PARAMETERS.items():
+            value = data["parameters"][name]
+            shown = value if not isinstance(value, dict) else " ".join(f"{k} {v[0]:g}, {v[1]:g}" for k, v in value.items())
+            print(f"  {name:<34} {shown!s:<22} {info.meaning}")
+    return 0
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``plant`` and its subcommands to the ``workbench`` parser."""
     p = sub.add_parser("plant", help="plant utilities", description="Utilities of the field's physics.")
@@ -61,3 +78,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "the outlet temperature")
     output_options(q, progress=False)
     q.set_defaults(func=cmd_steady_state)
+    q = psub.add_parser(
+        "show", help="print a plant description (a preset or a file)",
+        description="Print a plant description: how the simulated field differs from the nominal one "
+        "(docs/plants.md). With --json, the description as a file to edit and pass to --plant.",
+    )
+    q.add_argument("plant", nargs="?", default="realistic",
+                   help=f"a preset ({', '.join(PLANT_PRESETS)}) or a plant .json file")
+    output_options(q, progress=False)
+    q.set_defaults(func=cmd_show)

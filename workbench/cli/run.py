@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from workbench.cli.common import output_options, overwrite_option, print_json, print_table, progress_bar, seed
+from workbench.cli.common import output_options, overwrite_option, plant_option, print_json, print_table, progress_bar
+from workbench.cli.common import seed
 from workbench.control.registry import CONTROLLER_NAMES
 from workbench.experiments.closed_loop import build_controller, run_experiment
 from workbench.experiments.rundir import write_run
@@ -22,6 +23,7 @@ from workbench.io.summary_plots import plot_comparison, plot_comparison_metrics
 from workbench.io.tables import write_table
 from workbench.loop import Controller
 from workbench.signals import clock_s
+from workbench.sim.plant_spec import PlantSpec, load_plant
 from workbench.sim.scenarios import SCENARIOS, Scenario, get_scenario
 
 __all__ = ["register", "solve_stats"]
@@ -50,12 +52,13 @@ def _settings(args: argparse.Namespace, name: str) -> dict[str, Any]:
     return {k: v for k, v in settings.items() if v is not None}
 
 
-def _controller(args: argparse.Namespace, name: str, scenario: Scenario) -> Controller:
-    return build_controller(name, scenario, args.seed, _settings(args, name))
+def _controller(args: argparse.Namespace, name: str, scenario: Scenario, plant: PlantSpec) -> Controller:
+    return build_controller(name, scenario, args.seed, _settings(args, name), plant=plant)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
+    plant = load_plant(args.plant)
     changes: dict[str, Any] = {}
     if args.start:
         changes["start"] = args.start
@@ -71,21 +74,23 @@ def cmd_run(args: argparse.Namespace) -> int:
         # a shortened run keeps the faults that fall in its window
         changes["faults"] = tuple(f for f in scenario.faults if f.start_s < end and f.end_s > start)
         scenario = replace(scenario, **changes)
-    ctrl = _controller(args, args.controller or scenario.controller, scenario)
+    ctrl = _controller(args, args.controller or scenario.controller, scenario, plant)
     controller = str(ctrl.name)
     suffix = "-diag" if args.diagnosis == "on" else ""
     out = Path(args.out) if args.out is not None else Path("runs") / f"{scenario.name}-{controller.replace('+', '-')}{suffix}"
     check_output_dir(out, "run", args.overwrite)
     with progress_bar(not args.no_progress, f"{scenario.name} [{controller}]", "sample") as progress:
-        result = run_experiment(scenario, ctrl, seed=args.seed, diagnosis=args.diagnosis == "on", progress=progress)
+        result = run_experiment(scenario, ctrl, seed=args.seed, diagnosis=args.diagnosis == "on", plant=plant,
+                                progress=progress)
     write_run(result, out)
     report = {"scenario": scenario.name, "controller": controller, "diagnosis": args.diagnosis, "seed": args.seed,
-              "out": str(out), "metrics": result.metrics}
+              "plant": plant.name, "out": str(out), "metrics": result.metrics}
     if args.json:
         print_json(report)
     else:
         diag = ", diagnosis on" if args.diagnosis == "on" else ""
-        print(f"{scenario.name} with {controller}{diag} (seed {args.seed}) -> {out}/")
+        on_plant = "" if plant.name == "nominal" else f" on plant {plant.name}"
+        print(f"{scenario.name} with {controller}{diag}{on_plant} (seed {args.seed}) -> {out}/")
         print_table(result.metrics)
     return 0
 
@@ -115,14 +120,15 @@ COMPARE_FIGURE_KEYS = ["iae_c_h", "rmse_c", "settled_mae_c", "max_t_out_c", "ene
 
 def cmd_compare(args: argparse.Namespace) -> int:
     scenario = get_scenario(args.scenario)
+    plant = load_plant(args.plant)
     out = Path(args.out) if args.out is not None else Path("runs") / f"compare-{scenario.name}"
     check_output_dir(out, "compare", args.overwrite)
     rows, runs = [], {}
-    controllers = [_controller(args, name, scenario) for name in args.controllers]  # every name checked first
+    controllers = [_controller(args, name, scenario, plant) for name in args.controllers]  # every name checked first
     for ctrl in controllers:
         label = str(ctrl.name)
         with progress_bar(not args.no_progress, f"{scenario.name} [{label}]", "sample") as progress:
-            result = run_experiment(scenario, ctrl, seed=args.seed, progress=progress)
+            result = run_experiment(scenario, ctrl, seed=args.seed, plant=plant, progress=progress)
         write_run(result, out / label.replace("+", "-"))
         rows.append({"controller": label, **result.metrics, **solve_stats(result.signals)})
         runs[label] = result.signals
@@ -133,7 +139,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
         cells = [f"{row[k]:.4g}" if isinstance(row.get(k), float) else str(row.get(k, "")) for k in keys]
         lines.append(f"| {row['controller']} | " + " | ".join(cells) + " |")
     table = "\n".join(lines) + "\n"
-    report = {"scenario": scenario.name, "seed": args.seed, "out": str(out), "controllers": rows}
+    report = {"scenario": scenario.name, "seed": args.seed, "plant": plant.name, "out": str(out), "controllers": rows}
     write_marker(out, "compare")
     with atomic_path(out / "comparison.md") as tmp:
         tmp.write_text(table)
@@ -214,6 +220,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "another start or end gives other clouds)")
     p.add_argument("--diagnosis", choices=["off", "on"], default="off",
                    help="fault diagnosis and accommodation around the controller")
+    plant_option(p)
     _nmpc_options(p)
     output_options(p)
     overwrite_option(p)
@@ -231,6 +238,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"controllers ({names}); the oracles know the plant exactly and are slow: minutes per day")
     p.add_argument("--seed", type=seed, default=0, help="seed")
     p.add_argument("--out", help="output directory (default runs/compare-SCENARIO)")
+    plant_option(p)
     _nmpc_options(p)
     output_options(p)
     overwrite_option(p)

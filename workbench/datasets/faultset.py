@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import os
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -47,10 +47,11 @@ from workbench.physics.field import NOMINAL_FIELD
 from workbench.progress import ProgressCallback, report
 from workbench.resources import DEFAULT_RESIDUAL_MODEL, shipped_checkpoint
 from workbench.signals import SIGNALS
-from workbench.sim.runner import run_batch
+from workbench.sim.plant_spec import PLANT_PRESETS, PlantSpec
+from workbench.sim.runner import draw_for_run, run_batch
 from workbench.sim.scenarios import Scenario
 
-__all__ = ["CASE_MINUTES", "CASE_DAYS", "FaultSet", "Case", "make_case", "run_cases", "run_case", "load_faultset",
+__all__ = ["CASE_MINUTES", "CASE_DAYS", "EARLIEST_ONSET_S", "FaultSet", "Case", "make_case", "run_cases", "run_case", "load_faultset",
            "make_faultset"]
 
 #: Length of a case [min].
@@ -59,6 +60,8 @@ CASE_MINUTES = 90
 CASE_DAYS = DayDistribution(date_from="2002-06-15", date_to="2002-08-15", start_minute=(11 * 60, 15 * 60),
                             duration_min=CASE_MINUTES, cloudiness_p=(0.4, 0.4, 0.2), t_in_start_c=(150.0, 185.0),
                             reference_level_c=(235.0, 275.0))
+#: Earliest fault onset after a case's start [s]: the plant is still in its start transient.
+EARLIEST_ONSET_S = 300.0
 _CASE_TEMPLATE = Scenario(name="case", description="fault-set case", date="2002-06-15", start="11:00", end="12:30",
                           reference=(("11:00", 250.0),))
 
@@ -116,19 +119,31 @@ def load_faultset(directory: str | Path) -> FaultSet:
 
 @dataclass(frozen=True)
 class Case:
-    """One case of a fault set: its number, its run's seed and its scenario (as a dict)."""
+    """One case of a fault set: its number, its run's seed, its scenario and its plant
+    description (as dicts; the plant is drawn from the seed)."""
 
     case_id: int
     seed: int
     scenario: dict[str, Any]
+    plant: dict[str, Any] = field(default_factory=lambda: PLANT_PRESETS["nominal"].to_dict())
 
 
-def make_case(case_id: int, rng: np.random.Generator) -> Case:
-    """A random case: a day of :data:`CASE_DAYS`, then its fault, then its run's seed."""
+def make_case(case_id: int, rng: np.random.Generator, plant: PlantSpec | None = None,
+              earliest_onset_s: float = EARLIEST_ONSET_S) -> Case:
+    """A random case: a day of :data:`CASE_DAYS`, then its fault (starting
+    ``earliest_onset_s`` after the start at the earliest), then its run's seed."""
     day = draw_day(rng, CASE_DAYS, _CASE_TEMPLATE, name="case-{index:05d}", index=case_id)
-    fault = random_fault(rng, day.start_s, day.end_s)
+    fault = random_fault(rng, day.start_s, day.end_s, earliest_onset_s=earliest_onset_s)
     day = replace(day, faults=(fault,) if fault else ())
-    return Case(case_id, int(rng.integers(0, 2**31 - 1)), day.to_dict())
+    return Case(case_id, int(rng.integers(0, 2**31 - 1)), day.to_dict(), (plant or PLANT_PRESETS["nominal"]).to_dict())
+
+
+def _fault_sensor(labels: str) -> str:
+    """The reading a sensor fault hits (``t_out_c``, ``t_in_c``, ``irradiance_w_m2``,
+    ``flow_l_s``) from the active-fault labels of a sample, or ``none``."""
+    first = labels.split("|")[0] if labels else ""
+    kind, _, signal = first.partition(":")
+    return signal if kind.startswith("sensor_") and signal else "none"
 
 
 def run_cases(cases: Sequence[Case]) -> list[pd.DataFrame]:
@@ -141,7 +156,8 @@ def run_cases(cases: Sequence[Case]) -> list[pd.DataFrame]:
     scenarios = [Scenario.from_dict(c.scenario) for c in cases]
     controllers = [make_controller("pi-ff", context=ControllerContext(sample_time_s=sc.sample_time_s))
                    for sc in scenarios]
-    results = run_batch(scenarios, controllers, [c.seed for c in cases])
+    plants = [PlantSpec.from_dict(c.plant) for c in cases]
+    results = run_batch(scenarios, controllers, [c.seed for c in cases], plant=plants)
     checkpoint = shipped_checkpoint(DEFAULT_RESIDUAL_MODEL)
     # the field model's residual, for all cases at once (they have the same length)
     field_res = field_model_residuals(NOMINAL_FIELD, {name: np.stack([r.signals[name].to_numpy() for r in results])
@@ -159,6 +175,7 @@ def run_cases(cases: Sequence[Case]) -> list[pd.DataFrame]:
                 frame[name] = s[name].to_numpy()
         rows = frame[list(RAW_COLUMNS)].reset_index(drop=True)
         labels = s["faults"].astype(str).map(lambda v: v.split("|")[0].split(":")[0] if v else "none")
+        rows.insert(0, "fault_sensor", s["faults"].astype(str).map(_fault_sensor).to_numpy())
         rows.insert(0, "label", labels.to_numpy())
         rows.insert(0, "time_s", s["time_s"].to_numpy())
         rows.insert(0, "case_id", case.case_id)
@@ -173,17 +190,21 @@ def run_case(case: Case) -> pd.DataFrame:
 
 
 def make_faultset(n: int, seed: int, out_dir: str | Path, workers: int = 1, batch_size: int = 16,
-                  progress: ProgressCallback | None = None) -> dict[str, Any]:
+                  progress: ProgressCallback | None = None, plant: PlantSpec | None = None,
+                  earliest_onset_s: float = EARLIEST_ONSET_S) -> dict[str, Any]:
     """Generate ``n`` cases into ``out_dir`` (faultset.parquet + manifest.json); returns the manifest.
 
     Cases run ``batch_size`` at a time on one batched plant, the batches spread over
-    ``workers`` processes; the set does not depend on either. ``progress(cases done, n)``.
+    ``workers`` processes; the set does not depend on either. Each case draws its plant from
+    ``plant`` (default nominal) and its seed; the draws are in the manifest.
+    ``progress(cases done, n)``.
     """
     for name, value in (("n", n), ("workers", workers), ("batch_size", batch_size)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
+    plant = plant or PLANT_PRESETS["nominal"]
     rng = np.random.default_rng(seed)
-    cases = [make_case(i, rng) for i in range(n)]
+    cases = [make_case(i, rng, plant, earliest_onset_s) for i in range(n)]
     # enough batches to keep every worker busy, none larger than batch_size
     size = max(1, min(batch_size, math.ceil(n / workers)))
     batches = [cases[i:i + size] for i in range(0, n, size)]
@@ -202,7 +223,8 @@ def make_faultset(n: int, seed: int, out_dir: str | Path, workers: int = 1, batc
         table.to_parquet(tmp / "faultset.parquet", index=False)
         manifest = write_manifest(tmp, "workbench-faultset", {
             "seed": seed, "n": n, "classes": list(CLASSES), "columns": list(RAW_COLUMNS), "features": list(FEATURES),
-            "window": WINDOW, "long_window": LONG_WINDOW,
-            "cases": [{"case_id": c.case_id, "seed": c.seed, "scenario": c.scenario} for c in cases],
+            "window": WINDOW, "long_window": LONG_WINDOW, "plant": plant.to_dict(), "earliest_onset_s": earliest_onset_s,
+            "cases": [{"case_id": c.case_id, "seed": c.seed, "scenario": c.scenario,
+                       "plant": draw_for_run(plant, c.seed, NOMINAL_FIELD.n_loops).to_dict()} for c in cases],
         }, content_hash=file_sha256(tmp / "faultset.parquet"))
     return manifest

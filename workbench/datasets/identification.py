@@ -33,6 +33,7 @@ from workbench.io.mcap_log import topics_for, write_mcap
 from workbench.loop import ControlAction, Observation
 from workbench.progress import ProgressCallback, report
 from workbench.signals import HeldReadings
+from workbench.sim.plant_spec import PLANT_PRESETS, PlantSpec
 from workbench.sim.runner import run_batch
 from workbench.sim.scenarios import Scenario
 
@@ -100,12 +101,14 @@ def identification_day(rng: np.random.Generator, index: int) -> Scenario:
 
 
 def make_dataset(days: int, seed: int, out_dir: str | Path, batch_size: int = 8,
-                 progress: ProgressCallback | None = None) -> dict[str, Any]:
+                 progress: ProgressCallback | None = None, plant: PlantSpec | None = None) -> dict[str, Any]:
     """Simulate ``days`` identification days into ``out_dir``; return the manifest.
 
     Days are simulated ``batch_size`` at a time on one batched plant (the days do not
-    depend on it). ``progress(days done, days)``.
+    depend on it), each on a plant drawn from ``plant`` (default nominal) and its seed.
+    ``progress(days done, days)``.
     """
+    plant = plant or PLANT_PRESETS["nominal"]
     for name, value in (("days", days), ("batch_size", batch_size)):
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ConfigError(f"{name} must be an integer >= 1, got {value!r}")
@@ -120,19 +123,19 @@ def make_dataset(days: int, seed: int, out_dir: str | Path, batch_size: int = 8,
         for first in range(0, days, batch_size):
             chunk = plan[first:first + batch_size]
             results = run_batch([sc for sc, _ in chunk], [ExcitationController(s, sc.sample_time_s) for sc, s in chunk],
-                                [s for _, s in chunk])
+                                [s for _, s in chunk], plant=plant)
             for i, (scenario, day_seed), result in zip(range(first, days), chunk, results):
                 stem = f"day_{i:03d}"
                 write_mcap(tmp / f"{stem}.mcap", result.signals, topics_for(list(result.signals.columns)),
                            scenario.date, metadata={"run": {"config": result.config}})
                 result.signals.to_parquet(tmp / f"{stem}.parquet", index=False)
                 entries.append({"stem": stem, "seed": day_seed, "scenario": scenario.to_dict(),
-                                "samples": len(result.signals)})
+                                "plant": result.config["plant"], "samples": len(result.signals)})
             report(progress, len(entries), days)
         files = {p.name: file_sha256(p) for p in sorted(tmp.iterdir())}
         content = hashlib.sha256(json.dumps(files, sort_keys=True).encode()).hexdigest()
         manifest = write_manifest(tmp, "workbench-dataset", {
-            "seed": seed, "days": days, "sample_time_s": 15.0, "controller": "excitation",
+            "seed": seed, "days": days, "sample_time_s": 15.0, "controller": "excitation", "plant": plant.to_dict(),
             "columns_hint": {"inputs": ["flow_cmd_l_s", "irradiance_w_m2", "t_in_c"], "output": "t_out_c"},
             "entries": entries, "files": files,
         }, content_hash=content)

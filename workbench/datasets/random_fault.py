@@ -10,6 +10,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import numpy as np
@@ -26,21 +27,24 @@ FAULTED_READINGS = ("t_out_c", "t_in_c", "irradiance_w_m2", "flow_l_s")
 
 
 def random_fault(rng: np.random.Generator, start_s: float, end_s: float,
-                 kinds: Sequence[str] = ("none", *FAULT_KINDS)) -> F.Fault | None:
+                 kinds: Sequence[str] = ("none", *FAULT_KINDS), earliest_onset_s: float = 1200.0) -> F.Fault | None:
     """One random fault in the window [``start_s``, ``end_s``] [s of day] of a kind drawn from
     ``kinds``, or None if "none" is drawn.
 
     By default every kind and "none" are equally likely (a fault-free case one in twelve).
-    The onset is 20 min after the start at the earliest and 30 min before the end at the
-    latest, and the fault lasts 10–25 min; windows shorter than 50 min scale these down.
+    The onset is ``earliest_onset_s`` (default 20 min) after the start at the earliest and
+    30 min before the end at the latest, and the fault lasts 10–25 min; windows shorter than
+    50 min scale these down.
     """
+    if not (math.isfinite(earliest_onset_s) and 0.0 <= earliest_onset_s <= 1800.0):
+        raise ConfigError(f"earliest_onset_s must be in 0 to 1800 s, got {earliest_onset_s!r}")
     kind = rng.choice(list(kinds))
     if kind == "none":
         return None
     f = min(1.0, (end_s - start_s) / 3000.0)
     if f <= 0:
         raise ConfigError(f"random_fault needs end_s > start_s, got {start_s!r}, {end_s!r}")
-    onset = float(rng.uniform(start_s + 1200 * f, end_s - 1800 * f))
+    onset = float(rng.uniform(start_s + earliest_onset_s * f, end_s - 1800 * f))
     duration = float(rng.uniform(600 * f, 1500 * f))
     sig = str(rng.choice(FAULTED_READINGS))
     scale = {"t_out_c": 1.0, "t_in_c": 1.0, "irradiance_w_m2": 10.0, "flow_l_s": 0.1}[sig]

@@ -50,6 +50,7 @@ from workbench.io.manifest import read_manifest, write_manifest
 from workbench.loop import Controller
 from workbench.parallel import one_torch_thread, worker_init
 from workbench.progress import ProgressCallback, report
+from workbench.sim.plant_spec import PLANT_PRESETS, PlantSpec
 from workbench.sim.runner import run_batch
 from workbench.sim.scenarios import Scenario, get_scenario
 from workbench.validation import split_settings
@@ -67,15 +68,21 @@ LOCK = ".campaign.lock"
 
 
 # Running one job ----------------------------------------------------------------------------
-def build_controller(variant: dict[str, Any], scenario: Scenario, seed: int) -> Controller:
-    """The controller of a job's ``controller`` entry for its scenario and seed, wrapped in the
-    diagnosing supervisor when ``diagnosis`` is set (``supervisor.*`` options go to it;
+def build_controller(variant: dict[str, Any], scenario: Scenario, seed: int,
+                     plant: PlantSpec | None = None) -> Controller:
+    """The controller of a job's ``controller`` entry for its scenario, seed and plant, wrapped
+    in the diagnosing supervisor when ``diagnosis`` is set (``supervisor.*`` options go to it;
     errors name the option)."""
     name = variant["name"]
     where = f"controllers[{variant.get('label', name)!r}].options"
     supervisor, options = split_settings(dict(variant.get("options", {})), "supervisor")
     return build_experiment_controller(name, scenario, seed, options, bool(variant.get("diagnosis")),
-                                       supervisor, where=where)
+                                       supervisor, where=where, plant=plant)
+
+
+def job_plant(job: dict[str, Any]) -> PlantSpec:
+    """The plant description of a job (nominal when the job names none)."""
+    return PlantSpec.from_dict(job["plant"]) if "plant" in job else PLANT_PRESETS["nominal"]
 
 
 def check_variants(spec: CampaignSpec) -> None:
@@ -139,8 +146,9 @@ def run_jobs(jobs: Sequence[dict[str, Any]], keep_signals: bool = True) -> list[
         started = time.perf_counter()
         try:
             scenarios = [Scenario.from_dict(j["scenario"]) for j in jobs]
-            ctrls = [build_controller(j["controller"], sc, j["seed"]) for j, sc in zip(jobs, scenarios)]
-            runs = run_batch(scenarios, ctrls, [j["seed"] for j in jobs])
+            plants = [job_plant(j) for j in jobs]
+            ctrls = [build_controller(j["controller"], sc, j["seed"], pl) for j, sc, pl in zip(jobs, scenarios, plants)]
+            runs = run_batch(scenarios, ctrls, [j["seed"] for j in jobs], plant=plants)
         except Exception:  # noqa: BLE001 - isolate the failure below
             return [o for j in jobs for o in run_jobs([j], keep_signals)]
         wall = (time.perf_counter() - started) / len(jobs)
@@ -149,8 +157,9 @@ def run_jobs(jobs: Sequence[dict[str, Any]], keep_signals: bool = True) -> list[
     started = time.perf_counter()
     try:
         scenario = Scenario.from_dict(job["scenario"])
-        ctrl = build_controller(job["controller"], scenario, job["seed"])
-        run = run_batch([scenario], [ctrl], [job["seed"]])[0]
+        plant = job_plant(job)
+        ctrl = build_controller(job["controller"], scenario, job["seed"], plant)
+        run = run_batch([scenario], [ctrl], [job["seed"]], plant=plant)[0]
     except Exception as exc:  # noqa: BLE001 - a failed job is recorded, not raised
         return [_failure(job, exc, time.perf_counter() - started)]
     return [_outcome(job, run, time.perf_counter() - started, keep_signals)]
@@ -357,7 +366,8 @@ def load_results(out_dir: str | Path) -> pd.DataFrame:
         job = r["job"]
         rows.append({
             "job_id": job_id, "status": r["status"], "case": job["case"], "controller": job["controller"]["label"],
-            "fault_kind": job["fault_kind"], "seed": job["seed"], "date": job["scenario"]["date"],
+            "fault_kind": job["fault_kind"], "plant": job.get("plant", {}).get("name", "nominal"),
+            "seed": job["seed"], "date": job["scenario"]["date"],
             "options": json.dumps(job["controller"]["options"], sort_keys=True), "wall_s": r.get("wall_s"),
             "error": r.get("error"), **{k: (np.nan if v is None else v) for k, v in r.get("metrics", {}).items()},
         })

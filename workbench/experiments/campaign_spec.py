@@ -23,19 +23,20 @@ import itertools
 import json
 import math
 import re
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from workbench.control.registry import CONTROLLER_NAMES
 from workbench.datasets.random_day import DayDistribution, draw_day
 from workbench.datasets.random_fault import random_fault
+from workbench.experiments.controller_variant import ControllerVariant, variant_settings
 from workbench.errors import ConfigError, DataError
 from workbench.fault_kinds import FAULT_KINDS
 from workbench.resources import builtin_campaign, builtin_campaigns
 from workbench.sim.faults import fault_from_dict
+from workbench.sim.plant_spec import load_plant
 from workbench.sim.scenarios import Scenario, get_scenario
 from workbench.validation import check_keys
 
@@ -103,52 +104,6 @@ class RandomDays:
 
 
 @dataclass(frozen=True)
-class ControllerVariant:
-    """A controller under test.
-
-    Attributes
-    ----------
-    label : str
-        Name in reports (unique in the campaign).
-    name : str
-        Registry name (``pi-ff``, ``nmpc-fixed``, ``nmpc``, ``nmpc-oc``).
-    diagnosis : bool
-        Wrap it in the fault-diagnosing supervisor.
-    options : dict
-        Settings: for ``pi-ff`` fields of PIFeedforwardConfig; for the neural MPCs
-        ``checkpoint``, ``mpc.<field>`` (MPCConfig) and dual-UKF fields (``p_ww0``, ``mu``, ...);
-        with diagnosis, ``supervisor.<field>`` or ``supervisor.<cusum>.<field>``
-        (SupervisorConfig, e.g. ``supervisor.energy.threshold``).
-    sweep : dict
-        Option name → list of values (grid, or choices when sampling at random), or
-        ``{uniform = [a, b]}`` / ``{log_uniform = [a, b]}`` (random sampling only).
-    """
-
-    label: str
-    name: str
-    diagnosis: bool = False
-    options: dict[str, Any] = field(default_factory=dict)
-    sweep: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if self.name not in CONTROLLER_NAMES:
-            raise ConfigError(f"controllers[{self.label!r}].name must be one of {list(CONTROLLER_NAMES)}, got {self.name!r}")
-        if not isinstance(self.options, dict) or not isinstance(self.sweep, dict):
-            raise ConfigError(f"controllers[{self.label!r}]: options and sweep must be tables, got "
-                              f"{self.options!r} and {self.sweep!r}")
-        for key, values in self.sweep.items():
-            if isinstance(values, dict):
-                if set(values) - {"uniform", "log_uniform"} or len(values) != 1:
-                    raise ConfigError(f"controllers[{self.label!r}].sweep.{key} must be a list, {{uniform=[a,b]}} "
-                                     f"or {{log_uniform=[a,b]}}, got {values!r}")
-                (lo, hi), = values.values()
-                if not (lo < hi) or ("log_uniform" in values and lo <= 0):
-                    raise ConfigError(f"controllers[{self.label!r}].sweep.{key} needs 0 < a < b (log) or a < b, got {values!r}")
-            elif not (isinstance(values, list) and values):
-                raise ConfigError(f"controllers[{self.label!r}].sweep.{key} must be a non-empty list, got {values!r}")
-
-
-@dataclass(frozen=True)
 class CampaignSpec:
     """What a campaign runs (read from TOML by :func:`load_spec`).
 
@@ -177,6 +132,9 @@ class CampaignSpec:
         Fields simulated at once for batchable jobs.
     keep_signals : bool
         Store each job's signal table.
+    plants : tuple of str
+        Simulated plants, an axis of the cases: presets (``nominal``, ``realistic``) or plant
+        .json files (:mod:`workbench.sim.plant_spec`); each job draws its plant from its seed.
     """
 
     name: str
@@ -193,6 +151,7 @@ class CampaignSpec:
     n_jobs: int | None = None
     batch_size: int = 32
     keep_signals: bool = True
+    plants: tuple[str, ...] = ("nominal",)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.name, str) and re.fullmatch(r"[A-Za-z0-9._-]{1,100}", self.name)
@@ -208,6 +167,10 @@ class CampaignSpec:
             raise ConfigError("campaign needs scenarios.names or scenarios.random_days")
         for s in self.scenarios:
             get_scenario(s)
+        if not self.plants:
+            raise ConfigError("plants must name at least one plant (e.g. ['nominal'])")
+        for plant in self.plants:
+            load_plant(plant)
         for f in self.faults:
             if isinstance(f, dict):
                 fault_from_dict(f)
@@ -242,7 +205,7 @@ def count_jobs(spec: CampaignSpec) -> int:
     # a variant's option sets: its grid's size, or one draw per case when sampling at random
     per_case = sum(1 if spec.sampling == "random" or not v.sweep else math.prod(len(x) for x in v.sweep.values())
                    for v in spec.controllers)
-    total = n_scenarios * len(spec.faults) * n_seeds * per_case
+    total = n_scenarios * len(spec.plants) * len(spec.faults) * n_seeds * per_case
     return min(total, spec.n_jobs) if spec.sampling == "random" and spec.n_jobs is not None else total
 
 
@@ -269,6 +232,15 @@ def spec_from_dict(data: dict[str, Any], base_dir: str | Path | None = None) -> 
         scen["template"] = _resolve(str(scen["template"]), base)
     if "names" in scen:
         scen["names"] = [_resolve(str(n), base) for n in scen["names"]]
+    if "plant" in d and "plants" in d:
+        raise ConfigError("give either plant or plants, not both")
+    if "plant" in d:
+        d["plants"] = [d.pop("plant")]
+    if "plants" in d:
+        plants = d["plants"]
+        if not (isinstance(plants, list) and all(isinstance(p, str) for p in plants)):
+            raise ConfigError(f"plants must be a list of plant presets or .json files, got {plants!r}")
+        d["plants"] = tuple(_resolve(p, base) for p in plants)
     faults = d.pop("faults", {})
     ctrls = d.pop("controllers", [])
     if not (isinstance(ctrls, list) and all(isinstance(c, dict) for c in ctrls)):
@@ -330,27 +302,6 @@ def _random_fault(rng: np.random.Generator, scenario: Scenario, kinds: Sequence[
     return fault.to_dict()
 
 
-def _variant_settings(variant: ControllerVariant, rng: np.random.Generator, sampling: str) -> list[dict[str, Any]]:
-    """The option sets of a variant: its grid, or (random sampling) one draw."""
-    if not variant.sweep:
-        return [dict(variant.options)]
-    keys = sorted(variant.sweep)
-    if sampling == "grid":
-        return [{**variant.options, **dict(zip(keys, combo))}
-                for combo in itertools.product(*(variant.sweep[k] for k in keys))]
-    draw = {}
-    for k in keys:
-        v = variant.sweep[k]
-        if isinstance(v, list):
-            draw[k] = v[int(rng.integers(len(v)))]
-        elif "uniform" in v:
-            draw[k] = float(rng.uniform(*v["uniform"]))
-        else:
-            lo, hi = v["log_uniform"]
-            draw[k] = float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
-    return [{**variant.options, **draw}]
-
-
 def _job_id(config: dict[str, Any]) -> str:
     digest = hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()
     return digest[:16]
@@ -359,16 +310,18 @@ def _job_id(config: dict[str, Any]) -> str:
 def expand(spec: CampaignSpec) -> list[dict[str, Any]]:
     """The jobs of a campaign, in a fixed order; each a JSON-serialisable dict.
 
-    A job holds ``job_id`` (a hash of the rest), ``case`` (index of the scenario × fault ×
-    seed case), ``scenario`` (dict, faults included), ``fault_kind``, ``seed`` and
-    ``controller`` (label, name, diagnosis, options).
+    A job holds ``job_id`` (a hash of the rest), ``case`` (index of the scenario × plant ×
+    fault × seed case), ``scenario`` (dict, faults included), ``fault_kind``, ``seed``,
+    ``controller`` (label, name, diagnosis, options) and, on a plant other than the nominal,
+    ``plant`` (its description).
     """
+    plants = [load_plant(p) for p in spec.plants]
     rng = np.random.default_rng(spec.seed)
     scenarios = [get_scenario(s) for s in spec.scenarios]
     if spec.random_days is not None:
         scenarios += spec.random_days.draw(rng)
     cases = []
-    for sc in scenarios:
+    for sc, plant in itertools.product(scenarios, plants):
         for f in spec.faults:
             seeds = spec.seeds if spec.seeds is not None else [int(rng.integers(0, 2**31 - 1)) for _ in range(spec.replicates)]
             for seed in seeds:
@@ -379,16 +332,18 @@ def expand(spec: CampaignSpec) -> list[dict[str, Any]]:
                 else:
                     fault = dict(f)
                 scenario = replace(sc, faults=(fault_from_dict(fault),) if fault else ())
-                cases.append((scenario.to_dict(), fault["kind"] if fault else "none", int(seed)))
+                cases.append((scenario.to_dict(), fault["kind"] if fault else "none", int(seed), plant))
     jobs = []
-    for c_index, (scenario, kind, seed) in enumerate(cases):
+    for c_index, (scenario, kind, seed, plant) in enumerate(cases):
         for variant in spec.controllers:
-            for options in _variant_settings(variant, rng, spec.sampling):
+            for options in variant_settings(variant, rng, spec.sampling):
                 config = {
                     "case": c_index, "scenario": scenario, "fault_kind": kind, "seed": seed,
                     "controller": {"label": variant.label, "name": variant.name, "diagnosis": variant.diagnosis,
                                    "options": options},
                 }
+                if not plant.is_nominal:  # nominal jobs keep the identity they have without a plant axis
+                    config["plant"] = plant.to_dict()
                 jobs.append({"job_id": _job_id(config), **config})
     if spec.sampling == "random" and spec.n_jobs < len(jobs):
         keep = np.sort(rng.choice(len(jobs), size=spec.n_jobs, replace=False))

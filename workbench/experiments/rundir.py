@@ -16,7 +16,6 @@ Examples
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from workbench.io.atomic import atomic_directory

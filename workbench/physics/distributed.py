@@ -115,6 +115,16 @@ def _as_loops(name: str, value: ArrayLike | None, batch: int, n_loops: int, defa
     return arr
 
 
+def _optional_factor(name: str, value: ArrayLike | None, batch: int, n_loops: int) -> np.ndarray | None:
+    """A per-loop factor >= 0 as (B, L), or None when not given (the nominal path)."""
+    if value is None:
+        return None
+    arr = _as_loops(name, value, batch, n_loops, 1.0)
+    if np.any(arr < 0):
+        raise DataError(f"{name} must be >= 0, got {arr.min()!r}")
+    return arr
+
+
 def split_flow(flow_total_l_s: np.ndarray, loop_open: np.ndarray, share: np.ndarray | None = None) -> np.ndarray:
     """Flow per loop [l/s], shape (B, L): the total split among the open loops, equally, or in
     proportion to ``share`` (B, L) (the loops' hydraulic conductances; renormalised over the
@@ -168,6 +178,21 @@ def steady_state(params: FieldParameters, irradiance_w_m2: ArrayLike, t_in_c: Ar
         tf_all[i] = tf
         tm_all[i] = tm[:na]
     return tf_all, tm_all
+
+
+def _outputs(loop_out: np.ndarray, is_open: np.ndarray, q_tot: np.ndarray, q_loop_l_s: np.ndarray,
+             tin: np.ndarray) -> FieldOutput:
+    """The field's outputs from the loops' outlets: the open loops mixed by heat-capacity flow."""
+    weight = is_open * oil.volumetric_heat_capacity_j_m3_k(loop_out)
+    wsum = weight.sum(axis=-1)
+    mixed = np.where(
+        wsum > 0,
+        (weight * loop_out).sum(axis=-1) / np.where(wsum > 0, wsum, 1.0),
+        loop_out.mean(axis=-1),
+    )
+    power = q_tot / L_S_PER_M3_S * (oil.volumetric_enthalpy_j_m3(mixed) - oil.volumetric_enthalpy_j_m3(tin))
+    return FieldOutput(t_out_c=mixed, loop_t_out_c=loop_out.copy(), loop_flow_l_s=q_loop_l_s,
+                      flow_total_l_s=q_tot.copy(), power_w=power)
 
 
 def advance(
@@ -226,11 +251,8 @@ def advance(
     tam = as_batch("t_amb_c", t_amb_c, b)
     is_open = _as_loops("loop_open", loop_open, b, p.n_loops, 1.0) > 0.5
     opt = _as_loops("optical_factor", optical_factor, b, p.n_loops, 1.0)
-    loss = None if heat_loss_factor is None else _as_loops("heat_loss_factor", heat_loss_factor, b, p.n_loops, 1.0)
-    share = None if flow_share is None else _as_loops("flow_share", flow_share, b, p.n_loops, 1.0)
-    for name, arr in (("heat_loss_factor", loss), ("flow_share", share)):
-        if arr is not None and np.any(arr < 0):
-            raise DataError(f"{name} must be >= 0, got {arr.min()!r}")
+    loss, share = (_optional_factor(n, v, b, p.n_loops) for n, v in (("heat_loss_factor", heat_loss_factor),
+                                                                      ("flow_share", flow_share)))
     if not (math.isfinite(dt_s) and dt_s > 0):
         raise ConfigError(f"dt_s must be positive, got {dt_s!r}")
 
@@ -245,15 +267,5 @@ def advance(
     absorbed_w_m = p.optical_efficiency * p.aperture_width_m * irr[:, None] * opt * is_open
     q_ht = np.maximum(q_loop, p.ht_min_flow_m3_s)
     t_fluid, t_metal = integrate(p, t_fluid_c, t_metal_c, velocity, n_sub, absorbed_w_m, q_ht, tin, tam, dt_s, loss)
-    loop_out = t_fluid[..., -1]
-    weight = is_open * oil.volumetric_heat_capacity_j_m3_k(loop_out)
-    wsum = weight.sum(axis=-1)
-    mixed = np.where(
-        wsum > 0,
-        (weight * loop_out).sum(axis=-1) / np.where(wsum > 0, wsum, 1.0),
-        loop_out.mean(axis=-1),
-    )
-    power = q_tot / L_S_PER_M3_S * (oil.volumetric_enthalpy_j_m3(mixed) - oil.volumetric_enthalpy_j_m3(tin))
-    output = FieldOutput(t_out_c=mixed, loop_t_out_c=loop_out.copy(), loop_flow_l_s=q_loop_l_s,
-                         flow_total_l_s=q_tot.copy(), power_w=power)
+    output = _outputs(t_fluid[..., -1], is_open, q_tot, q_loop_l_s, tin)
     return FieldStep(t_fluid, t_metal, output, int(n_sub.max()))

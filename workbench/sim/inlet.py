@@ -66,6 +66,6 @@ def real_inlet_c(base_c: np.ndarray, time_s: np.ndarray, rng: np.random.Generato
         recovery = DROP_RECOVERY_S * float(rng.uniform(0.5, 1.5))
         since = time_s - t0
         falling = np.clip(since / fall, 0.0, 1.0)
-        shape = np.where(since <= fall, 0.5 - 0.5 * np.cos(np.pi * falling), np.exp(-(since - fall) / recovery))
+        shape = np.where(since <= fall, 0.5 - 0.5 * np.cos(np.pi * falling), np.exp(-np.maximum(since - fall, 0.0) / recovery))
         drop = np.minimum(drop, -depth * np.where(since < 0, 0.0, shape))
     return np.asarray(base_c, dtype=float) + wobble + drop

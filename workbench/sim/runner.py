@@ -60,7 +60,8 @@ from workbench.sim.plant_spec import PLANT_PRESETS, PlantDraw, PlantSpec
 from workbench.sim.sensors import SensorSuite, SensorSuiteConfig
 from workbench.sim.weather import make_profile
 
-__all__ = ["TRUE_COLUMNS", "RunResult", "wall_time_columns", "scenario_profile", "run_scenario", "run_batch"]
+__all__ = ["TRUE_COLUMNS", "RunResult", "wall_time_columns", "draw_for_run", "scenario_profile", "run_scenario",
+           "run_batch"]
 
 
 #: Column of the true (unfaulted, noise-free) value of each measured signal.
@@ -119,6 +120,11 @@ def _plant_world(scenario: Scenario, seed: int, plant: PlantSpec,
     if draw.inlet == "real" and scenario.weather.logged_profile is None:  # a logged inlet is real already
         profile = replace(profile, t_in_c=real_inlet_c(profile.t_in_c, profile.time_s, plant_rng))
     return profile, draw, SensorSuiteConfig.for_plant(draw), sensor_rng
+
+
+def draw_for_run(plant: PlantSpec, seed: int, n_loops: int) -> PlantDraw:
+    """The plant a run with ``seed`` draws from ``plant`` (the draw :func:`run_batch` makes)."""
+    return plant.draw(_run_rngs(seed)[2], n_loops)
 
 
 def scenario_profile(scenario: Scenario, seed: int, plant: PlantSpec | None = None) -> DisturbanceProfile:

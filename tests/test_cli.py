@@ -111,6 +111,11 @@ def test_steady_state_both_ways(capsys, lumped_calibration_point):
         (["adapt", "--checkpoint", "c.pt", "--data", "d.csv", "--settle", "-3"],
          "settle_samples must be an integer >= 0, got -3"),
         (["run", "paper-5.3", "--controller", "oracle", "--no-progress"], "needs a fault-free scenario"),
+        (["run", "paper-5.1", "--plant", "dusty", "--no-progress"], "unknown plant 'dusty'"),
+        (["run", "paper-5.1", "--controller", "oracle", "--plant", "realistic", "--no-progress"], "nominal plant only"),
+        (["make-faultset", "--n", "2", "--plant", "nope.json", "--out", "fs"], "unknown plant 'nope.json'"),
+        (["make-faultset", "--n", "2", "--onset-from-min", "nan", "--out", "fs"], "--onset-from-min"),
+        (["plant", "show", "dusty"], "unknown plant 'dusty'"),
     ],
 )
 def test_bad_input_exit_code_and_message(capsys, tmp_path, argv, message):
@@ -389,3 +394,37 @@ def test_progress_bars_show_an_eta_on_a_terminal_and_nothing_elsewhere(monkeypat
         assert ("<" in stream.getvalue() and "5/20" in stream.getvalue()) is expect_bar  # "elapsed<remaining"
     with progress_bar(False, "replay", "sample") as progress:  # --no-progress
         assert progress is None
+
+
+@pytest.mark.parametrize("parameters, message", [
+    ({"optical_efficiency_factor": -0.2}, "'optical_efficiency_factor': -0.2 is outside its physical range"),
+    ({"heat_loss_factor": {"normal": [1.0, -1.0]}}, "'heat_loss_factor': the standard deviation must be >= 0"),
+    ({"mirror_factor": 1.0}, "unknown plant parameter 'mirror_factor'"),
+    ({"flow_meter_gain": {"uniform": [1.0]}}, "'flow_meter_gain': uniform needs two numbers"),
+])
+def test_a_bad_plant_file_is_refused_before_anything_is_written(capsys, tmp_path, parameters, message):
+    plant = tmp_path / "plant.json"
+    plant.write_text(json.dumps({"name": "bad", "parameters": parameters}))
+    for argv in (["run", "paper-5.1", "--end", "12:05", "--out", str(tmp_path / "r")],
+                 ["make-faultset", "--n", "1", "--out", str(tmp_path / "fs")],
+                 ["make-dataset", "--days", "1", "--out", str(tmp_path / "ds")]):
+        code, out, err = run_cli(capsys, *argv, "--plant", str(plant), "--no-progress")
+        assert code == 2 and message in err and out == "", argv
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plant.json"]
+
+
+def test_plant_show_prints_an_editable_file_that_runs(capsys, tmp_path):
+    code, out, _ = run_cli(capsys, "plant", "show", "realistic", "--json")
+    data = json.loads(out)
+    assert code == 0 and data["inlet"] == "real" and data["parameters"]["heat_loss_factor"] == {"normal": [1.0, 0.2]}
+    data["name"], data["parameters"]["flow_meter_gain"] = "my-field", 1.03
+    plant = tmp_path / "my-field.json"
+    plant.write_text(json.dumps(data))
+    code, out, _ = run_cli(capsys, "run", "paper-5.1", "--end", "12:05", "--plant", str(plant), "--seed", "4",
+                           "--out", str(tmp_path / "r"), "--no-progress", "--json")
+    assert code == 0 and json.loads(out)["plant"] == "my-field"
+    config = json.loads((tmp_path / "r" / "config.json").read_text())
+    assert config["plant"]["name"] == "my-field" and config["plant"]["values"]["flow_meter_gain"] == 1.03
+    assert len(config["plant"]["values"]["heat_loss_factor"]) == 10
+    code, out, _ = run_cli(capsys, "plant", "show", "nominal")
+    assert code == 0 and "flow_meter_gain" in out

@@ -17,7 +17,9 @@ from workbench.experiments.report import campaign_report
 from workbench.experiments.closed_loop import run_experiment
 from workbench.control.registry import make_controller
 from workbench.sim.runner import run_batch, wall_time_columns
-from workbench.sim.scenarios import SCENARIOS
+from workbench.errors import ConfigError
+from workbench.sim.plant_spec import PLANT_PRESETS
+from workbench.sim.scenarios import SCENARIOS, Scenario
 from workbench.sim.faults import SensorOffset
 
 #: A day for building controllers outside a campaign.
@@ -305,3 +307,33 @@ def test_a_second_campaign_in_the_same_folder_is_refused(tmp_path):
         with pytest.raises(ValueError, match="another campaign is running"):
             C.run_campaign(S.spec_from_dict(_spec(tmp_path, seed=6)), out, workers=1)
     assert not (out / C.MANIFEST).exists()
+
+
+def test_plants_are_an_axis_of_the_cases_and_each_job_runs_on_its_draw(tmp_path):
+    spec = S.spec_from_dict(_spec(tmp_path, plants=["nominal", "realistic"], faults={"cases": ["none"]}))
+    jobs = S.expand(spec)
+    assert len(jobs) == 2 * 2 * 2  # days x plants x controllers
+    assert sum("plant" in j for j in jobs) == 4 and all(j["plant"]["name"] == "realistic" for j in jobs if "plant" in j)
+    # a spec that names only the nominal plant expands to the jobs of a spec without plants
+    assert (S.expand(S.spec_from_dict(_spec(tmp_path, plant="nominal", faults={"cases": ["none"]})))
+            == S.expand(S.spec_from_dict(_spec(tmp_path, faults={"cases": ["none"]}))))
+    out = tmp_path / "out"
+    C.run_campaign(spec, out, workers=1)
+    table = C.load_results(out)
+    assert set(table["plant"]) == {"nominal", "realistic"} and (table["status"] == "ok").all()
+    job = next(j for j in jobs if "plant" in j)
+    alone = run_experiment(Scenario.from_dict(job["scenario"]), "pi-ff", seed=job["seed"],
+                           plant=PLANT_PRESETS["realistic"])
+    row = table[table["job_id"] == job["job_id"]].iloc[0]
+    assert row["iae_c_h"] == pytest.approx(alone.metrics["iae_c_h"], rel=1e-12)
+
+
+@pytest.mark.parametrize("over, message", [
+    ({"plants": ["dusty"]}, "unknown plant 'dusty'"),
+    ({"plants": []}, "at least one plant"),
+    ({"plants": "realistic"}, "plants must be a list"),
+    ({"plant": "realistic", "plants": ["nominal"]}, "either plant or plants"),
+])
+def test_bad_plants_in_a_spec(tmp_path, over, message):
+    with pytest.raises(ConfigError, match=message):
+        S.spec_from_dict(_spec(tmp_path, **over))

@@ -342,7 +342,7 @@ def expand(spec: CampaignSpec) -> list[dict[str, Any]]:
                     "controller": {"label": variant.label, "name": variant.name, "diagnosis": variant.diagnosis,
                                    "options": options},
                 }
-                if not plant.is_nominal:  # nominal jobs keep the identity they have without a plant axis
+                if not plant.is_nominal:  # a spec without plants keeps its jobs
                     config["plant"] = plant.to_dict()
                 jobs.append({"job_id": _job_id(config), **config})
     if spec.sampling == "random" and spec.n_jobs < len(jobs):

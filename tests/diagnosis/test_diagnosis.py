@@ -9,7 +9,7 @@ import torch
 from workbench.control.registry import make_controller
 from workbench.resources import DEFAULT_RESIDUAL_MODEL, shipped_checkpoint
 from workbench.diagnosis.detectors import Cusum, CusumConfig
-from workbench.diagnosis.supervisor import CLASSES, Supervisor
+from workbench.diagnosis.supervisor import CLASSES, Supervisor, SupervisorConfig
 from workbench.experiments.closed_loop import run_experiment
 from workbench.sim.scenarios import SCENARIOS
 from workbench.sim.faults import ActuatorBias, SensorOffset
@@ -47,9 +47,16 @@ def test_paper_sensor_faults_detected_isolated_and_accommodated(paper_5_3_sensor
     t = s["time_s"]
     outlet = (t >= clock_s("15:10")) & (t < clock_s("15:26"))
     inlet = (t >= clock_s("15:37")) & (t < clock_s("15:46"))
-    # detected at onset (delay ≤ 1 sample), isolated for the whole window, cleared after
+    # the outlet step: detected at onset (delay ≤ 1 sample), isolated for the whole window;
+    # the inlet step: corrected at onset, alarmed once the outlet has confirmed it is the
+    # sensor's (after the transport delay and the verification window), cleared after
     assert (cls[outlet].iloc[1:] == "sensor_offset:t_out_c").all()
-    assert (cls[inlet].iloc[1:] == "sensor_offset:t_in_c").all()
+    config = SupervisorConfig()
+    step = int(np.argmax(s["ctrl_diag_bias_t_in_c"][inlet].to_numpy() != 0))
+    assert step <= 1
+    confirmed = step + config.inlet_delay_samples + config.inlet_verify_samples
+    assert (cls[inlet].iloc[:confirmed] == "none").all()
+    assert (cls[inlet].iloc[confirmed:] == "sensor_offset:t_in_c").all()
     assert s["ctrl_diag_bias_t_out_c"][outlet].iloc[1:].between(8.5, 11.5).all()  # the model's estimate of the +10 °C step
     assert s["ctrl_diag_bias_t_in_c"][inlet].iloc[1:].between(9.0, 11.0).all()
     after = t >= clock_s("15:48")

@@ -25,6 +25,7 @@ class Event(enum.Enum):
 
     INLET_STEP = "inlet step"
     INLET_CLEARED = "inlet cleared"
+    INLET_STEP_WITHDRAWN = "inlet step withdrawn"
     OUTLET_STEP = "outlet step"
     OUTLET_STEP_WITHDRAWN = "outlet step withdrawn"
     OUTLET_CLEARED = "outlet cleared"

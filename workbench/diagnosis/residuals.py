@@ -20,6 +20,13 @@ balances fits the outlet says whether the pump or the flow meter is at fault. An
 ``energy_balance_raw_c`` is the same observer fed with the outlet reading as the sensor
 gave it (``raw_t_out_c``) rather than the supervisor's corrected one: while an outlet bias
 is being subtracted, whichever of the two fits the physics says whether the bias is real.
+Likewise ``energy_balance_raw_inlet_c`` is fed with the inlet reading as the sensor gave it
+(``raw_t_in_c``): after an inlet step, the outlet answers a real change of the inlet as
+this balance says, and does not answer a sensor's step.
+
+:meth:`ResidualGenerator.in_model_range` says whether the readings are within the range the
+neural model was trained on (its inputs' mean ± :data:`MODEL_RANGE_SIGMA` standard
+deviations): outside it the innovation says nothing of faults.
 
 ``step`` takes the observation of sample k and the total flow commanded at k−1. The
 generator's models are given explicitly: the neural model, the lumped field and the pump's
@@ -55,12 +62,14 @@ from workbench.physics.pump import ACUREX_PUMP, PumpConfig, pump_response
 from workbench.signals import SIGNALS, HeldReadings
 from workbench.validation import require_positive, require_range
 
-__all__ = ["RESIDUALS", "EXTRA_RESIDUALS", "MEASURED", "ResidualConfig", "ResidualGenerator", "replay_residuals"]
+__all__ = ["RESIDUALS", "EXTRA_RESIDUALS", "MODEL_RANGE_SIGMA", "MEASURED", "ResidualConfig", "ResidualGenerator", "replay_residuals"]
 
 #: The residuals the detectors watch.
 RESIDUALS = ("innovation", "energy_balance_c", "flow_l_s", "inlet_rate_c")
 #: The two further energy balances (see the module docstring).
-EXTRA_RESIDUALS = ("energy_balance_cmd_c", "energy_balance_raw_c")
+EXTRA_RESIDUALS = ("energy_balance_cmd_c", "energy_balance_raw_c", "energy_balance_raw_inlet_c")
+#: Half-width of the neural model's range, in standard deviations of its training inputs.
+MODEL_RANGE_SIGMA = 3.0
 #: The measured disturbances the models read.
 MEASURED = ("irradiance_w_m2", "t_in_c", "t_amb_c")
 
@@ -118,7 +127,12 @@ class ResidualGenerator:
         self._t_lumped = float("nan")
         self._t_lumped_cmd = float("nan")
         self._t_lumped_raw = float("nan")
+        self._t_lumped_raw_inlet = float("nan")
         self._t_in_prev = float("nan")
+        model = ckpt.model
+        self._range = {name: (float(model.u_mean[i] - MODEL_RANGE_SIGMA * model.u_std[i]),
+                              float(model.u_mean[i] + MODEL_RANGE_SIGMA * model.u_std[i]))
+                       for i, name in enumerate(ckpt.inputs) if name in MEASURED}
         self._held = HeldReadings("ResidualGenerator")
         self.y_pred_c = float("nan")  # ŷ(k|k−1)
         self.y_filt_c = float("nan")  # ŷ(k|k)
@@ -133,6 +147,12 @@ class ResidualGenerator:
         unless given)."""
         return cls(load_checkpoint(path), lumped, pump, config)
 
+    def in_model_range(self, obs: Observation) -> bool:
+        """True when every measured input of the neural model is within its training range
+        (missing readings count as in range)."""
+        return all(not (math.isfinite(v := getattr(obs, name)) and not lo <= v <= hi)
+                   for name, (lo, hi) in self._range.items())
+
     def _readings(self, obs: Observation) -> dict[str, float]:
         nan = float("nan")
         return {name: self._held.hold(name, getattr(obs, name), default=nan) for name in MEASURED}
@@ -143,10 +163,11 @@ class ResidualGenerator:
                                   signals["t_amb_c"], self.config.sample_time_s)
 
     def step(self, obs: Observation, flow_total_cmd_prev_l_s: float, outlet_valid: bool = True,
-             raw_t_out_c: float | None = None) -> dict[str, float]:
+             raw_t_out_c: float | None = None, raw_t_in_c: float | None = None) -> dict[str, float]:
         """Residuals of sample k. ``outlet_valid=False`` runs the model without the outlet reading
         (when the supervisor knows it is faulty); the prediction is then the model's own.
-        ``raw_t_out_c`` is the outlet reading before any correction (default: ``obs.t_out_c``)."""
+        ``raw_t_out_c`` and ``raw_t_in_c`` are the outlet and inlet readings before any
+        correction (default: those of ``obs``)."""
         c = self.config
         signals = self._readings(obs)
         y = obs.t_out_c if outlet_valid else float("nan")
@@ -162,6 +183,7 @@ class ResidualGenerator:
                                    else self.pump_config.min_total_l_s)
             self._t_lumped = self._t_lumped_cmd = obs.t_out_c
             self._t_lumped_raw = raw if math.isfinite(raw) else obs.t_out_c
+            self._t_lumped_raw_inlet = obs.t_out_c
             self.delivered_l_s = obs.flow_l_s
             self.y_pred_c = self.y_filt_c = self.y_prev_c = obs.t_out_c
         else:
@@ -191,6 +213,13 @@ class ResidualGenerator:
             predicted = self._lumped_step(self._t_lumped_raw, measured_l_s, signals)
             res["energy_balance_raw_c"] = (raw - predicted) if outlet_ok and math.isfinite(raw) else 0.0
             self._t_lumped_raw = predicted + (c.observer_gain * res["energy_balance_raw_c"])
+            # and the one fed with the uncorrected inlet reading
+            raw_inlet = dict(signals)
+            if raw_t_in_c is not None and math.isfinite(raw_t_in_c):
+                raw_inlet["t_in_c"] = raw_t_in_c
+            predicted = self._lumped_step(self._t_lumped_raw_inlet, measured_l_s, raw_inlet)
+            res["energy_balance_raw_inlet_c"] = (obs.t_out_c - predicted) if outlet_ok else 0.0
+            self._t_lumped_raw_inlet = predicted + (c.observer_gain * res["energy_balance_raw_inlet_c"])
             res["flow_l_s"] = obs.flow_l_s - delivered if math.isfinite(obs.flow_l_s) else 0.0
             self.delivered_l_s = delivered
             if math.isfinite(obs.t_in_c) and math.isfinite(self._t_in_prev):

@@ -3,13 +3,21 @@
 Each sample, before the controller sees the readings (each rule is one method; the full
 account is in docs/diagnosis.md):
 
-1. **inlet sensor** — a jump of the inlet reading beyond ``inlet_jump_c`` in one sample (the
-   tank cannot do that) is a sensor step: its size goes into the inlet bias, and the
-   controller and the residual models get reading − bias;
+1. **inlet sensor** — a jump of the inlet reading beyond ``inlet_jump_c`` in one sample is
+   taken as a sensor step at once: its size goes into the inlet bias, and the controller
+   and the residual models get reading − bias. The outlet then decides (the oil in the
+   loops entered before the jump, so the correction costs nothing while it does): after
+   ``inlet_delay_samples`` (the loops' transport delay, which the lumped balance does not
+   have), over ``inlet_verify_samples`` the energy balance fed with the raw inlet is compared with the
+   corrected one's; if the raw one fits much better (below ``verify_ratio`` times), the
+   inlet really changed (a tank switch) and the bias is withdrawn; otherwise the sensor
+   fault is confirmed and alarmed;
 2. **residuals** — :class:`~workbench.diagnosis.residuals.ResidualGenerator` on the corrected
-   readings. An outlet reading that is missing, or unchanged to the bit for
-   ``stuck_samples`` samples, is not used: the controller controls on the model's estimate
-   (a controller with its own model, ``predicts_without_outlet``, gets no reading);
+   readings. An outlet reading that is missing, or unchanged to the bit for longer than a
+   healthy one ever is (at least ``stuck_samples`` samples; the run is learnt from the
+   plant's own readings, :class:`~workbench.diagnosis.self_calibration.RepeatRate`), is not
+   used: the controller controls on the model's estimate (a controller with its own model,
+   ``predicts_without_outlet``, gets no reading);
 3. **outlet sensor** — a one-sample change beyond ``outlet_jump_min_c`` that exceeds the
    model's predicted change and the reading's own trend by as much, with an innovation
    beyond ``outlet_jump_sigma`` and an energy-balance residual of the same sign, is a sensor
@@ -19,7 +27,11 @@ account is in docs/diagnosis.md):
    withdrawn if, over ``verify_samples`` samples, the energy balance fed with the raw
    reading fits much better (below ``verify_ratio`` times) than the corrected one's;
 5. **actuator / parameter faults** — CUSUMs on the flow, energy-balance and innovation
-   residuals alarm on slow faults. A flow alarm is isolated over ``flow_isolation_samples``
+   residuals alarm on slow faults. The flow residual is taken against the flow meter's
+   calibration as learnt on fault-free samples
+   (:class:`~workbench.diagnosis.self_calibration.FlowCalibration`); the innovation's CUSUM
+   pauses while the readings are outside the neural model's range (flagged out of range,
+   not a fault). A flow alarm is isolated over ``flow_isolation_samples``
    by which of two energy balances fits, one on the measured flow and one on the flow the
    pump model says the command delivered: the pump (**actuator**) or the flow meter
    (**flow sensor**). A pump fault is accommodated by correcting the command by a running
@@ -46,8 +58,8 @@ Examples
 >>> _ = sup.step(obs, 250.0)
 >>> from dataclasses import replace
 >>> _ = sup.step(replace(obs, time_s=43215.0, t_in_c=190.0), 250.0)  # the inlet reading jumps 10 °C
->>> sup.diagnosis.fault_class, sup.diagnosis.events
-('sensor_offset:t_in_c', [<Event.INLET_STEP: 'inlet step'>])
+>>> sup.diagnosis.bias_t_in_c, sup.diagnosis.events, sup.diagnosis.fault_class  # corrected, not yet alarmed
+(10.0, [<Event.INLET_STEP: 'inlet step'>], 'none')
 """
 
 from __future__ import annotations
@@ -58,7 +70,9 @@ from pathlib import Path
 
 from workbench.diagnosis.detectors import Cusum
 from workbench.diagnosis.events import CLASSES, Diagnosis, Event
+from workbench.diagnosis.inlet_check import InletCheck
 from workbench.diagnosis.residuals import RESIDUALS, ResidualGenerator
+from workbench.diagnosis.self_calibration import FlowCalibration, RepeatRate
 from workbench.diagnosis.supervisor_config import SupervisorConfig
 from workbench.loop import ControlAction, Controller, Observation, Reference
 from workbench.physics.field import N_LOOPS
@@ -93,7 +107,10 @@ class Supervisor:
         self.cusum = {"energy": Cusum(self.config.energy), "innovation": Cusum(self.config.innovation),
                       "flow": Cusum(self.config.flow)}
         self.diagnosis = Diagnosis()
-        self._t_in_prev = float("nan")
+        self.inlet = InletCheck(self.config)
+        self.flow_calibration = FlowCalibration(self.config.flow.sigma, sample_time_s=generator.config.sample_time_s)
+        self.repeats = RepeatRate(self.config.stuck_samples)
+        self.out_of_range = False
         self._t_out_prev = float("nan")
         self._change_prev = 0.0
         self._t_out_raw_prev = float("nan")
@@ -127,32 +144,19 @@ class Supervisor:
         if hook is not None:
             hook()
 
-    # 1. inlet sensor steps ------------------------------------------------------------------
-    def _inlet(self, observation: Observation) -> float:
-        """The inlet reading less its bias [°C], after looking for a step of the sensor."""
-        c, d = self.config, self.diagnosis
-        t_in = observation.t_in_c - d.bias_t_in_c
-        if math.isfinite(t_in) and math.isfinite(self._t_in_prev) and abs(t_in - self._t_in_prev) > c.inlet_jump_c:
-            d.bias_t_in_c += t_in - self._t_in_prev
-            t_in = observation.t_in_c - d.bias_t_in_c
-            d.events.append(Event.INLET_STEP)
-        if d.bias_t_in_c and abs(d.bias_t_in_c) < c.bias_clear_c:
-            d.bias_t_in_c = 0.0
-            d.events.append(Event.INLET_CLEARED)
-            t_in = observation.t_in_c
-        if math.isfinite(t_in):
-            self._t_in_prev = t_in
-        return t_in
-
     # 2. a lost outlet reading -----------------------------------------------------------------
     def _outlet_lost(self, raw_c: float) -> str | None:
         """``sensor_missing:t_out_c``, ``sensor_stuck:t_out_c`` (unchanged to the bit for
-        ``stuck_samples`` samples) or None."""
-        self._same_count = self._same_count + 1 if raw_c == self._t_out_raw_prev else 0
+        longer than a healthy reading is) or None."""
+        repeated = raw_c == self._t_out_raw_prev
+        if not repeated and math.isfinite(raw_c) and not self.diagnosis.alarm:
+            # a run of repeats is learnt from when it has ended: a stuck one never is
+            self.repeats.observe_run(self._same_count)
+        self._same_count = self._same_count + 1 if repeated else 0
         self._t_out_raw_prev = raw_c
         if not math.isfinite(raw_c):
             return "sensor_missing:t_out_c"
-        return "sensor_stuck:t_out_c" if self._same_count >= self.config.stuck_samples else None
+        return "sensor_stuck:t_out_c" if self._same_count >= self.repeats.required_run() else None
 
     # 3. outlet sensor steps -------------------------------------------------------------------
     def _confirm_pending_step(self, observation: Observation, corrected: Observation,
@@ -232,15 +236,20 @@ class Supervisor:
                 self._cloud_hold = max(self._cloud_hold, 1)
         if not d.events and math.isfinite(change) and abs(change) > c.transient_step_c:
             self._cloud_hold = c.cloud_hold_samples
-        model_residuals_valid = not d.events and self._cloud_hold == 0
+        model_residuals_valid = not d.events and self._cloud_hold == 0 and not self.inlet.pending
         self._cloud_hold = max(0, self._cloud_hold - 1)
+        self.out_of_range = not self.generator.in_model_range(corrected)
         if model_residuals_valid:
             energy = self.cusum["energy"].step(res["energy_balance_c"])
-            innovation = self.cusum["innovation"].step(res["innovation"])
         else:
             energy = self.cusum["energy"].statistic > c.energy.threshold
+        if model_residuals_valid and not self.out_of_range:
+            innovation = self.cusum["innovation"].step(res["innovation"])
+        else:
             innovation = self.cusum["innovation"].statistic > c.innovation.threshold
-        flow = (self.cusum["flow"].step(res["flow_l_s"]) if not d.events
+        learn = not d.events and not d.alarm
+        res["flow_calibrated_l_s"] = self.flow_calibration.step(corrected.flow_l_s, self.generator.delivered_l_s, learn)
+        flow = (self.cusum["flow"].step(res["flow_calibrated_l_s"]) if not d.events
                 else self.cusum["flow"].statistic > c.flow.threshold)
         return _SlowAlarms(energy, innovation, flow)
 
@@ -269,7 +278,7 @@ class Supervisor:
             return outlet_lost
         if d.bias_t_out_c:
             return "sensor_offset:t_out_c"
-        if d.bias_t_in_c:
+        if d.bias_t_in_c and not self.inlet.pending:  # confirmed by the outlet
             return "sensor_offset:t_in_c"
         if alarms.flow:
             return self._flow_class or "actuator"
@@ -306,15 +315,20 @@ class Supervisor:
         """u(k) of the wrapped controller on the corrected readings, accommodated."""
         d = self.diagnosis
         d.events = []
-        t_in = self._inlet(observation)
+        t_in = self.inlet.corrected_c(observation.t_in_c, d)
         # the collectors defocused by the interlock (7.) collect that much less of the sun
         corrected = replace(observation, t_in_c=t_in, t_out_c=observation.t_out_c - d.bias_t_out_c,
                             irradiance_w_m2=observation.irradiance_w_m2 * self.focus)
         raw = observation.t_out_c
         outlet_lost = self._outlet_lost(raw)
         cmd_prev = self._cmd_total_prev if math.isfinite(self._cmd_total_prev) else observation.flow_l_s
-        res = self.generator.step(corrected, cmd_prev, outlet_valid=outlet_lost is None, raw_t_out_c=raw)
+        res = self.generator.step(corrected, cmd_prev, outlet_valid=outlet_lost is None, raw_t_out_c=raw,
+                                  raw_t_in_c=observation.t_in_c)
         d.residuals = res
+        if self.inlet.verify(res, d):  # a real change of the inlet: the reading is right
+            for name in ("energy", "innovation"):
+                self.cusum[name].reset()
+            corrected = replace(corrected, t_in_c=observation.t_in_c)
         if outlet_lost is not None and math.isfinite(self.generator.y_pred_c):
             corrected = replace(corrected, t_out_c=self.generator.y_pred_c)  # the model's estimate
         corrected = self._confirm_pending_step(observation, corrected, res)
@@ -354,6 +368,10 @@ class Supervisor:
             "diag_t_in_used_c": corrected.t_in_c,
             "diag_pump_error_l_s": self.pump_error_l_s,
             "diag_focus": action.focus,
+            "diag_out_of_range": float(self.out_of_range),
+            "diag_flow_meter_gain": self.flow_calibration.gain,
+            "diag_flow_meter_offset_l_s": self.flow_calibration.offset_l_s,
+            "res_flow_calibrated_l_s": res.get("flow_calibrated_l_s", 0.0),
             **{f"res_{k}": res[k] for k in RESIDUALS},
             **{f"cusum_{k}": v.statistic for k, v in self.cusum.items()},
         }

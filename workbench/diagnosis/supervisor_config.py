@@ -30,6 +30,10 @@ class SupervisorConfig:
     ----------
     inlet_jump_c : float
         Inlet step per sample taken as a sensor fault [°C].
+    inlet_delay_samples, inlet_verify_samples : int
+        After an inlet step, the samples skipped (the loops' transport delay: 87 l per loop
+        at 0.6 l/s is 145 s) and the samples over which the outlet then decides between a
+        sensor's step and a real change of the inlet.
     outlet_jump_sigma, outlet_jump_min_c : float
         Outlet step: innovation in predicted standard deviations, and in °C.
     stuck_samples : int
@@ -87,6 +91,8 @@ class SupervisorConfig:
     """
 
     inlet_jump_c: float = 4.0
+    inlet_delay_samples: int = 8
+    inlet_verify_samples: int = 16
     outlet_jump_sigma: float = 3.0
     outlet_jump_min_c: float = 5.0
     outlet_trend_c: float = 5.0
@@ -123,7 +129,8 @@ class SupervisorConfig:
         if self.refocus_below_c >= self.defocus_above_c or self.defocus_step > 1.0:
             raise ConfigError(f"SupervisorConfig: refocus_below_c ({self.refocus_below_c}) must be below "
                              f"defocus_above_c ({self.defocus_above_c}) and defocus_step ({self.defocus_step}) at most 1")
-        for name in ("stuck_samples", "verify_samples", "flow_isolation_samples"):
+        for name in ("stuck_samples", "verify_samples", "flow_isolation_samples", "inlet_verify_samples",
+                     "inlet_delay_samples"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:
                 raise ConfigError(f"SupervisorConfig.{name} must be a positive integer, got {v!r}")

@@ -93,6 +93,23 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         return (f"{_f(p['on']['sensor_fault_true_mae_c'])} °C with diagnosis, {_f(p['off']['sensor_fault_true_mae_c'])}"
                 " °C without")
 
+    def real_days(b: dict) -> str:
+        r = b["realistic_diagnosis"]["real_days"]
+        cells = []
+        for ctrl in ("pi-ff", "nmpc-oc"):
+            shares = [f"{_f(100 * r[f'day{d}/{ctrl}']['alarmed_share'], 2)} %" for d in (1, 2, 3)]
+            cells.append(f"{ctrl}: {' / '.join(shares)}")
+        ratios = " / ".join(_f(r[f"day{d}/nmpc-oc"]["iae_ratio"], 3) for d in (1, 2, 3))
+        return f"alarmed on days 1 / 2 / 3, {'; '.join(cells)}; nmpc-oc IAE on ÷ off {ratios}"
+
+    def realistic(b: dict) -> str:
+        r = b["realistic_diagnosis"]
+        ff, mae = r["realistic_fault_free"], r["paper_5_3_sensor_fault_true_mae_c"]
+        draws = ", ".join(_f(v) for k, v in mae.items() if k.startswith("realistic"))
+        return (f"fault-free days alarmed {_f(100 * ff['alarmed_share_mean'], 2)} % on average, at most "
+                f"{_f(100 * ff['alarmed_share_max'], 2)} % (9 runs); paper-5.3 sensor-fault MAE {_f(mae['nominal'])} °C "
+                f"nominal, {draws} °C on three realistic draws")
+
     def ukf(b: dict) -> str:
         u = b["ukf"]
         return f"{_f(u['ours_dual_step_median_ms'])} ms per dual step"
@@ -108,6 +125,8 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         ("150-s prediction on the held-out PSA day (`adapt`)", adapt, "adapted ≤ 1.0 °C and < frozen"),
         ("recurrent isolation classifier, held-out fault set (`diagnosis`)", classifier, "macro-F1 ≥ 0.95"),
         ("true outlet error during paper-5.3's sensor faults (`diagnosis`)", sensor, "≤ 0.5 °C"),
+        ("supervisor on the real fault-free ACUREX days (`realistic_diagnosis`)", real_days, "≤ 0.5 %; IAE ÷ ≤ 1.05"),
+        ("supervisor on `realistic` plants (`realistic_diagnosis`)", realistic, "≤ 0.5 %; MAE ≤ 0.5 / 1.0 °C"),
         ("dual UKF (`ukf`)", ukf, "—"),
     ]
 

@@ -12,6 +12,11 @@ compared with the one fed with the corrected inlet. If the raw one fits much bet
 withdrawn; otherwise the sensor's step is confirmed. Until then the step is ``pending``: it
 is corrected, but not alarmed.
 
+A tank switch also shows before the outlet can: the tank's temperature moves on for minutes,
+while a sensor steps once and stays. A pending step that the reading continues in the same
+direction by more than ``inlet_ramp_c`` in the next sample is withdrawn at once, and no new
+step is taken while the reading keeps moving by more than that per sample.
+
 Examples
 --------
 >>> from workbench.diagnosis.events import Diagnosis
@@ -37,7 +42,16 @@ class InletCheck:
     def __init__(self, config: SupervisorConfig) -> None:
         self.config = config
         self._t_in_prev = float("nan")
+        self._raw_prev = float("nan")
+        self._step_sign = 0.0
+        self._ramp = False  # the inlet is moving: no new steps
         self._verify: list[float] | None = None  # Σ e² of the raw-inlet and corrected balances, samples
+
+    @property
+    def moving(self) -> bool:
+        """True while the inlet is taken as moving (after a withdrawn step, as long as the
+        reading changes by more than ``inlet_ramp_c`` per sample)."""
+        return self._ramp
 
     @property
     def pending(self) -> bool:
@@ -48,9 +62,20 @@ class InletCheck:
         """The inlet reading ``t_in_c`` less its bias [°C], after looking for a step of the sensor
         (recorded in ``d``)."""
         c = self.config
+        raw_change = t_in_c - self._raw_prev
+        if math.isfinite(t_in_c):
+            self._raw_prev = t_in_c
+        moving = math.isfinite(raw_change) and abs(raw_change) > c.inlet_ramp_c
+        if self.pending and moving and raw_change * self._step_sign > 0 and Event.INLET_STEP not in d.events:
+            d.bias_t_in_c = 0.0  # the reading moves on: the inlet is changing, as a tank does
+            d.events.append(Event.INLET_STEP_WITHDRAWN)
+            self._verify, self._ramp = None, True
+        self._ramp = self._ramp and moving
         t_in = t_in_c - d.bias_t_in_c
-        if math.isfinite(t_in) and math.isfinite(self._t_in_prev) and abs(t_in - self._t_in_prev) > c.inlet_jump_c:
+        if (not self._ramp and math.isfinite(t_in) and math.isfinite(self._t_in_prev)
+                and abs(t_in - self._t_in_prev) > c.inlet_jump_c):
             d.bias_t_in_c += t_in - self._t_in_prev
+            self._step_sign = math.copysign(1.0, t_in - self._t_in_prev)
             t_in = t_in_c - d.bias_t_in_c
             d.events.append(Event.INLET_STEP)
             self._verify = [0.0, 0.0, 0]  # the outlet will tell a real change from a sensor's

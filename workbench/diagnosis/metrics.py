@@ -2,8 +2,11 @@
 
 Per sample: accuracy, per-class precision and recall, macro-F1 (over the classes present in
 the labels), confusion matrix. Per case: detection delay (samples from fault onset to the
-first sample classified as any fault), missed-detection rate (faulty cases never detected
-while the fault is active); false-alarm rate on the fault-free samples. And a confidence
+first alarm raised at or after it: an alarm that was already on before the onset is a false
+alarm, not a detection), isolation delay (onset to the first sample from which the correct
+class is held for ``hold`` samples), missed-detection rate (faulty cases never detected while
+the fault is active); false-alarm rate on the fault-free samples, and on its own the rate on
+the samples before the onset of faulty cases (and how many such cases alarm before onset). And a confidence
 interval of the macro-F1 from resampling whole cases (:func:`macro_f1_interval`): a
 case's samples are not independent, so the spread between sets of cases is what tells
 whether two classifiers differ.
@@ -115,27 +118,77 @@ def classification_metrics(y_true: np.ndarray, y_pred: np.ndarray, classes: Sequ
     }
 
 
-def detection_metrics(table: pd.DataFrame, y_true: np.ndarray, y_pred: np.ndarray, none_index: int = 0) -> dict:
-    """Detection delay, missed detections and false alarms; ``table`` needs ``case_id``."""
-    delays = []
-    missed = 0
-    faulty_cases = 0
+def _first_new_alarm(pred: np.ndarray, onset: int, end: int, none_index: int) -> int | None:
+    """Samples from ``onset`` to the first alarm raised in [onset, end] — a fault class that the
+    sample before did not hold: an alarm that was already on before the onset does not count."""
+    window = pred[onset:end + 1]
+    previous = pred[onset - 1:end] if onset > 0 else np.concatenate([[none_index], pred[:end]])
+    hits = np.flatnonzero((window != none_index) & (window != previous))
+    return int(hits[0]) if len(hits) else None
+
+
+def _isolation_delay(true: np.ndarray, pred: np.ndarray, onset: int, end: int, hold: int) -> int | None:
+    """Samples from ``onset`` to the first sample from which ``pred`` holds the true class for
+    ``hold`` samples (within the fault), or None."""
+    correct = (pred[onset:end + 1] == true[onset:end + 1]).astype(int)
+    if len(correct) < hold:
+        return None
+    runs = np.convolve(correct, np.ones(hold, dtype=int), mode="valid")
+    hits = np.flatnonzero(runs == hold)
+    return int(hits[0]) if len(hits) else None
+
+
+def _stats(values: list[int]) -> tuple[float, int | None]:
+    return (float(np.mean(values)) if values else float("nan")), (int(np.max(values)) if values else None)
+
+
+def detection_metrics(table: pd.DataFrame, y_true: np.ndarray, y_pred: np.ndarray, none_index: int = 0,
+                      hold: int = 4) -> dict:
+    """Detection and isolation delays, missed detections and false alarms; ``table`` needs
+    ``case_id``.
+
+    Examples
+    --------
+    >>> t = pd.DataFrame({"case_id": [0] * 8})
+    >>> m = detection_metrics(t, np.array([0, 0, 0, 2, 2, 2, 2, 2]), np.array([0, 1, 1, 1, 2, 2, 2, 2]), hold=3)
+    >>> m["detection_delay_mean_samples"], m["isolation_delay_mean_samples"], m["cases_alarmed_before_onset"]
+    (1.0, 1.0, 1)
+    """
+    delays, isolation, missed, faulty_cases, early_cases = [], [], 0, 0, 0
+    pre_onset_alarms = pre_onset_samples = 0
     frame = pd.DataFrame({"case": table["case_id"].to_numpy(), "true": y_true, "pred": y_pred})
     for _, g in frame.groupby("case", sort=False):
-        active = np.flatnonzero(g["true"].to_numpy() != none_index)
+        true, pred = g["true"].to_numpy(), g["pred"].to_numpy()
+        active = np.flatnonzero(true != none_index)
         if len(active) == 0:
             continue
         faulty_cases += 1
-        alarms = np.flatnonzero(g["pred"].to_numpy()[active[0]: active[-1] + 1] != none_index)
-        if len(alarms) == 0:
+        onset, end = int(active[0]), int(active[-1])
+        before = pred[:onset] != none_index
+        pre_onset_alarms += int(before.sum())
+        pre_onset_samples += onset
+        early_cases += int(before.any())
+        first = _first_new_alarm(pred, onset, end, none_index)
+        if first is None:
             missed += 1
         else:
-            delays.append(int(alarms[0]))
+            delays.append(first)
+        held = _isolation_delay(true, pred, onset, end, hold)
+        if held is not None:
+            isolation.append(held)
     fault_free = y_true == none_index
+    detection_mean, detection_max = _stats(delays)
+    isolation_mean, isolation_max = _stats(isolation)
     return {
-        "detection_delay_mean_samples": float(np.mean(delays)) if delays else float("nan"),
-        "detection_delay_max_samples": int(np.max(delays)) if delays else None,
+        "detection_delay_mean_samples": detection_mean,
+        "detection_delay_max_samples": detection_max,
+        "isolation_delay_mean_samples": isolation_mean,
+        "isolation_delay_max_samples": isolation_max,
+        "isolation_hold_samples": hold,
+        "isolated_share": len(isolation) / faulty_cases if faulty_cases else float("nan"),
         "missed_detection_rate": missed / faulty_cases if faulty_cases else float("nan"),
         "false_alarm_rate": float(np.mean(y_pred[fault_free] != none_index)) if fault_free.any() else float("nan"),
+        "pre_onset_false_alarm_rate": pre_onset_alarms / pre_onset_samples if pre_onset_samples else float("nan"),
+        "cases_alarmed_before_onset": early_cases,
         "faulty_cases": faulty_cases,
     }

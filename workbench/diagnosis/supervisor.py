@@ -19,13 +19,15 @@ account is in docs/diagnosis.md):
    used: the controller controls on the model's estimate (a controller with its own model,
    ``predicts_without_outlet``, gets no reading);
 3. **outlet sensor** — a one-sample change beyond ``outlet_jump_min_c`` that exceeds the
-   model's predicted change and the reading's own trend by as much, with an innovation
-   beyond ``outlet_jump_sigma`` and an energy-balance residual of the same sign, is a sensor
+   model's predicted change and the reading's own trend by as much, with an innovation that
+   steps by more than ``outlet_jump_sigma`` and an energy-balance residual of the same sign, is a sensor
    step; its excess goes into the outlet bias. It stays tentative for ``confirm_samples``
    samples and is withdrawn if the corrected reading then departs from the model;
 4. a bias back within ``bias_clear_c`` of zero clears its sensor; a subtracted outlet bias is
    withdrawn if, over ``verify_samples`` samples, the energy balance fed with the raw
-   reading fits much better (below ``verify_ratio`` times) than the corrected one's;
+   reading fits much better (below ``verify_ratio`` times) than the corrected one's, and the
+   corrected one fits much worse (``misfit_factor`` times) than the balance fits this plant
+   when it is healthy (its mean square, learnt on fault-free samples);
 5. **actuator / parameter faults** — CUSUMs on the flow, energy-balance and innovation
    residuals alarm on slow faults. The flow residual is taken against the flow meter's
    calibration as learnt on fault-free samples
@@ -112,6 +114,8 @@ class Supervisor:
         self.repeats = RepeatRate(self.config.stuck_samples)
         self.out_of_range = False
         self._t_out_prev = float("nan")
+        self._innovation_prev = 0.0
+        self._misfit_c2 = self.config.energy.sigma ** 2  # mean square of the healthy energy balance
         self._change_prev = 0.0
         self._t_out_raw_prev = float("nan")
         self._same_count = 0
@@ -182,7 +186,10 @@ class Supervisor:
         change = corrected.t_out_c - self._t_out_prev
         jump = change - (gen.y_pred_c - gen.y_prev_c)
         out_of_trend = not math.isfinite(change) or abs(change - self._change_prev) > c.outlet_trend_c
-        if (outlet_lost is None and Event.INLET_STEP not in d.events and abs(res["innovation"]) > c.outlet_jump_sigma
+        # the innovation must step by outlet_jump_sigma: on a plant that differs from the model
+        # it carries a standing bias of its own, which a step's evidence is not measured from
+        innovation_step = res["innovation"] - self._innovation_prev
+        if (outlet_lost is None and Event.INLET_STEP not in d.events and abs(innovation_step) > c.outlet_jump_sigma
                 and out_of_trend
                 and abs(change) > c.outlet_jump_min_c and abs(jump) > c.outlet_jump_min_c
                 and res["energy_balance_c"] * jump > 0 and res["innovation"] * jump > 0):
@@ -199,15 +206,18 @@ class Supervisor:
     # 4. a subtracted outlet bias must keep fitting the physics ----------------------------------
     def _verify_outlet_bias(self, observation: Observation, corrected: Observation, res: dict[str, float],
                             outlet_lost: str | None) -> Observation:
-        """Withdraw the outlet bias if the raw reading fits the energy balance much better."""
+        """Withdraw the outlet bias if the raw reading fits the energy balance much better, and the
+        corrected one fits it much worse than the balance fits this plant when it is healthy."""
         c, d = self.config, self.diagnosis
+        if not d.alarm and not d.events and outlet_lost is None:  # the balance's healthy misfit, learnt
+            self._misfit_c2 += (res["energy_balance_c"] ** 2 - self._misfit_c2) / c.misfit_memory_samples
         if d.bias_t_out_c and self._pending == 0 and not d.events and outlet_lost is None:
             v = self._verify
             v[0] += res["energy_balance_raw_c"] ** 2
             v[1] += res["energy_balance_c"] ** 2
             v[2] += 1
             if v[2] >= c.verify_samples:
-                if v[0] < c.verify_ratio * v[1]:
+                if v[0] < c.verify_ratio * v[1] and v[1] / v[2] > c.misfit_factor * self._misfit_c2:
                     d.bias_t_out_c = 0.0
                     d.events.append(Event.OUTLET_BIAS_WITHDRAWN)
                     corrected = replace(corrected, t_out_c=observation.t_out_c)
@@ -216,8 +226,10 @@ class Supervisor:
             self._verify = [0.0, 0.0, 0]
         return corrected
 
-    def _track_outlet(self, corrected: Observation) -> None:
-        """Remember the corrected reading and its change: the trend the next sample is judged against."""
+    def _track_outlet(self, corrected: Observation, res: dict[str, float]) -> None:
+        """Remember the corrected reading, its change and the innovation: what the next sample
+        is judged against."""
+        self._innovation_prev = res["innovation"]
         if math.isfinite(corrected.t_out_c):
             self._change_prev = corrected.t_out_c - self._t_out_prev if math.isfinite(self._t_out_prev) else 0.0
             self._t_out_prev = corrected.t_out_c
@@ -235,6 +247,8 @@ class Supervisor:
             if irr < c.low_sun_w_m2:
                 self._cloud_hold = max(self._cloud_hold, 1)
         if not d.events and math.isfinite(change) and abs(change) > c.transient_step_c:
+            self._cloud_hold = c.cloud_hold_samples
+        if self.inlet.moving:  # the lumped balance has no transport delay: wrong while the inlet moves
             self._cloud_hold = c.cloud_hold_samples
         model_residuals_valid = not d.events and self._cloud_hold == 0 and not self.inlet.pending
         self._cloud_hold = max(0, self._cloud_hold - 1)
@@ -334,7 +348,7 @@ class Supervisor:
         corrected = self._confirm_pending_step(observation, corrected, res)
         corrected, change = self._outlet_step(observation, corrected, res, outlet_lost)
         corrected = self._verify_outlet_bias(observation, corrected, res, outlet_lost)
-        self._track_outlet(corrected)
+        self._track_outlet(corrected, res)
         alarms = self._slow_alarms(corrected, res, change)
         self._isolate_flow(alarms.flow, res)
         d.fault_class = self._classify(outlet_lost, alarms)

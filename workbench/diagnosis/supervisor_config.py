@@ -30,12 +30,16 @@ class SupervisorConfig:
     ----------
     inlet_jump_c : float
         Inlet step per sample taken as a sensor fault [°C].
+    inlet_ramp_c : float
+        A pending inlet step that the reading continues in the same direction by more than
+        this in the next sample [°C] is a real change (the tank), withdrawn at once.
     inlet_delay_samples, inlet_verify_samples : int
         After an inlet step, the samples skipped (the loops' transport delay: 87 l per loop
         at 0.6 l/s is 145 s) and the samples over which the outlet then decides between a
         sensor's step and a real change of the inlet.
     outlet_jump_sigma, outlet_jump_min_c : float
-        Outlet step: innovation in predicted standard deviations, and in °C.
+        Outlet step: the innovation's change over one sample in predicted standard deviations,
+        and the reading's in °C.
     stuck_samples : int
         Consecutive samples with an identical outlet reading after which the sensor is
         taken as stuck (the simulated sensor has 0.1 °C of noise; a quantised one needs a
@@ -54,11 +58,17 @@ class SupervisorConfig:
         Window [samples] and ratio of the check of a subtracted outlet bias (see 4.): when
         loops are reconnected, the flush of their stagnant oil looks like a sensor step, and
         without the check it would be subtracted for the rest of the day.
+    misfit_factor, misfit_memory_samples : float, int
+        A subtracted outlet bias is withdrawn only when the corrected reading's energy balance
+        misfits by more than ``misfit_factor`` times the mean square the balance has on this
+        plant when healthy (learnt over ``misfit_memory_samples``): on a plant that differs
+        from the lumped model, its standing misfit is no evidence against the bias.
     cloud_step_w_m2, cloud_hold_samples : float, int
         An irradiance change beyond ``cloud_step_w_m2`` in one sample (a cloud edge) pauses
         the slow-fault CUSUMs of the energy-balance and innovation residuals for
         ``cloud_hold_samples`` samples: the models' transient errors after a cloud edge are
         expected, not a fault (the price: slow faults that start under clouds are found later).
+        A moving inlet (a tank switch, see ``inlet_ramp_c``) holds them likewise.
     low_sun_w_m2 : float
         Below this irradiance [W/m²] the same CUSUMs are paused too (0 disables): under deep
         clouds at minimum flow both models drift from the plant for minutes, while the heat a
@@ -91,6 +101,7 @@ class SupervisorConfig:
     """
 
     inlet_jump_c: float = 4.0
+    inlet_ramp_c: float = 2.0
     inlet_delay_samples: int = 8
     inlet_verify_samples: int = 16
     outlet_jump_sigma: float = 3.0
@@ -102,6 +113,8 @@ class SupervisorConfig:
     confirm_sigma: float = 3.0
     verify_samples: int = 40
     verify_ratio: float = 0.25
+    misfit_factor: float = 4.0
+    misfit_memory_samples: int = 240
     cloud_step_w_m2: float = 40.0
     cloud_hold_samples: int = 12
     low_sun_w_m2: float = 500.0
@@ -129,7 +142,7 @@ class SupervisorConfig:
         if self.refocus_below_c >= self.defocus_above_c or self.defocus_step > 1.0:
             raise ConfigError(f"SupervisorConfig: refocus_below_c ({self.refocus_below_c}) must be below "
                              f"defocus_above_c ({self.defocus_above_c}) and defocus_step ({self.defocus_step}) at most 1")
-        for name in ("stuck_samples", "verify_samples", "flow_isolation_samples", "inlet_verify_samples",
+        for name in ("stuck_samples", "verify_samples", "flow_isolation_samples", "inlet_verify_samples", "misfit_memory_samples",
                      "inlet_delay_samples"):
             v = getattr(self, name)
             if not isinstance(v, int) or v < 1:

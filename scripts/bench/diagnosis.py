@@ -6,8 +6,8 @@
    accuracy, macro-F1 and its 95 % interval over resampled cases (target macro-F1 ≥ 0.95),
    detection delay, false-alarm and missed-detection rates; for an ensemble also each
    member's macro-F1 alone.
-2. The supervisor (residuals + CUSUM + step isolation): detection delay of ±10 °C outlet
-   and inlet sensor offsets (target ≤ 4 samples); alarms on fault-free cloudy and clear
+2. The supervisor (residuals + CUSUM + step isolation): delays to the correction and to the
+   alarm of ±10 °C outlet and inlet sensor offsets (target ≤ 4 samples); alarms on fault-free cloudy and clear
    days (target ≤ 0.5 % on cloudy days); paper-5.3 with nmpc-oc, diagnosis off and on:
    ``sensor_fault_true_mae_c`` (target ≤ 2 °C with it on).
 Prints one JSON object.
@@ -68,6 +68,9 @@ def classifiers() -> dict:
 
 
 def sensor_delays() -> dict:
+    """Samples from the onset of ±10 °C sensor offsets to the first sample isolated as that
+    class (``alarm``) and to the first sample the reading is corrected (``corrected``: an inlet
+    step is corrected at once and alarmed once the outlet has confirmed it)."""
     delays = {}
     base = dataclasses.replace(SCENARIOS["paper-5.1"], start="13:00", end="13:40")
     for signal in ("t_out_c", "t_in_c"):
@@ -78,7 +81,9 @@ def sensor_delays() -> dict:
             want = SUP_CLASSES.index(f"sensor_offset:{signal}")
             after = s[s["time_s"] >= onset].reset_index(drop=True)
             hits = np.flatnonzero(after["ctrl_diag_class"].to_numpy() == want)
-            delays[f"{signal}{'+' if sign > 0 else '-'}10"] = int(hits[0]) if len(hits) else None
+            fixed = np.flatnonzero(after[f"ctrl_diag_bias_{signal}"].to_numpy() != 0.0)
+            delays[f"{signal}{'+' if sign > 0 else '-'}10"] = {"alarm": int(hits[0]) if len(hits) else None,
+                                                               "corrected": int(fixed[0]) if len(fixed) else None}
     return delays
 
 

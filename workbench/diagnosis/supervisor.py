@@ -3,15 +3,12 @@
 Each sample, before the controller sees the readings (each rule is one method; the full
 account is in docs/diagnosis.md):
 
-1. **inlet sensor** — a jump of the inlet reading beyond ``inlet_jump_c`` in one sample is
-   taken as a sensor step at once: its size goes into the inlet bias, and the controller
-   and the residual models get reading − bias. The outlet then decides (the oil in the
-   loops entered before the jump, so the correction costs nothing while it does): after
-   ``inlet_delay_samples`` (the loops' transport delay, which the lumped balance does not
-   have), over ``inlet_verify_samples`` the energy balance fed with the raw inlet is compared with the
-   corrected one's; if the raw one fits much better (below ``verify_ratio`` times), the
-   inlet really changed (a tank switch) and the bias is withdrawn; otherwise the sensor
-   fault is confirmed and alarmed;
+1. **inlet sensor** (:class:`~workbench.diagnosis.inlet_check.InletCheck`) — a jump of the
+   inlet reading beyond ``inlet_jump_c`` in one sample is corrected at once: its size goes
+   into the inlet bias, and the controller and the residual models get reading − bias. It is
+   withdrawn as a real change of the inlet (a tank switch) if the reading moves on in the
+   same direction, or if, past the loops' transport delay, the outlet answers the raw
+   reading better than the corrected one; otherwise it is confirmed, and only then alarmed;
 2. **residuals** — :class:`~workbench.diagnosis.residuals.ResidualGenerator` on the corrected
    readings. An outlet reading that is missing, or unchanged to the bit for longer than a
    healthy one ever is (at least ``stuck_samples`` samples; the run is learnt from the

@@ -42,7 +42,7 @@ from workbench.diagnosis.residuals import ResidualGenerator, replay_residuals
 from workbench.errors import ConfigError, DataError
 from workbench.io.atomic import atomic_directory
 from workbench.io.manifest import file_sha256, read_manifest, write_manifest
-from workbench.parallel import worker_init
+from workbench.parallel import torch_threads, worker_init
 from workbench.physics.field import NOMINAL_FIELD
 from workbench.progress import ProgressCallback, report
 from workbench.resources import DEFAULT_RESIDUAL_MODEL, shipped_checkpoint
@@ -165,9 +165,10 @@ def run_cases(cases: Sequence[Case]) -> list[pd.DataFrame]:
     frames = []
     for case, result, field_res_c in zip(cases, results, field_res):
         s = result.signals
-        residuals = replay_residuals(ResidualGenerator.from_checkpoint(checkpoint), s["time_s"].to_numpy(),
-                                     {name: s[name].to_numpy() for name in SIGNALS},
-                                     s["flow_total_cmd_l_s"].to_numpy())
+        with torch_threads(1):  # a recurrence of tiny tensor operations: a second thread only costs
+            residuals = replay_residuals(ResidualGenerator.from_checkpoint(checkpoint), s["time_s"].to_numpy(),
+                                         {name: s[name].to_numpy() for name in SIGNALS},
+                                         s["flow_total_cmd_l_s"].to_numpy())
         frame = pd.DataFrame({**{f"res_{r}": residuals[r] for r in CLASSIFIER_RESIDUALS if r in residuals},
                               "res_field_model_c": field_res_c})
         for name in RAW_COLUMNS:

@@ -212,3 +212,30 @@ def test_advance_leaves_the_given_state_unchanged_even_for_one_loop():
     distributed.advance(params, tf, tm, flow_total_l_s=0.6, irradiance_w_m2=900.0, t_in_c=180.0, t_amb_c=25.0)
     np.testing.assert_array_equal(tf, before[0])
     np.testing.assert_array_equal(tm, before[1])
+
+
+def test_the_steady_flow_by_secant_steps_equals_the_bracketed_root():
+    """The steady flow is found by secant steps from the energy balance's guess; against
+    scipy's bracketed root of the same outlet function it agrees to the steady solution's own
+    accuracy (its outlet carries ~5e-7 °C of integration noise), and an unreachable outlet is
+    still refused."""
+    from scipy.optimize import brentq
+
+    from workbench.errors import ConfigError
+    from workbench.physics.field import NOMINAL_FIELD
+
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(12):
+        irr, t_in, t_out = rng.uniform(400.0, 1000.0), rng.uniform(140.0, 190.0), rng.uniform(220.0, 290.0)
+        try:
+            q = steady_state_flow_l_s(NOMINAL_FIELD, irr, t_in, 25.0, t_out)
+        except ConfigError:
+            continue
+        ref = brentq(lambda x: steady_state_outlet_c(NOMINAL_FIELD, irr, t_in, 25.0, x) - t_out, 0.5, 60.0,
+                     xtol=1e-9, rtol=1e-12)
+        assert q == pytest.approx(ref, abs=1e-6)
+        checked += 1
+    assert checked >= 8
+    with pytest.raises(ConfigError, match="not reachable"):
+        steady_state_flow_l_s(NOMINAL_FIELD, 50.0, 180.0, 25.0, 290.0)

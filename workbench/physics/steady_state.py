@@ -120,6 +120,13 @@ def steady_state_flow_l_s(
         return steady_state_outlet_c(params, irradiance_w_m2, t_in_c, t_amb_c, q) - t_out_c
 
     lo, hi = bracket_l_s
+    # secant iterations from the energy balance's flow (a few solves); bracketed root finding
+    # where they do not settle inside the bracket
+    guess = _energy_balance_flow_l_s(params, irradiance_w_m2, t_in_c, t_out_c)
+    if lo < guess < hi:
+        q_secant = _secant(gap, guess, lo, hi)
+        if q_secant is not None:
+            return q_secant
     g_lo, g_hi = gap(lo), gap(hi)
     if g_lo < 0 or g_hi > 0:
         raise ConfigError(
@@ -128,6 +135,35 @@ def steady_state_flow_l_s(
             f"(outlet spans {g_hi + t_out_c:.1f}..{g_lo + t_out_c:.1f} °C)"
         )
     return float(brentq(gap, lo, hi, xtol=1e-9, rtol=1e-12))
+
+
+def _energy_balance_flow_l_s(params: FieldParameters, irradiance_w_m2: float, t_in_c: float, t_out_c: float) -> float:
+    """The total flow [l/s] that takes all the absorbed sun, less nothing, from inlet to outlet:
+    a first guess of the steady flow (the losses make the true one a few per cent lower)."""
+    p = params
+    absorbed_w = p.optical_efficiency * p.aperture_width_m * max(irradiance_w_m2, 0.0) * p.active_length_m * p.n_loops
+    rho_c = float(oil.volumetric_heat_capacity_j_m3_k(0.5 * (t_in_c + t_out_c)))
+    return 0.95 * absorbed_w / (rho_c * (t_out_c - t_in_c)) * L_S_PER_M3_S
+
+
+def _secant(gap, q0: float, lo: float, hi: float, max_iter: int = 12) -> float | None:  # noqa: ANN001
+    """The root of ``gap`` by secant steps from ``q0``, or None when a step leaves [lo, hi] or
+    it does not settle (the caller then brackets the root)."""
+    q1 = q0 * 0.97
+    g0, g1 = gap(q0), gap(q1)
+    for _ in range(max_iter):
+        if g1 == g0:
+            return None
+        q2 = q1 - g1 * (q1 - q0) / (g1 - g0)
+        if not lo < q2 < hi:
+            return None
+        g2 = gap(q2)
+        # settled: a step below 1e-8 l/s, or an outlet within 1e-6 °C (the steady solution's own
+        # accuracy: rtol 1e-10 leaves ~5e-7 °C of noise, below which no root finder can go)
+        if abs(q2 - q1) < 1e-8 or abs(g2) < 1e-6:
+            return float(q2)
+        q0, g0, q1, g1 = q1, g1, q2, g2
+    return None
 
 
 def calibrate_optical_efficiency(

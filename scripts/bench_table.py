@@ -110,6 +110,17 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
                 f"{_f(100 * ff['alarmed_share_max'], 2)} % (9 runs); paper-5.3 sensor-fault MAE {_f(mae['nominal'])} °C "
                 f"nominal, {draws} °C on three realistic draws")
 
+    def realistic_classifier(b: dict) -> str:
+        r = b["realistic_classifiers"]["recurrent"]
+        cells = []
+        for plant in ("realistic", "nominal"):
+            c = r[plant]
+            lo, hi = c["macro_f1_ci95"]
+            cells.append(f"{plant}: macro-F1 {_f(c['macro_f1'])} ({_f(lo)}–{_f(hi)}), false alarms "
+                         f"{_f(100 * c['false_alarm_rate'], 2)} %, {c['cases_alarmed_before_onset']} of "
+                         f"{c['faulty_cases']} faulty cases alarmed before onset")
+        return f"{r['realistic']['cases']} cases each; " + "; ".join(cells)
+
     def ukf(b: dict) -> str:
         u = b["ukf"]
         return f"{_f(u['ours_dual_step_median_ms'])} ms per dual step"
@@ -127,6 +138,8 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         ("true outlet error during paper-5.3's sensor faults (`diagnosis`)", sensor, "≤ 0.5 °C"),
         ("supervisor on the real fault-free ACUREX days (`realistic_diagnosis`)", real_days, "≤ 0.5 %; IAE ÷ ≤ 1.05"),
         ("supervisor on `realistic` plants (`realistic_diagnosis`)", realistic, "≤ 0.5 %; MAE ≤ 0.5 / 1.0 °C"),
+        ("shipped recurrent classifier (trained on nominal plants) on realistic plants (`realistic_classifiers`)",
+         realistic_classifier, "macro-F1 ≥ 0.93, false alarms ≤ 0.5 %"),
         ("dual UKF (`ukf`)", ukf, "—"),
     ]
 

@@ -150,8 +150,11 @@ class ResidualGenerator:
     def in_model_range(self, obs: Observation) -> bool:
         """True when every measured input of the neural model is within its training range
         (missing readings count as in range)."""
-        return all(not (math.isfinite(v := getattr(obs, name)) and not lo <= v <= hi)
-                   for name, (lo, hi) in self._range.items())
+        for name, (lo, hi) in self._range.items():
+            value = getattr(obs, name)
+            if math.isfinite(value) and not lo <= value <= hi:
+                return False
+        return True
 
     def _readings(self, obs: Observation) -> dict[str, float]:
         nan = float("nan")

@@ -142,7 +142,10 @@ def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, half_tau: np.n
         cp += _RC[1] * af
         cp *= tc
         cp += _RC[0] * af
-        share = np.divide((-2.0 * p.passive_loss_w_m_k) * half_tau * (1.0 if loss is None else loss), cp, out=cp)
+        decay = (-2.0 * p.passive_loss_w_m_k) * half_tau
+        if loss is not None:
+            decay = decay * loss
+        share = np.divide(decay, cp, out=cp)
         np.expm1(share, out=share)  # exp(−Up τ/ρc) − 1
         tc = np.subtract(tp, tam, out=tc)
         tc *= share

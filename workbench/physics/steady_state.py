@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -146,7 +147,7 @@ def _energy_balance_flow_l_s(params: FieldParameters, irradiance_w_m2: float, t_
     return 0.95 * absorbed_w / (rho_c * (t_out_c - t_in_c)) * L_S_PER_M3_S
 
 
-def _secant(gap, q0: float, lo: float, hi: float, max_iter: int = 12) -> float | None:  # noqa: ANN001
+def _secant(gap: Callable[[float], float], q0: float, lo: float, hi: float, max_iter: int = 12) -> float | None:
     """The root of ``gap`` by secant steps from ``q0``, or None when a step leaves [lo, hi] or
     it does not settle (the caller then brackets the root)."""
     q1 = q0 * 0.97

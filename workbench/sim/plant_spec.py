@@ -25,7 +25,7 @@ Examples
 >>> draw = spec.draw(np.random.default_rng(0), n_loops=3)
 >>> draw.optical_efficiency_factor.tolist(), bool(1.0 <= draw.flow_meter_gain <= 1.05)
 ([0.9, 0.9, 0.9], True)
->>> PLANT_PRESETS["nominal"].draw(np.random.default_rng(0), 10).is_nominal
+>>> PLANT_PRESETS["nominal"].is_nominal
 True
 """
 
@@ -150,7 +150,6 @@ class PlantDraw:
     name: str
     values: dict[str, Any]
     inlet: str = "smooth"
-    is_nominal: bool = False
 
     def __getattr__(self, name: str) -> Any:
         values = self.__dict__.get("values", {})
@@ -204,7 +203,7 @@ class PlantSpec:
             dist = self.parameters.get(name, Distribution("fixed", info.nominal))
             drawn = dist.sample(rng, n_loops if info.per_loop else 1, info)
             values[name] = drawn if info.per_loop else float(drawn[0])
-        return PlantDraw(self.name, values, self.inlet, self.is_nominal)
+        return PlantDraw(self.name, values, self.inlet)
 
     @classmethod
     def from_dict(cls, data: Any, where: str = "plant") -> "PlantSpec":

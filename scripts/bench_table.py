@@ -72,9 +72,11 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
                 f"({_f(c['pi_ff_campaign']['speedup'])}× one by one)")
 
     def faultset(b: dict) -> str:
-        f = b["campaign"]["faultset_generation"]
-        return (f"{_f(f['batched']['median_field_days_per_wall_min'])} field-days per wall minute "
-                f"({_f(f['batched']['median_cpu_s_per_case'])} s of CPU per 90-min case)")
+        c = b["campaign"]
+        f = c["faultset_generation_command"]
+        ratio = c["faultset_generation"]["speedup"]
+        return (f"{_f(f['median_field_days_per_wall_min'])} field-days per wall minute for {f['cases']} realistic "
+                f"cases ({_f(f['median_cpu_s_per_case'])} s of CPU per 90-min case); batched {_f(ratio)}× one by one")
 
     def adapt(b: dict) -> str:
         s = b["adapt"]["structures"]

@@ -4,9 +4,10 @@ A field-day is 24 h of simulated field time (so 16 fault-set cases of 90 min mak
 Each figure times the user's command itself, start to finish (the process start and its
 imports included), in a subprocess, with 2 worker processes:
 
-1. fault-set generation, ``workbench make-faultset --n 32 --workers 2`` (pi-ff, the
-   residual generators replayed over each case), with its default batch of 16 cases on one
-   batched plant and with ``--batch-size 1``;
+1. fault-set generation on ``realistic`` plants, as the shipped classifiers' sets are made:
+   ``workbench make-faultset --n 320 --workers 2 --plant realistic`` (pi-ff, the residual
+   generators replayed over each case), with its default batch of 32 cases on one batched
+   plant; and, for the ratio, 32 cases batched against ``--batch-size 1``;
 2. a pi-ff campaign of 16 random cloudy days (plant and PI only, where batching matters
    most), ``workbench campaign SPEC --workers 2``, batched against one by one;
 3. closed-loop ``nmpc-oc`` campaign jobs (adaptive neural MPC, one field per job), with
@@ -49,17 +50,19 @@ def timed(argv: list[str]) -> tuple[float, float, dict]:
     return wall, cpu, json.loads(proc.stdout)
 
 
-def faultset(n: int, batch_size: int) -> dict:
+def faultset(n: int, batch_size: int | None) -> dict:
+    """``workbench make-faultset`` of ``n`` realistic cases (``batch_size`` None: its default)."""
     rates, cpus = [], []
+    argv = ["make-faultset", "--n", str(n), "--seed", "11", "--workers", str(WORKERS), "--plant", "realistic"]
+    if batch_size is not None:
+        argv += ["--batch-size", str(batch_size)]
     for _ in range(REPEATS):
         with tempfile.TemporaryDirectory() as tmp:
-            wall, cpu, _ = timed([*WORKBENCH, "make-faultset", "--n", str(n), "--seed", "11", "--workers", str(WORKERS),
-                                  "--batch-size", str(batch_size), "--out", str(Path(tmp) / "set"), "--json",
-                                  "--no-progress"])
+            wall, cpu, _ = timed([*WORKBENCH, *argv, "--out", str(Path(tmp) / "set"), "--json", "--no-progress"])
         rates.append(n * CASE_MINUTES / MIN_PER_DAY / (wall / 60))
         cpus.append(cpu / n)
-    return {"command": f"workbench make-faultset --n {n} --workers {WORKERS} --batch-size {batch_size}",
-            "cases": n, "batch_size": batch_size, "case_minutes": CASE_MINUTES,
+    return {"command": "workbench " + " ".join(argv[:1] + argv[3:]),
+            "cases": n, "batch_size": batch_size or "default", "case_minutes": CASE_MINUTES,
             "median_field_days_per_wall_min": statistics.median(rates), "median_cpu_s_per_case": statistics.median(cpus),
             "repeats": REPEATS}
 
@@ -90,7 +93,8 @@ def days_spec(n: int, controller: str, batch_size: int = 16, diagnosis: bool = F
 
 def main() -> None:
     out: dict = {"workers": WORKERS, "field_day_h": 24}
-    batched = faultset(32, batch_size=16)
+    out["faultset_generation_command"] = faultset(320, batch_size=None)
+    batched = faultset(32, batch_size=32)
     single = faultset(32, batch_size=1)
     out["faultset_generation"] = {"batched": batched, "one_by_one": single,
                                   "speedup": batched["median_field_days_per_wall_min"]

@@ -3,9 +3,10 @@ change them: the reference values are the shipped files themselves (datasets/acu
 seed 2002; datasets/faultset-sim, seed 2002).
 
 Batched and one-by-one runs agree exactly. Against the shipped files the comparison allows
-1e-6 relative and 1e-5 absolute: the files were made with other releases of the numerical
-libraries, whose steady-state integration (scipy's DOP853) differs in the ninth digit; the
-largest difference seen is 7e-7 °C. Labels and readings' structure must agree exactly."""
+1e-6 relative and 1e-5 absolute: the files were made with an adaptive integration of the
+steady start (scipy's DOP853), whose outlet differs from the fixed-step one by up to 8e-7 °C,
+and with the innovation residual's readings rounded to single precision (up to 8e-6 in its
+value). Labels and readings' structure must agree exactly."""
 
 from __future__ import annotations
 

@@ -216,9 +216,8 @@ def test_advance_leaves_the_given_state_unchanged_even_for_one_loop():
 
 def test_the_steady_flow_by_secant_steps_equals_the_bracketed_root():
     """The steady flow is found by secant steps from the energy balance's guess; against
-    scipy's bracketed root of the same outlet function it agrees to the steady solution's own
-    accuracy (its outlet carries ~5e-7 °C of integration noise), and an unreachable outlet is
-    still refused."""
+    scipy's bracketed root of the same outlet function it agrees to 1e-6 l/s, and an
+    unreachable outlet is still refused."""
     from scipy.optimize import brentq
 
     from workbench.errors import ConfigError

@@ -128,7 +128,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--n", type=int, required=True, help="number of cases")
     p.add_argument("--seed", type=seed, default=0, help="seed")
     p.add_argument("--workers", type=int, default=1, help="parallel worker processes")
-    p.add_argument("--batch-size", type=int, default=16,
+    p.add_argument("--batch-size", type=int, default=32,
                    help="cases simulated at once on the batched plant (the set does not depend on it)")
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--onset-from-min", type=float, default=5.0,

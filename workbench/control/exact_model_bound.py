@@ -127,8 +127,8 @@ class ExactModelBound:
         self.preview_samples = self.config.horizon_samples
         self.profile = disturbances
         p0 = self.profile
-        q0 = steady_flow_in_pump_range(params, pump, p0.irradiance_w_m2[0], p0.t_in_c[0], p0.t_amb_c[0],
-                                       float(initial_reference_c))
+        q0 = float(steady_flow_in_pump_range(params, pump, p0.irradiance_w_m2[0], p0.t_in_c[0], p0.t_amb_c[0],
+                                             float(initial_reference_c)))
         self._twin_fluid_c, self._twin_metal_c = distributed.steady_state(
             params, p0.irradiance_w_m2[0], p0.t_in_c[0], p0.t_amb_c[0], q0)
         self._twin_flow_l_s = q0

@@ -145,12 +145,12 @@ class NeuralMPC:
         if self._inputs_prev is None:
             if not math.isfinite(y):
                 raise DataError("NeuralMPC: the first outlet reading must be finite")
-            self.filter.initialise(torch.tensor([y]))
+            self.filter.initialise(torch.tensor([y], dtype=torch.float64))
             flow = observation.flow_l_s / N_LOOPS if math.isfinite(observation.flow_l_s) else c.u_min_l_s
             self._u_prev = min(max(flow, c.u_min_l_s), c.u_max_l_s)
             est = None
         else:
-            est = self.filter.step(torch.tensor([y]), torch.as_tensor(self._inputs_prev))
+            est = self.filter.step(torch.tensor([y], dtype=torch.float64), torch.as_tensor(self._inputs_prev))
         signals = self._signals(observation)
         u0 = self.inputs.values(signals, self._u_prev)
         lin = self._linearize(signals, u0)

@@ -2,9 +2,9 @@
 
 Each case is a short closed-loop run (pi-ff) of a random July day with random clouds, with
 one random fault (kind, onset, magnitude, duration) or none. After the run, the residual
-generator replays the run's raw readings and the field-model residual
-(:mod:`workbench.diagnosis.field_model`) runs on them for a batch of cases at once, both
-with the field's nominal models; every sample becomes one row of the table, holding the
+generator replays the run's raw readings (:mod:`workbench.diagnosis.residual_batch`) and
+the field-model residual (:mod:`workbench.diagnosis.field_model`) runs on them, both for
+a batch of cases at once and with the field's nominal models; every sample becomes one row of the table, holding the
 residuals (``res_*``) and readings with the ground-truth class of the fault active at that
 sample. The classifiers' features (:func:`workbench.diagnosis.features.features`) are
 computed from these rows per case when a set is loaded (:func:`load_faultset`), so a change
@@ -38,10 +38,11 @@ from workbench.diagnosis.features import CLASSES, CLASSIFIER_RESIDUALS, FEATURES
 from workbench.diagnosis.features import table_features
 from workbench.diagnosis.field_model import READINGS as FIELD_MODEL_READINGS
 from workbench.diagnosis.field_model import field_model_residuals
-from workbench.diagnosis.residuals import ResidualGenerator, replay_residuals
+from workbench.diagnosis.residual_batch import replay_residuals_batch
 from workbench.errors import ConfigError, DataError
 from workbench.io.atomic import atomic_directory
 from workbench.io.manifest import file_sha256, read_manifest, write_manifest
+from workbench.model.checkpoint import load_checkpoint
 from workbench.parallel import torch_threads, worker_init
 from workbench.physics.field import NOMINAL_FIELD
 from workbench.progress import ProgressCallback, report
@@ -158,19 +159,18 @@ def run_cases(cases: Sequence[Case]) -> list[pd.DataFrame]:
                    for sc in scenarios]
     plants = [PlantSpec.from_dict(c.plant) for c in cases]
     results = run_batch(scenarios, controllers, [c.seed for c in cases], plant=plants)
-    checkpoint = shipped_checkpoint(DEFAULT_RESIDUAL_MODEL)
-    # the field model's residual, for all cases at once (they have the same length)
-    field_res = field_model_residuals(NOMINAL_FIELD, {name: np.stack([r.signals[name].to_numpy() for r in results])
-                                                      for name in FIELD_MODEL_READINGS})
+    # the residuals of all cases at once (they have the same length), on the nominal models
+    readings = {name: np.stack([r.signals[name].to_numpy() for r in results])
+                for name in {*SIGNALS, *FIELD_MODEL_READINGS}}
+    field_res = field_model_residuals(NOMINAL_FIELD, {name: readings[name] for name in FIELD_MODEL_READINGS})
+    with torch_threads(1):  # a recurrence of small tensor operations: a second thread only costs
+        residuals = replay_residuals_batch(load_checkpoint(shipped_checkpoint(DEFAULT_RESIDUAL_MODEL)), readings,
+                                           np.stack([r.signals["flow_total_cmd_l_s"].to_numpy() for r in results]))
     frames = []
-    for case, result, field_res_c in zip(cases, results, field_res):
+    for i, (case, result) in enumerate(zip(cases, results)):
         s = result.signals
-        with torch_threads(1):  # a recurrence of tiny tensor operations: a second thread only costs
-            residuals = replay_residuals(ResidualGenerator.from_checkpoint(checkpoint), s["time_s"].to_numpy(),
-                                         {name: s[name].to_numpy() for name in SIGNALS},
-                                         s["flow_total_cmd_l_s"].to_numpy())
-        frame = pd.DataFrame({**{f"res_{r}": residuals[r] for r in CLASSIFIER_RESIDUALS if r in residuals},
-                              "res_field_model_c": field_res_c})
+        frame = pd.DataFrame({**{f"res_{r}": residuals[r][i] for r in CLASSIFIER_RESIDUALS if r in residuals},
+                              "res_field_model_c": field_res[i]})
         for name in RAW_COLUMNS:
             if name not in frame:
                 frame[name] = s[name].to_numpy()
@@ -190,7 +190,7 @@ def run_case(case: Case) -> pd.DataFrame:
     return run_cases([case])[0]
 
 
-def make_faultset(n: int, seed: int, out_dir: str | Path, workers: int = 1, batch_size: int = 16,
+def make_faultset(n: int, seed: int, out_dir: str | Path, workers: int = 1, batch_size: int = 32,
                   progress: ProgressCallback | None = None, plant: PlantSpec | None = None,
                   earliest_onset_s: float = EARLIEST_ONSET_S) -> dict[str, Any]:
     """Generate ``n`` cases into ``out_dir`` (faultset.parquet + manifest.json); returns the manifest.

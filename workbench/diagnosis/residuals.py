@@ -162,8 +162,8 @@ class ResidualGenerator:
 
     def _lumped_step(self, t_c: float, flow_total_l_s: float, signals: dict[str, float]) -> float:
         """One sample of the lumped balance from T = ``t_c`` [°C]."""
-        return self.lumped.step_c(t_c, flow_total_l_s, signals["irradiance_w_m2"], signals["t_in_c"],
-                                  signals["t_amb_c"], self.config.sample_time_s)
+        return float(self.lumped.step_c(t_c, flow_total_l_s, signals["irradiance_w_m2"], signals["t_in_c"],
+                                        signals["t_amb_c"], self.config.sample_time_s))
 
     def step(self, obs: Observation, flow_total_cmd_prev_l_s: float, outlet_valid: bool = True,
              raw_t_out_c: float | None = None, raw_t_in_c: float | None = None) -> dict[str, float]:
@@ -180,7 +180,7 @@ class ResidualGenerator:
         if self._inputs_prev is None:
             if not math.isfinite(obs.t_out_c):
                 raise DataError("ResidualGenerator: the first outlet reading must be finite")
-            self.filter.initialise(torch.tensor([obs.t_out_c]))
+            self.filter.initialise(torch.tensor([obs.t_out_c], dtype=torch.float64))
             # the pump model starts at the flow read, or at its minimum without a reading
             self._pump_flow_l_s = (self.pump_config.clip(obs.flow_l_s) if math.isfinite(obs.flow_l_s)
                                    else self.pump_config.min_total_l_s)
@@ -191,7 +191,7 @@ class ResidualGenerator:
             self.y_pred_c = self.y_filt_c = self.y_prev_c = obs.t_out_c
         else:
             self.y_prev_c = self.y_filt_c
-            est = self.filter.step(torch.tensor([y]), torch.as_tensor(self._inputs_prev))
+            est = self.filter.step(torch.tensor([y], dtype=torch.float64), torch.as_tensor(self._inputs_prev))
             # an outlier is rejected once; a second one in a row is a real change to follow
             self.filter.xf.reject_gated = not (est.gated and not est.skipped and self.filter.xf.reject_gated)
             self.y_pred_c = float(est.y_pred[0])

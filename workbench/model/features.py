@@ -44,6 +44,7 @@ class InputMap:
         self.specs = list(specs)
         self.flow = flow
         self._fns: list[Callable[[Mapping[str, float]], float]] = []
+        self._array_fns: list[Callable[[Mapping[str, np.ndarray]], np.ndarray]] = []
         known = set(available) | {flow}
         uses: list[set[str]] = []
         for spec in self.specs:
@@ -55,6 +56,8 @@ class InputMap:
                                  f"({sorted(known)})")
             self._fns.append((lambda env, n=name: env[n]) if expr is None
                              else (lambda env, e=parse(expr): e.evaluate(env, scalar=True)))
+            self._array_fns.append((lambda env, n=name: env[n]) if expr is None
+                                   else (lambda env, e=parse(expr): e.evaluate(env)))
             uses.append(names)
         #: measured signals the inputs need (the flow excluded)
         self.needed = sorted(set().union(*uses) - {flow})
@@ -67,6 +70,14 @@ class InputMap:
         env = dict(signals)
         env[self.flow] = flow
         return np.array([fn(env) for fn in self._fns], dtype=float)
+
+    def values_array(self, signals: Mapping[str, np.ndarray], flow: np.ndarray) -> np.ndarray:
+        """:meth:`values` elementwise over arrays of samples: (..., Nu) from arrays (...) of
+        each signal and of the flow [l/s per loop]."""
+        env = {name: np.asarray(v, dtype=float) for name, v in signals.items()}
+        env[self.flow] = np.asarray(flow, dtype=float)
+        shape = np.broadcast_shapes(*(v.shape for v in env.values()))
+        return np.stack([np.broadcast_to(self._array_fns[i](env), shape) for i in range(len(self.specs))], axis=-1)
 
     def flow_gradient(self, signals: Mapping[str, float], flow: float, h: float = 1e-6) -> np.ndarray:
         """∂inputs/∂flow by central differences (exact for inputs linear in the flow)."""

@@ -46,7 +46,7 @@ from workbench.errors import ConfigError, DataError
 from workbench.physics import oil
 from workbench.physics.field import L_S_PER_M3_S, FieldParameters
 from workbench.physics.field_substeps import integrate
-from workbench.physics.steady_state import steady_state_profile
+from workbench.physics.steady_state import steady_state_nodes
 
 __all__ = ["FieldOutput", "FieldStep", "as_batch", "split_flow", "uniform_state", "steady_state",
            "cell_centres_m", "advance"]
@@ -170,14 +170,13 @@ def steady_state(params: FieldParameters, irradiance_w_m2: ArrayLike, t_in_c: Ar
     b = max(np.size(a) for a in (irradiance_w_m2, t_in_c, t_amb_c, flow_total_l_s))
     irr, tin, tam, q = (as_batch(n, a, b) for n, a in (("irradiance_w_m2", irradiance_w_m2), ("t_in_c", t_in_c),
                                                         ("t_amb_c", t_amb_c), ("flow_total_l_s", flow_total_l_s)))
-    tf_all, tm_all = uniform_state(params, b, 0.0)
-    x = cell_centres_m(params)
+    _, tf, tm = steady_state_nodes(params, irr, tin, tam, q)
+    centres = slice(1, None, 2)  # the nodes every half cell: faces and centres in turn
     na = params.n_active_cells
-    for i in range(b):
-        tf, tm = steady_state_profile(params, irr[i], tin[i], tam[i], q[i], x)
-        tf_all[i] = tf
-        tm_all[i] = tm[:na]
-    return tf_all, tm_all
+    shape = (b, params.n_loops, tf.shape[1] // 2)
+    t_fluid = np.broadcast_to(tf[:, None, centres], shape).copy()
+    t_metal = np.broadcast_to(tm[:, None, centres][..., :na], shape[:2] + (na,)).copy()
+    return t_fluid, t_metal
 
 
 def _outputs(loop_out: np.ndarray, is_open: np.ndarray, q_tot: np.ndarray, q_loop_l_s: np.ndarray,

@@ -25,6 +25,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import ArrayLike
+
 from workbench.physics import oil
 from workbench.physics.field import L_S_PER_M3_S
 from workbench.validation import require_positive
@@ -61,13 +64,14 @@ class LumpedField:
         per_m3 = float(oil.volumetric_enthalpy_j_m3(t_out_c) - oil.volumetric_enthalpy_j_m3(t_in_c))
         return max(net_w, 0.0) / per_m3 * L_S_PER_M3_S
 
-    def step_c(self, t_c: float, flow_total_l_s: float, irradiance_w_m2: float, t_in_c: float, t_amb_c: float,
-               dt_s: float) -> float:
-        """The temperature [°C] after ``dt_s`` [s] from ``t_c``, one explicit Euler step of the balance."""
-        q_m3 = flow_total_l_s / L_S_PER_M3_S
-        mean_c = 0.5 * (t_c + t_in_c)
-        power = (self.optical_area_m2 * max(irradiance_w_m2, 0.0) - self.loss_w_k * (mean_c - t_amb_c)
-                 - q_m3 * float(oil.volumetric_heat_capacity_j_m3_k(mean_c)) * (t_c - t_in_c))
+    def step_c(self, t_c: ArrayLike, flow_total_l_s: ArrayLike, irradiance_w_m2: ArrayLike, t_in_c: ArrayLike,
+               t_amb_c: ArrayLike, dt_s: float) -> np.ndarray:
+        """The temperature [°C] after ``dt_s`` [s] from ``t_c``, one explicit Euler step of the
+        balance; elementwise over arrays (numbers give a 0-d result)."""
+        q_m3 = np.asarray(flow_total_l_s, dtype=float) / L_S_PER_M3_S
+        mean_c = 0.5 * (np.asarray(t_c, dtype=float) + t_in_c)
+        power = (self.optical_area_m2 * np.maximum(irradiance_w_m2, 0.0) - self.loss_w_k * (mean_c - t_amb_c)
+                 - q_m3 * oil.volumetric_heat_capacity_j_m3_k(mean_c) * (t_c - np.asarray(t_in_c, dtype=float)))
         return t_c + dt_s * power / self.capacity_j_k
 
 

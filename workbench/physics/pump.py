@@ -12,10 +12,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import ArrayLike
+
 from workbench.errors import ConfigError, DataError
 from workbench.validation import require_positive
 
-__all__ = ["PumpConfig", "PumpOutput", "pump_response", "ACUREX_PUMP"]
+__all__ = ["PumpConfig", "PumpOutput", "pump_response", "delivered_flow_l_s", "ACUREX_PUMP"]
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,24 @@ def pump_response(flow_prev_l_s: float, command_total_l_s: float, dt_s: float, c
     change = min(max(target - flow_prev_l_s, -max_change), max_change)
     rate_limited = abs(change) < abs(target - flow_prev_l_s)
     return PumpOutput(flow_prev_l_s + change, saturated, rate_limited)
+
+
+def delivered_flow_l_s(flow_prev_l_s: ArrayLike, command_total_l_s: ArrayLike, dt_s: float,
+                       config: PumpConfig) -> np.ndarray:
+    """:func:`pump_response`'s delivered flow [l/s], elementwise over arrays of pumps.
+
+    Examples
+    --------
+    >>> delivered_flow_l_s([5.0, 5.0], [20.0, 5.5], 15.0, ACUREX_PUMP).tolist()
+    [8.0, 5.5]
+    """
+    command = np.asarray(command_total_l_s, dtype=float)
+    if not np.all(np.isfinite(command)):
+        raise DataError(f"pump command_total_l_s must be finite, got {command.tolist()!r}")
+    target = np.minimum(np.maximum(command, config.min_total_l_s), config.max_total_l_s)
+    max_change = config.max_rate_l_s2 * dt_s
+    prev = np.asarray(flow_prev_l_s, dtype=float)
+    return prev + np.minimum(np.maximum(target - prev, -max_change), max_change)
 
 
 #: The ACUREX pump as designed.

@@ -2,10 +2,14 @@
 
 With all loops open and constant sun, inlet and flow, the oil's temperature along a loop
 obeys an ordinary differential equation in x: the metal is in local balance on the active
-section and the passive pipe only loses heat. Integrated by an adaptive Runge–Kutta method,
-it gives the exact steady state of the simulator's equations; root finding on it gives the
-flow that holds a given outlet temperature, and the optical efficiency that meets the
-literature's operating point.
+section and the passive pipe only loses heat. Integrated by the classical Runge–Kutta
+method every half cell (the cell centres and faces are its nodes, and the active
+section's end, where the equation changes, is one of them), it gives the steady state of
+the simulator's equations to about 1e-9 °C (halving the step moves the outlet by less
+than 2e-9 °C);
+root finding on it gives the flow that holds a given outlet temperature, and the optical
+efficiency that meets the literature's operating point. Every function is batched over
+fields, so that a batch of runs starts in one integration.
 
 Examples
 --------
@@ -16,12 +20,9 @@ Examples
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
-from typing import Callable
-
 import numpy as np
-from scipy.integrate import solve_ivp
+from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
 from workbench.errors import ConfigError
@@ -29,20 +30,92 @@ from workbench.physics import oil
 from workbench.physics.field import L_S_PER_M3_S, NOMINAL_FIELD, FieldParameters
 from workbench.physics.pump import PumpConfig
 
-__all__ = ["steady_state_profile", "steady_state_outlet_c", "steady_state_flow_l_s",
-           "calibrate_optical_efficiency", "steady_flow_in_pump_range"]
+__all__ = ["steady_state_nodes", "steady_state_profile", "steady_state_outlet_c", "steady_state_flow_l_s",
+           "steady_state_flows_l_s", "calibrate_optical_efficiency", "steady_flow_in_pump_range"]
+
+#: Where Hl turns positive: metal less than this above ambient [K] loses nothing to it.
+_HL_ZERO_K = 0.06133 / 0.00249
 
 
-def _metal_excess_c(absorbed_w_m: float, hx: float, fluid_excess_c: float, width_m: float) -> float:
+def _metal_excess_c(absorbed_w_m: np.ndarray, hx: np.ndarray, fluid_excess_c: np.ndarray,
+                    width_m: float) -> np.ndarray:
     """Tm − Ta solving the metal balance a = G·Hl(Tm)·(Tm − Ta) + hx·(Tm − Tf) at steady state."""
     s_lin = (absorbed_w_m + hx * fluid_excess_c) / hx
-    s0 = 0.06133 / 0.00249  # where Hl turns positive
-    if s_lin <= s0:
-        return s_lin
     qa = 0.00249 * width_m
     qb = hx - 0.06133 * width_m
     qc = -(absorbed_w_m + hx * fluid_excess_c)
-    return (-qb + math.sqrt(qb * qb - 4.0 * qa * qc)) / (2.0 * qa)
+    with np.errstate(invalid="ignore"):
+        quadratic = (-qb + np.sqrt(qb * qb - 4.0 * qa * qc)) / (2.0 * qa)
+    return np.where(s_lin <= _HL_ZERO_K, s_lin, quadratic)
+
+
+def _batch(*values: ArrayLike) -> list[np.ndarray]:
+    """The arguments as float arrays of one length (scalars broadcast)."""
+    arrays = [np.atleast_1d(np.asarray(v, dtype=float)) for v in values]
+    return list(np.broadcast_arrays(*arrays))
+
+
+def steady_state_nodes(
+    params: FieldParameters,
+    irradiance_w_m2: ArrayLike,
+    t_in_c: ArrayLike,
+    t_amb_c: ArrayLike,
+    flow_total_l_s: ArrayLike,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Steady fluid and metal temperature [°C] along a loop of each field (all loops open),
+    at the nodes every half cell from the inlet to the outlet.
+
+    Integrates dTf/dx = Li·Ht·(Tm − Tf)/(ρf·Cf·q) with the metal in local balance on the
+    active section and dTf/dx = −Up·(Tf − Ta)/(ρf·Cf·q) on the passive one. Each argument
+    is a number or (B,). Returns ``(x_m (M,), t_fluid_c (B, M), t_metal_c (B, M))``; Tm on
+    the passive section is reported equal to Tf.
+
+    Examples
+    --------
+    >>> from workbench.physics.field import NOMINAL_FIELD
+    >>> x, tf, tm = steady_state_nodes(NOMINAL_FIELD, [920.0, 500.0], 185.0, 25.0, 7.0)
+    >>> x[-1], tf.shape, bool(tf[0, -1] > tf[1, -1] > 185.0)
+    (172.0, (2, 345), True)
+    """
+    p = params
+    irr, t_in, t_amb, flow = _batch(irradiance_w_m2, t_in_c, t_amb_c, flow_total_l_s)
+    if not np.all(flow > 0):
+        raise ConfigError(f"flow_total_l_s must be positive for a steady state, got {flow.tolist()!r}")
+    q = flow / p.n_loops / L_S_PER_M3_S
+    absorbed = p.optical_efficiency * p.aperture_width_m * np.maximum(irr, 0.0)
+    q_ht = np.maximum(q, p.ht_min_flow_m3_s)
+
+    def hx_of(tf: np.ndarray) -> np.ndarray:
+        return p.inner_perimeter_m * oil.metal_fluid_coefficient_w_m2_k(tf, q_ht)
+
+    def metal_c(tf: np.ndarray) -> np.ndarray:  # tf (B, nodes)
+        hx = p.inner_perimeter_m * oil.metal_fluid_coefficient_w_m2_k(tf, q_ht[:, None])
+        excess = _metal_excess_c(absorbed[:, None], hx, tf - t_amb[:, None], p.aperture_width_m)
+        return t_amb[:, None] + excess
+
+    def active(tf: np.ndarray) -> np.ndarray:
+        hx = hx_of(tf)
+        tm = t_amb + _metal_excess_c(absorbed, hx, tf - t_amb, p.aperture_width_m)
+        return hx * (tm - tf) / (oil.volumetric_heat_capacity_j_m3_k(tf) * q)
+
+    def passive(tf: np.ndarray) -> np.ndarray:
+        return -p.passive_loss_w_m_k * (tf - t_amb) / (oil.volumetric_heat_capacity_j_m3_k(tf) * q)
+
+    h = 0.5 * p.dx_m
+    n_active, n_passive = 2 * p.n_active_cells, 2 * p.n_passive_cells
+    tf = np.empty((len(q), n_active + n_passive + 1))
+    tf[:, 0] = t_in
+    for j in range(n_active + n_passive):
+        f = active if j < n_active else passive
+        y = tf[:, j]
+        k1 = f(y)
+        k2 = f(y + 0.5 * h * k1)
+        k3 = f(y + 0.5 * h * k2)
+        k4 = f(y + h * k3)
+        tf[:, j + 1] = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    tm = tf.copy()
+    tm[:, : n_active + 1] = metal_c(tf[:, : n_active + 1])
+    return h * np.arange(tf.shape[1]), tf, tm
 
 
 def steady_state_profile(
@@ -53,50 +126,31 @@ def steady_state_profile(
     flow_total_l_s: float,
     x_m: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Steady fluid and metal temperature along a loop (all loops open) [°C].
+    """Steady fluid and metal temperature along a loop (all loops open) [°C], at ``x_m``
+    (default: the outlet only), from :func:`steady_state_nodes`.
 
-    Integrates dTf/dx = Li·Ht·(Tm − Tf)/(ρf·Cf·q) with the metal in local balance on the
-    active section and dTf/dx = −Up·(Tf − Ta)/(ρf·Cf·q) on the passive one, by an adaptive
-    Runge–Kutta method (rtol 1e-10): the exact steady state of the simulator's equations,
-    independent of its grid. Returns (Tf(x), Tm(x)) at ``x_m`` (default: the outlet only);
-    Tm on the passive section is reported equal to Tf.
+    ``x_m`` must be nodes of the integration: multiples of half a cell (the cell centres
+    are).
+
+    Raises
+    ------
+    ConfigError
+        A position off the nodes or off the loop.
     """
-    if flow_total_l_s <= 0:
-        raise ConfigError(f"flow_total_l_s must be positive for a steady state, got {flow_total_l_s!r}")
-    p = params
-    q = flow_total_l_s / p.n_loops / L_S_PER_M3_S
-    a = p.optical_efficiency * p.aperture_width_m * max(irradiance_w_m2, 0.0)
-    la, lp = p.active_length_m, p.n_passive_cells * p.dx_m
-
-    def hx_of(tf: float) -> float:
-        return float(p.inner_perimeter_m * oil.metal_fluid_coefficient_w_m2_k(tf, max(q, p.ht_min_flow_m3_s)))
-
-    def rhs(x: float, y: np.ndarray) -> list[float]:
-        tf = float(y[0])
-        rc = float(oil.volumetric_heat_capacity_j_m3_k(tf)) * q
-        if x <= la:
-            hx = hx_of(tf)
-            tm = t_amb_c + _metal_excess_c(a, hx, tf - t_amb_c, p.aperture_width_m)
-            return [hx * (tm - tf) / rc]
-        return [-p.passive_loss_w_m_k * (tf - t_amb_c) / rc]
-
-    x_eval = np.array([la + lp]) if x_m is None else np.asarray(x_m, dtype=float)
-    sol = solve_ivp(rhs, (0.0, la + lp), [t_in_c], method="DOP853", rtol=1e-10, atol=1e-8,
-                    dense_output=True, max_step=p.dx_m)
-    tf = sol.sol(x_eval)[0]
-    tm = np.array([
-        t_amb_c + _metal_excess_c(a, hx_of(v), v - t_amb_c, p.aperture_width_m) if x <= la else v
-        for x, v in zip(x_eval, tf)
-    ])
-    return tf, tm
+    x, tf, tm = steady_state_nodes(params, irradiance_w_m2, t_in_c, t_amb_c, flow_total_l_s)
+    x_eval = np.array([x[-1]]) if x_m is None else np.asarray(x_m, dtype=float).reshape(-1)
+    index = np.rint(x_eval / (x[1] - x[0])).astype(int)
+    if np.any(index < 0) or np.any(index >= len(x)) or not np.allclose(x[np.clip(index, 0, len(x) - 1)], x_eval,
+                                                                      rtol=0.0, atol=1e-9):
+        raise ConfigError(f"x_m must be multiples of {x[1] - x[0]} m within [0, {x[-1]}] m, got {x_eval.tolist()!r}")
+    return tf[0, index], tm[0, index]
 
 
 def steady_state_outlet_c(
     params: FieldParameters, irradiance_w_m2: float, t_in_c: float, t_amb_c: float, flow_total_l_s: float
 ) -> float:
     """Steady field outlet temperature [°C] at a given total flow (all loops open)."""
-    tf, _ = steady_state_profile(params, irradiance_w_m2, t_in_c, t_amb_c, flow_total_l_s)
-    return float(tf[-1])
+    return float(steady_state_nodes(params, irradiance_w_m2, t_in_c, t_amb_c, flow_total_l_s)[1][0, -1])
 
 
 def steady_state_flow_l_s(
@@ -114,57 +168,90 @@ def steady_state_flow_l_s(
     ConfigError
         If no flow in ``bracket_l_s`` reaches ``t_out_c`` (e.g. too little sun for that rise).
     """
-    if not t_out_c > t_in_c:
-        raise ConfigError(f"t_out_c ({t_out_c}) must exceed t_in_c ({t_in_c}) for a heated steady state")
-
-    def gap(q: float) -> float:
-        return steady_state_outlet_c(params, irradiance_w_m2, t_in_c, t_amb_c, q) - t_out_c
-
-    lo, hi = bracket_l_s
-    # secant iterations from the energy balance's flow (a few solves); bracketed root finding
-    # where they do not settle inside the bracket
-    guess = _energy_balance_flow_l_s(params, irradiance_w_m2, t_in_c, t_out_c)
-    if lo < guess < hi:
-        q_secant = _secant(gap, guess, lo, hi)
-        if q_secant is not None:
-            return q_secant
-    g_lo, g_hi = gap(lo), gap(hi)
-    if g_lo < 0 or g_hi > 0:
+    q, reachable = steady_state_flows_l_s(params, irradiance_w_m2, t_in_c, t_amb_c, t_out_c, bracket_l_s)
+    if not reachable[0]:
+        lo, hi = bracket_l_s
+        x, tf, _ = steady_state_nodes(params, irradiance_w_m2, t_in_c, t_amb_c, [hi, lo])
         raise ConfigError(
             f"t_out_c={t_out_c} °C is not reachable with total flow in {bracket_l_s} l/s at "
             f"irradiance {irradiance_w_m2} W/m², t_in {t_in_c} °C, t_amb {t_amb_c} °C "
-            f"(outlet spans {g_hi + t_out_c:.1f}..{g_lo + t_out_c:.1f} °C)"
+            f"(outlet spans {tf[0, -1]:.1f}..{tf[1, -1]:.1f} °C)"
         )
-    return float(brentq(gap, lo, hi, xtol=1e-9, rtol=1e-12))
+    return float(q[0])
 
 
-def _energy_balance_flow_l_s(params: FieldParameters, irradiance_w_m2: float, t_in_c: float, t_out_c: float) -> float:
+def steady_state_flows_l_s(
+    params: FieldParameters,
+    irradiance_w_m2: ArrayLike,
+    t_in_c: ArrayLike,
+    t_amb_c: ArrayLike,
+    t_out_c: ArrayLike,
+    bracket_l_s: tuple[float, float] = (0.5, 60.0),
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`steady_state_flow_l_s` for a batch of fields: ``(flow_total_l_s (B,), reachable (B,))``,
+    the flow NaN where no flow in ``bracket_l_s`` reaches ``t_out_c``.
+
+    Secant steps from the energy balance's flow run on all fields at once (each step one
+    batched integration); a field whose steps leave the bracket is solved by bracketed root
+    finding alone.
+
+    Raises
+    ------
+    ConfigError
+        An outlet not above its inlet.
+
+    Examples
+    --------
+    >>> from workbench.physics.field import NOMINAL_FIELD
+    >>> q, ok = steady_state_flows_l_s(NOMINAL_FIELD, [920.0, 50.0], 185.0, 25.0, 260.0)
+    >>> round(float(q[0]), 2), ok.tolist()
+    (7.0, [True, False])
+    """
+    irr, t_in, t_amb, t_out = _batch(irradiance_w_m2, t_in_c, t_amb_c, t_out_c)
+    cold = np.flatnonzero(~(t_out > t_in))
+    if cold.size:
+        i = int(cold[0])
+        raise ConfigError(f"t_out_c ({t_out[i]}) must exceed t_in_c ({t_in[i]}) for a heated steady state")
+
+    def gap(q: np.ndarray, lanes: np.ndarray) -> np.ndarray:
+        return steady_state_nodes(params, irr[lanes], t_in[lanes], t_amb[lanes], q)[1][:, -1] - t_out[lanes]
+
+    lo, hi = bracket_l_s
+    flow = np.full(len(irr), np.nan)
+    guess = _energy_balance_flow_l_s(params, irr, t_in, t_out)
+    lanes = np.flatnonzero((lo < guess) & (guess < hi))
+    q0, q1 = guess[lanes], 0.97 * guess[lanes]
+    g = gap(np.concatenate([q0, q1]), np.concatenate([lanes, lanes]))
+    g0, g1 = g[: len(lanes)], g[len(lanes):]
+    for _ in range(12):
+        if not lanes.size:
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            q2 = q1 - g1 * (q1 - q0) / (g1 - g0)
+        keep = (g1 != g0) & (lo < q2) & (q2 < hi)  # the others are bracketed below
+        lanes, q0, g0, q1, g1, q2 = (a[keep] for a in (lanes, q0, g0, q1, g1, q2))
+        g2 = gap(q2, lanes)
+        # settled: a step below 1e-9 l/s or an outlet within 1e-8 °C (the integration's own
+        # accuracy is ~1e-9 °C)
+        done = (np.abs(q2 - q1) < 1e-9) | (np.abs(g2) < 1e-8)
+        flow[lanes[done]] = q2[done]
+        lanes, q0, g0, q1, g1 = (a[~done] for a in (lanes, q1, g1, q2, g2))
+    for i in np.flatnonzero(np.isnan(flow)):
+        lane = np.array([i])
+        g_lo, g_hi = gap(np.array([lo, hi]), np.array([i, i]))
+        if g_lo >= 0 >= g_hi:
+            flow[i] = brentq(lambda q: float(gap(np.array([q]), lane)[0]), lo, hi, xtol=1e-9, rtol=1e-12)
+    return flow, np.isfinite(flow)
+
+
+def _energy_balance_flow_l_s(params: FieldParameters, irradiance_w_m2: np.ndarray, t_in_c: np.ndarray,
+                             t_out_c: np.ndarray) -> np.ndarray:
     """The total flow [l/s] that takes all the absorbed sun, less nothing, from inlet to outlet:
     a first guess of the steady flow (the losses make the true one a few per cent lower)."""
     p = params
-    absorbed_w = p.optical_efficiency * p.aperture_width_m * max(irradiance_w_m2, 0.0) * p.active_length_m * p.n_loops
-    rho_c = float(oil.volumetric_heat_capacity_j_m3_k(0.5 * (t_in_c + t_out_c)))
+    absorbed_w = p.optical_efficiency * p.aperture_width_m * np.maximum(irradiance_w_m2, 0.0) * p.active_length_m * p.n_loops
+    rho_c = oil.volumetric_heat_capacity_j_m3_k(0.5 * (t_in_c + t_out_c))
     return 0.95 * absorbed_w / (rho_c * (t_out_c - t_in_c)) * L_S_PER_M3_S
-
-
-def _secant(gap: Callable[[float], float], q0: float, lo: float, hi: float, max_iter: int = 12) -> float | None:
-    """The root of ``gap`` by secant steps from ``q0``, or None when a step leaves [lo, hi] or
-    it does not settle (the caller then brackets the root)."""
-    q1 = q0 * 0.97
-    g0, g1 = gap(q0), gap(q1)
-    for _ in range(max_iter):
-        if g1 == g0:
-            return None
-        q2 = q1 - g1 * (q1 - q0) / (g1 - g0)
-        if not lo < q2 < hi:
-            return None
-        g2 = gap(q2)
-        # settled: a step below 1e-8 l/s, or an outlet within 1e-6 °C (the steady solution's own
-        # accuracy: rtol 1e-10 leaves ~5e-7 °C of noise, below which no root finder can go)
-        if abs(q2 - q1) < 1e-8 or abs(g2) < 1e-6:
-            return float(q2)
-        q0, g0, q1, g1 = q1, g1, q2, g2
-    return None
 
 
 def calibrate_optical_efficiency(
@@ -188,20 +275,25 @@ def calibrate_optical_efficiency(
 
 
 
-def steady_flow_in_pump_range(params: FieldParameters, pump: PumpConfig, irradiance_w_m2: float, t_in_c: float,
-                              t_amb_c: float, t_out_c: float) -> float:
+def steady_flow_in_pump_range(params: FieldParameters, pump: PumpConfig, irradiance_w_m2: ArrayLike,
+                              t_in_c: ArrayLike, t_amb_c: ArrayLike, t_out_c: ArrayLike) -> np.ndarray:
     """Total flow [l/s] whose steady outlet is ``t_out_c``, brought into the pump's range
-    (the pump's minimum when no flow reaches it: too little sun for that rise).
+    (the pump's minimum when no flow reaches it: too little sun for that rise); (B,) for
+    (B,) arguments, a 0-d array for numbers.
 
     Examples
     --------
     >>> from workbench.physics.field import NOMINAL_FIELD
     >>> from workbench.physics.pump import ACUREX_PUMP
-    >>> steady_flow_in_pump_range(NOMINAL_FIELD, ACUREX_PUMP, 50.0, 180.0, 25.0, 260.0)
+    >>> float(steady_flow_in_pump_range(NOMINAL_FIELD, ACUREX_PUMP, 50.0, 180.0, 25.0, 260.0))
     2.0
     """
-    try:
-        q = steady_state_flow_l_s(params, irradiance_w_m2, t_in_c, t_amb_c, t_out_c)
-    except ConfigError:
-        q = pump.min_total_l_s
-    return pump.clip(q)
+    irr, t_in, t_amb, t_out = _batch(irradiance_w_m2, t_in_c, t_amb_c, t_out_c)
+    q = np.full(len(irr), pump.min_total_l_s)
+    hot = np.flatnonzero(t_out > t_in)  # an outlet not above the inlet: no heated steady state
+    if hot.size:
+        flow, reachable = steady_state_flows_l_s(params, irr[hot], t_in[hot], t_amb[hot], t_out[hot])
+        q[hot] = np.where(reachable, flow, pump.min_total_l_s)
+    q = np.clip(q, pump.min_total_l_s, pump.max_total_l_s)
+    scalar = all(np.ndim(v) == 0 for v in (irradiance_w_m2, t_in_c, t_amb_c, t_out_c))
+    return q.reshape(()) if scalar else q

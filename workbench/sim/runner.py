@@ -194,6 +194,12 @@ def run_batch(
         _FieldRun(sc, ctrl, seed, params, spec, pump_config)
         for sc, ctrl, seed, spec in zip(scenarios, controllers, seeds, plants)
     ]
+    # the steady flows of the first set points, for all runs in one batched solve
+    q0 = steady_flow_in_pump_range(params, pump_config, [r.profile.irradiance_w_m2[0] for r in runs],
+                                   [r.profile.t_in_c[0] for r in runs], [r.profile.t_amb_c[0] for r in runs],
+                                   [r.reference[0] for r in runs])
+    for r, q in zip(runs, q0):
+        r.start(float(q))
     field_plant = AcurexField(params, batch_size=n)
     field_plant.set_steady_state(
         [r.profile.irradiance_w_m2[0] for r in runs], [r.profile.t_in_c[0] for r in runs],
@@ -279,16 +285,17 @@ class _FieldRun:
         ahead = self.times[-1] + self.ts * np.arange(1, self.preview_samples + 1)
         self.reference_ext = scenario.reference_c(np.concatenate([self.times, ahead]))
         self.reference = self.reference_ext[: len(self.times)]
-        p0 = self.profile
-        self.q0 = steady_flow_in_pump_range(params, pump, p0.irradiance_w_m2[0], p0.t_in_c[0], p0.t_amb_c[0],
-                                            float(self.reference[0]))
-        # a plant that starts away from the set point's steady state (a warm-up transient)
-        self.q_start = pump.clip(self.q0 * self.draw.start_flow_factor)
-        self.actuator = Pump(pump, initial_l_s=self.q_start)
         self.instruments = SensorSuite(sensors, sensor_rng, self.ts)
         self.schedule = FaultSchedule(scenario.faults)
-        self.flow_delivered = self.q_start
         self.rows: list[dict[str, Any]] = []
+
+    def start(self, q0_l_s: float) -> None:
+        """Start the pump at the plant's start flow, from ``q0_l_s`` [l/s], the steady flow of
+        the first set point (a plant that starts away from it has a warm-up transient)."""
+        self.q0 = q0_l_s
+        self.q_start = self.pump_config.clip(q0_l_s * self.draw.start_flow_factor)
+        self.actuator = Pump(self.pump_config, initial_l_s=self.q_start)
+        self.flow_delivered = self.q_start
 
     def decide(self, k: int, t_out_true: float, loop_out: np.ndarray, power_w: float) -> _PlantInputs:
         """Sample k: read the plant (after the previous step), decide, return the plant's inputs."""

@@ -17,7 +17,7 @@ Examples
 >>> q = m.steady_flow_total_l_s(260.0, 900.0, 180.0, 25.0)
 >>> round(q, 2)
 6.31
->>> abs(m.step_c(260.0, q, 900.0, 180.0, 25.0, 15.0) - 260.0) < 0.05  # nearly steady
+>>> bool(abs(m.step_c(260.0, q, 900.0, 180.0, 25.0, 15.0) - 260.0) < 0.05)  # nearly steady
 True
 """
 

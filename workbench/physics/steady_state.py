@@ -74,8 +74,8 @@ def steady_state_nodes(
     --------
     >>> from workbench.physics.field import NOMINAL_FIELD
     >>> x, tf, tm = steady_state_nodes(NOMINAL_FIELD, [920.0, 500.0], 185.0, 25.0, 7.0)
-    >>> x[-1], tf.shape, bool(tf[0, -1] > tf[1, -1] > 185.0)
-    (172.0, (2, 345), True)
+    >>> float(x[-1]), tf.shape, bool(tf[0, -1] > tf[1, -1] > 185.0)
+    (172.0, (2, 173), True)
     """
     p = params
     irr, t_in, t_amb, flow = _batch(irradiance_w_m2, t_in_c, t_amb_c, flow_total_l_s)

@@ -113,15 +113,15 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
                 f"nominal, {draws} °C on three realistic draws")
 
     def realistic_classifier(b: dict) -> str:
-        r = b["realistic_classifiers"]["recurrent"]
+        r = b["realistic_classifiers"]
         cells = []
-        for plant in ("realistic", "nominal"):
-            c = r[plant]
+        for kind in ("recurrent", "neural", "fuzzy"):
+            c = r[kind]
             lo, hi = c["macro_f1_ci95"]
-            cells.append(f"{plant}: macro-F1 {_f(c['macro_f1'])} ({_f(lo)}–{_f(hi)}), false alarms "
+            cells.append(f"{kind}: macro-F1 {_f(c['macro_f1'])} ({_f(lo)}–{_f(hi)}), false alarms "
                          f"{_f(100 * c['false_alarm_rate'], 2)} %, {c['cases_alarmed_before_onset']} of "
                          f"{c['faulty_cases']} faulty cases alarmed before onset")
-        return f"{r['realistic']['cases']} cases each; " + "; ".join(cells)
+        return f"{r['cases']} held-out cases; " + "; ".join(cells)
 
     def ukf(b: dict) -> str:
         u = b["ukf"]
@@ -136,11 +136,12 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         ("campaign jobs, field-days per wall minute on 2 workers (`campaign`)", campaigns, "nmpc-oc ≥ 20"),
         ("`make-faultset --workers 2`, as the command (`campaign`)", faultset, "≥ 20"),
         ("150-s prediction on the held-out PSA day (`adapt`)", adapt, "adapted ≤ 1.0 °C and < frozen"),
-        ("recurrent isolation classifier, held-out fault set (`diagnosis`)", classifier, "macro-F1 ≥ 0.95"),
+        ("recurrent isolation classifier, held-out fault set of nominal plants (`diagnosis`)", classifier,
+         "macro-F1 ≥ 0.95"),
         ("true outlet error during paper-5.3's sensor faults (`diagnosis`)", sensor, "≤ 0.5 °C"),
         ("supervisor on the real fault-free ACUREX days (`realistic_diagnosis`)", real_days, "≤ 0.5 %; IAE ÷ ≤ 1.05"),
         ("supervisor on `realistic` plants (`realistic_diagnosis`)", realistic, "≤ 0.5 %; MAE ≤ 0.5 / 1.0 °C"),
-        ("shipped recurrent classifier (trained on nominal plants) on realistic plants (`realistic_classifiers`)",
+        ("shipped isolation classifiers on realistic plants (`realistic_classifiers`)",
          realistic_classifier, "macro-F1 ≥ 0.93, false alarms ≤ 0.5 %"),
         ("dual UKF (`ukf`)", ukf, "—"),
     ]

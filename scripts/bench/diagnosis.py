@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from workbench.diagnosis.classifiers import Ensemble, load_classifier  # noqa: E402
-from workbench.datasets.faultset import load_faultset, make_faultset  # noqa: E402
+from workbench.datasets.faultset import FaultSet, load_faultset, make_faultset  # noqa: E402
 from workbench.diagnosis.features import CLASSES  # noqa: E402
 from workbench.diagnosis.metrics import classification_metrics, detection_metrics, macro_f1_interval  # noqa: E402
 from workbench.diagnosis.supervisor import CLASSES as SUP_CLASSES  # noqa: E402
@@ -45,10 +45,15 @@ HELDOUT_CASES = 720
 
 
 def classifiers() -> dict:
-    out = {}
     with tempfile.TemporaryDirectory() as tmp:
         make_faultset(HELDOUT_CASES, seed=7, out_dir=Path(tmp) / "heldout", workers=2)
-        fs = load_faultset(Path(tmp) / "heldout")
+        return score_classifiers(load_faultset(Path(tmp) / "heldout"))
+
+
+def score_classifiers(fs: FaultSet) -> dict:
+    """The shipped classifiers on a fault set: accuracy, macro-F1 with its interval, the
+    detection metrics, per-class F1 and, for an ensemble, each member's macro-F1."""
+    out = {}
     table, x, y = fs.table, fs.x, fs.y
     for kind in ("recurrent", "neural", "fuzzy"):
         clf = load_classifier(ROOT / "checkpoints" / f"classifier-{kind}.pt")

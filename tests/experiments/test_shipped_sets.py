@@ -58,3 +58,23 @@ def test_batched_cases_equal_the_cases_run_alone():
     cases = [Case(c["case_id"], c["seed"], c["scenario"]) for c in manifest["cases"][:3]]
     for batched, alone in zip(run_cases(cases), [run_case(c) for c in cases]):
         pd.testing.assert_frame_equal(batched.reset_index(drop=True), alone.reset_index(drop=True), check_exact=True)
+
+
+def test_realistic_fault_cases_equal_the_shipped_rows_and_record_their_plants():
+    """datasets/faultset-realistic (seed 3001): the cases' plants are drawn from the manifest's
+    description and each case's seed, and the draws are recorded."""
+    from workbench.physics.field import NOMINAL_FIELD
+    from workbench.sim.plant_spec import PlantSpec
+    from workbench.sim.runner import draw_for_run
+
+    shipped = DATASETS / "faultset-realistic"
+    manifest = json.loads((shipped / "manifest.json").read_text())
+    assert manifest["seed"] == 3001 and manifest["plant"]["name"] == "realistic"
+    cases = [Case(c["case_id"], c["seed"], c["scenario"], manifest["plant"]) for c in manifest["cases"][:2]]
+    for case, recorded in zip(cases, manifest["cases"]):
+        draw = draw_for_run(PlantSpec.from_dict(manifest["plant"]), case.seed, NOMINAL_FIELD.n_loops)
+        assert draw.to_dict() == recorded["plant"]
+    table = pd.read_parquet(shipped / "faultset.parquet")
+    for case, got in zip(cases, run_cases(cases)):
+        want = table[table["case_id"] == case.case_id].reset_index(drop=True)
+        pd.testing.assert_frame_equal(got.reset_index(drop=True), want, check_exact=False, rtol=1e-6, atol=1e-5)

@@ -1,8 +1,9 @@
 """Benchmark: fault diagnosis.
 
 1. Isolation classifiers (the shipped recurrent, neural and fuzzy ones, trained on fault sets
-   of seeds 2002 to 2006, 2010 and 2011) on a held-out fault set of :data:`HELDOUT_CASES`
-   cases generated here with another seed (7), so other days, magnitudes and onsets:
+   of seeds 2002 and 3001 to 3008, checkpoints/README.md) on a held-out fault set of
+   :data:`HELDOUT_CASES` nominal cases generated here with another seed (7), so other days,
+   magnitudes and onsets:
    accuracy, macro-F1 and its 95 % interval over resampled cases (target macro-F1 ≥ 0.95),
    detection delay, false-alarm and missed-detection rates; for an ensemble also each
    member's macro-F1 alone.

@@ -3,9 +3,9 @@
 Each case is a short closed-loop run (pi-ff) of a random July day with random clouds, with
 one random fault (kind, onset, magnitude, duration) or none. After the run, the residual
 generator replays the run's raw readings (:mod:`workbench.diagnosis.residual_batch`) and
-the field-model residual (:mod:`workbench.diagnosis.field_model`) runs on them, both for
-a batch of cases at once and with the field's nominal models; every sample becomes one row of the table, holding the
-residuals (``res_*``) and readings with the ground-truth class of the fault active at that
+the field-model residual (:mod:`workbench.diagnosis.field_model`) runs on them, both for a
+batch of cases at once and with the field's nominal models; every sample becomes one row of
+the table, holding the residuals (``res_*``) and readings with the ground-truth class of the fault active at that
 sample. The classifiers' features (:func:`workbench.diagnosis.features.features`) are
 computed from these rows per case when a set is loaded (:func:`load_faultset`), so a change
 of features needs no new simulation. Cases run in parallel over a process pool; the set is

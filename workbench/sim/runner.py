@@ -292,7 +292,6 @@ class _FieldRun:
     def start(self, q0_l_s: float) -> None:
         """Start the pump at the plant's start flow, from ``q0_l_s`` [l/s], the steady flow of
         the first set point (a plant that starts away from it has a warm-up transient)."""
-        self.q0 = q0_l_s
         self.q_start = self.pump_config.clip(q0_l_s * self.draw.start_flow_factor)
         self.actuator = Pump(self.pump_config, initial_l_s=self.q_start)
         self.flow_delivered = self.q_start

@@ -221,12 +221,12 @@ def test_compare_writes_table(capsys, tmp_path):
     assert (tmp_path / "cmp" / "nmpc-fixed" / "log.mcap").exists()
     assert_figures(tmp_path / "cmp", "comparison", "comparison-metrics")
     assert_figures(tmp_path / "cmp" / "nmpc-fixed", "figure")
-    # with --preview the neural MPC is labelled as such; pi-ff does not preview
-    code, out, _ = run_cli(capsys, "compare", str(short), "--controllers", "pi-ff", "nmpc-fixed", "--preview",
-                           "--out", str(tmp_path / "cmp-preview"), "--json", "--no-progress")
+    # with --mpc paper the neural MPC is labelled with its preset; pi-ff has none
+    code, out, _ = run_cli(capsys, "compare", str(short), "--controllers", "pi-ff", "nmpc-fixed", "--mpc", "paper",
+                           "--out", str(tmp_path / "cmp-paper"), "--json", "--no-progress")
     assert code == 0
-    assert [r["controller"] for r in json.loads(out)["controllers"]] == ["pi-ff", "nmpc-fixed+preview"]
-    assert (tmp_path / "cmp-preview" / "nmpc-fixed-preview" / "log.mcap").exists()
+    assert [r["controller"] for r in json.loads(out)["controllers"]] == ["pi-ff", "nmpc-fixed+paper"]
+    assert (tmp_path / "cmp-paper" / "nmpc-fixed-paper" / "log.mcap").exists()
 
 
 def test_run_oracle_bound(capsys, tmp_path):

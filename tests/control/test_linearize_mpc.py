@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from workbench.control.linearize import LinearModel, jacobians, linearize
-from workbench.control.mpc import MPC, MPCConfig, move_expansion, prediction_matrices
+from workbench.control.mpc import DEFAULT_MPC_PRESET, MPC, MPCConfig, move_expansion, mpc_preset, prediction_matrices
 from workbench.control.offset import OffsetCompensator, OffsetConfig
 from workbench.model.nssnn import NSSNN, NSSNNConfig, step_flat
 
@@ -94,6 +94,38 @@ def test_unconstrained_mpc_equals_least_squares(m):
     g = cfg.q * G.T @ (ref - F) + cfg.s * D.T @ d0
     U = np.linalg.solve(H, g)
     assert res.ok and np.allclose(res.moves, U, atol=1e-5)
+
+
+def test_cooling_flow_clip_equals_the_mpc_on_the_clipped_gains():
+    """With ``cooling_flow`` the MPC decides as the plain MPC would on G clipped at zero: the
+    same unconstrained least squares on min(G, 0); a model whose flow heats then gets no reason
+    to pump (a zero gain leaves only the move weight: hold u(k−1))."""
+    p, m = 10, 3
+    free = dict(horizon_p=p, control_m=m, q=1.0, r=0.0, s=20.0, u_min_l_s=-1e3, u_max_l_s=1e3, du_max_l_s=1e3,
+                y_min_c=-1e6, y_max_c=1e6)
+    lin = random_linear(49)
+    x0, ref, u_prev = np.array([0.3, 0.1]), 262.0, 0.6
+    F, G = prediction_matrices(lin, x0, p, m)
+    assert (G > 1e-3).any() and (G < -1e-3).any()  # the clip matters for this model
+    Gc = np.minimum(G, 0.0)
+    D = np.eye(m) - np.eye(m, k=-1)
+    d0 = np.r_[u_prev, np.zeros(m - 1)]
+    U = np.linalg.solve(Gc.T @ Gc + 20.0 * D.T @ D, Gc.T @ (ref - F) + 20.0 * D.T @ d0)
+    res = MPC(MPCConfig(**free, cooling_flow=True)).solve(lin, x0, ref, u_prev)
+    assert res.ok and np.allclose(res.moves, U, atol=1e-5)
+    heating = LinearModel(A=0.9 * np.eye(1), B=np.array([1.0]), c=np.zeros(1), C=np.array([5.0]), e=250.0,
+                          Phi=0.9 * np.eye(1), Gamma=np.zeros((1, 1)))
+    res = MPC(MPCConfig(cooling_flow=True)).solve(heating, np.zeros(1), 200.0, 0.6)
+    assert res.ok and res.u == pytest.approx(0.6, abs=1e-5)  # Clarabel's tolerance
+    assert MPC(MPCConfig()).solve(heating, np.zeros(1), 200.0, 0.6).u < 0.5  # unclipped: it drives the wrong way
+
+
+def test_mpc_presets():
+    assert mpc_preset("paper") == MPCConfig()  # the paper's field tests are MPCConfig's defaults
+    tuned = mpc_preset(DEFAULT_MPC_PRESET)
+    assert tuned.horizon_p == 15 and tuned.control_m == 1 and tuned.reference_preview and tuned.cooling_flow
+    with pytest.raises(ValueError, match="cooling_flow"):
+        MPCConfig(cooling_flow=1)
 
 
 def test_bounds_hold_and_output_bound_is_soft():

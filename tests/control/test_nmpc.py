@@ -89,13 +89,14 @@ def test_preview_of_a_coming_step_up_lowers_the_flow_before_the_step():
     from workbench.control.mpc import MPCConfig
 
     obs = Observation(time_s=45000.0, t_out_c=250.0, t_in_c=170.0, irradiance_w_m2=850.0, t_amb_c=25.0, flow_l_s=6.0)
-    plain = make_controller("nmpc-fixed")
-    ahead = make_controller("nmpc-fixed", {"mpc.reference_preview": True})
-    assert plain.preview_samples == 0 and ahead.preview_samples == 10 and ahead.name == "nmpc-fixed+preview"
+    plain = make_controller("nmpc-fixed", {"mpc": "paper"})
+    ahead = make_controller("nmpc-fixed", {"mpc": "paper", "mpc.reference_preview": True})
+    assert plain.preview_samples == 0 and ahead.preview_samples == 10 and ahead.name == "nmpc-fixed+paper"
+    assert make_controller("nmpc-fixed").preview_samples == 15  # the default preset previews
     step_up = np.r_[np.full(6, 250.0), np.full(5, 270.0)]  # r(k..k+10): the step at k+6
     flat = np.full(11, 250.0)
     u_plain = plain.step(obs, 250.0).flow_per_loop_l_s
-    u_flat = make_controller("nmpc-fixed", {"mpc.reference_preview": True}).step(obs, flat).flow_per_loop_l_s
+    u_flat = make_controller("nmpc-fixed", {"mpc": "paper", "mpc.reference_preview": True}).step(obs, flat).flow_per_loop_l_s
     u_ahead = ahead.step(obs, step_up).flow_per_loop_l_s
     assert u_flat == pytest.approx(u_plain, abs=1e-9)
     assert u_ahead < u_plain - 1e-3

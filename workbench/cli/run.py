@@ -12,6 +12,7 @@ import pandas as pd
 
 from workbench.cli.common import output_options, overwrite_option, plant_option, print_json, print_table, progress_bar
 from workbench.cli.common import seed
+from workbench.control.mpc import DEFAULT_MPC_PRESET, MPC_PRESETS
 from workbench.control.registry import CONTROLLER_NAMES
 from workbench.experiments.closed_loop import build_controller, run_experiment
 from workbench.experiments.rundir import write_run
@@ -38,8 +39,9 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     if args.json:
         print_json(items)
     else:
+        width = max(len(it["name"]) for it in items)
         for it in items:
-            print(f"{it['name']:<11} {it['date']} {it['start']}-{it['end']}  {it['description']}")
+            print(f"{it['name']:<{width}} {it['date']} {it['start']}-{it['end']}  {it['description']}")
     return 0
 
 
@@ -47,8 +49,8 @@ def _settings(args: argparse.Namespace, name: str) -> dict[str, Any]:
     """The registry settings of the NMPC options of ``run``/``compare`` (none for the others)."""
     if not name.startswith("nmpc"):
         return {}
-    settings = {"checkpoint": args.checkpoint, "p_ww0": args.pww, "mu": args.mu, "mpc.horizon_p": args.horizon_p,
-                "mpc.control_m": args.control_m, "mpc.reference_preview": args.preview}
+    settings = {"checkpoint": args.checkpoint, "p_ww0": args.pww, "mu": args.mu, "mpc": args.mpc,
+                "mpc.horizon_p": args.horizon_p, "mpc.control_m": args.control_m, "mpc.reference_preview": args.preview}
     return {k: v for k, v in settings.items() if v is not None}
 
 
@@ -190,11 +192,15 @@ def _nmpc_options(p: argparse.ArgumentParser) -> None:
                    "(default the shipped acurex-physics-warm.pt)")
     p.add_argument("--pww", type=float, help="initial weight covariance of the adaptive NMPC (default 1e-6)")
     p.add_argument("--mu", type=float, help="forgetting factor of the adaptive NMPC (default: the paper's)")
-    p.add_argument("--horizon-p", type=int, default=10, help="NMPC prediction horizon P [samples] (paper: 10)")
-    p.add_argument("--control-m", type=int, default=1, help="NMPC control horizon M [samples] (paper: 1)")
-    p.add_argument("--preview", action="store_true",
-                   help="the NMPC controllers track the scenario's known future set points over "
-                        "the horizon (default off: the paper's r(k) held over the horizon)")
+    p.add_argument("--mpc", choices=sorted(MPC_PRESETS), default=DEFAULT_MPC_PRESET,
+                   help=f"NMPC settings: 'paper' (P = 10, M = 1, r(k) held over the horizon) or 'tuned' "
+                        f"(P = {MPC_PRESETS['tuned'].horizon_p}, M = {MPC_PRESETS['tuned'].control_m}, the known "
+                        "set-point schedule over the horizon; docs/control.md)")
+    p.add_argument("--horizon-p", type=int, help="NMPC prediction horizon P [samples] (default: the --mpc preset's)")
+    p.add_argument("--control-m", type=int, help="NMPC control horizon M [samples] (default: the --mpc preset's)")
+    p.add_argument("--preview", action=argparse.BooleanOptionalAction, default=None,
+                   help="the NMPC controllers track the scenario's known future set points over the horizon, "
+                        "or (--no-preview) hold r(k) as the paper did (default: the --mpc preset's)")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

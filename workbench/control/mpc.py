@@ -41,7 +41,8 @@ from workbench.errors import ConfigError
 from workbench.validation import require_finite, require_positive
 
 __all__ = [
-    "OK_STATUSES", "RESOLVE_MODES", "MPCConfig", "MPCResult", "move_expansion", "prediction_matrices", "MPC"
+    "OK_STATUSES", "RESOLVE_MODES", "MPCConfig", "MPC_PRESETS", "DEFAULT_MPC_PRESET", "mpc_preset", "MPCResult",
+    "move_expansion", "prediction_matrices", "MPC"
 ]
 
 OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
@@ -80,6 +81,12 @@ class MPCConfig:
         Track the known future set points r(k+1), …, r(k+P) over the horizon, so the
         controller moves before a scheduled step (off by default: the paper's controller
         held r(k) over the horizon). Used by the neural MPC controllers.
+    cooling_flow : bool
+        Clip the predicted response of the outlet to each move at zero from above
+        (G ≤ 0): more flow never heats the outlet, as the energy balance says while the
+        outlet is above the inlet. A learned model can lose that sign far from its training
+        data (a field cooled by a cloud); without the clip the MPC then pumps harder the
+        colder the outlet is. Off by default (the paper's MPC uses the model as it is).
     """
 
     horizon_p: int = 10
@@ -96,6 +103,7 @@ class MPCConfig:
     slack_quadratic: float = 1e3
     resolve: str = "compiled"
     reference_preview: bool = False
+    cooling_flow: bool = False
 
     def __post_init__(self) -> None:
         if not (isinstance(self.horizon_p, int) and self.horizon_p >= 1):
@@ -106,12 +114,43 @@ class MPCConfig:
         require_finite(self, "u_min_l_s", "u_max_l_s")
         if not self.u_min_l_s < self.u_max_l_s:
             raise ConfigError(f"MPCConfig.u_min_l_s ({self.u_min_l_s}) must be below u_max_l_s ({self.u_max_l_s})")
-        if not isinstance(self.reference_preview, bool):
-            raise ConfigError(f"MPCConfig.reference_preview must be true or false, got {self.reference_preview!r}")
+        for name in ("reference_preview", "cooling_flow"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"MPCConfig.{name} must be true or false, got {getattr(self, name)!r}")
         if self.resolve not in RESOLVE_MODES:
             raise ConfigError(f"MPCConfig.resolve must be one of {list(RESOLVE_MODES)}, got {self.resolve!r}")
         if not self.y_min_c < self.y_max_c:
             raise ConfigError(f"MPCConfig.y_min_c ({self.y_min_c}) must be below y_max_c ({self.y_max_c})")
+
+
+#: MPC settings by name. ``paper``: the field tests' (P = 10, M = 1, r(k) held over the
+#: horizon, the model's flow response as it is). ``tuned``: the neural controllers' default —
+#: a horizon of 15 samples (3.75 min), the known set-point schedule over it (which the
+#: exact-model bound has too) and the cooling-flow clip (docs/control.md has the measurements
+#: behind each).
+MPC_PRESETS: dict[str, MPCConfig] = {
+    "paper": MPCConfig(),
+    "tuned": MPCConfig(horizon_p=15, control_m=1, reference_preview=True, cooling_flow=True),
+}
+#: The preset the neural MPC controllers start from.
+DEFAULT_MPC_PRESET = "tuned"
+
+
+def mpc_preset(name: str) -> MPCConfig:
+    """The MPC settings of a preset (:data:`MPC_PRESETS`).
+
+    Examples
+    --------
+    >>> mpc_preset("paper").horizon_p, mpc_preset("tuned").reference_preview
+    (10, True)
+    >>> mpc_preset("fast")
+    Traceback (most recent call last):
+    ...
+    workbench.errors.ConfigError: unknown MPC preset 'fast'; available: ['paper', 'tuned']
+    """
+    if name not in MPC_PRESETS:
+        raise ConfigError(f"unknown MPC preset {name!r}; available: {sorted(MPC_PRESETS)}")
+    return MPC_PRESETS[name]
 
 
 @dataclass
@@ -209,6 +248,8 @@ class MPC:
         c = self.config
         p, m = c.horizon_p, c.control_m
         F, G = prediction_matrices(lin, x0, p, m)
+        if c.cooling_flow:
+            G = np.minimum(G, 0.0)
         ref = np.broadcast_to(np.asarray(reference_c, dtype=float), (p,))
         u_prev = min(max(float(u_prev_l_s), c.u_min_l_s), c.u_max_l_s)
         if not (np.all(np.isfinite(F)) and np.all(np.isfinite(G)) and np.all(np.isfinite(ref))):

@@ -9,8 +9,9 @@ A factory takes flat settings (as options and campaign specs give them) and the
 * ``nmpc-fixed``, ``nmpc``, ``nmpc-oc`` — the neural MPC on the offline model, with dual-UKF
   adaptation (the paper's experiment 5.1 filter), and with the offset compensator too
   (experiment 5.2); settings: ``checkpoint`` (a file; default the shipped control model),
-  ``mpc.<field>`` (:class:`~workbench.control.mpc.MPCConfig`) and the dual-UKF fields
-  (``p_ww0``, ``mu``, ...);
+  ``mpc`` (a preset of :data:`~workbench.control.mpc.MPC_PRESETS`: ``tuned``, the default,
+  or ``paper``), ``mpc.<field>`` (:class:`~workbench.control.mpc.MPCConfig`, over the
+  preset) and the dual-UKF fields (``p_ww0``, ``mu``, ...);
 * ``oracle``, ``oracle-no-forecast`` — the exact-model bound with and without the day's
   disturbance forecast; settings: fields of
   :class:`~workbench.control.exact_model_bound.ExactModelBoundConfig`; it needs the
@@ -22,6 +23,8 @@ Examples
 ['nmpc', 'nmpc-fixed', 'nmpc-oc', 'oracle', 'oracle-no-forecast', 'pi-ff']
 >>> make_controller("pi-ff", {"kp": 0.8}).config.kp
 0.8
+>>> make_controller("nmpc-oc", {"mpc": "paper"}).config.mpc.horizon_p
+10
 >>> make_controller("pi-ff", {"gain": 1.0})
 Traceback (most recent call last):
 ...
@@ -35,7 +38,7 @@ from typing import Any, Callable, Mapping
 
 from workbench.control.baselines import PIFeedforward, PIFeedforwardConfig
 from workbench.control.exact_model_bound import ExactModelBound, ExactModelBoundConfig
-from workbench.control.mpc import MPCConfig
+from workbench.control.mpc import DEFAULT_MPC_PRESET, MPCConfig, mpc_preset
 from workbench.control.nmpc import NeuralMPC, NeuralMPCConfig
 from workbench.errors import ConfigError
 from workbench.estimation.dual_ukf import DualUKFConfig, preset
@@ -96,19 +99,32 @@ def _neural_mpc(name: str) -> ControllerFactory:
     def factory(settings: Mapping[str, Any], context: ControllerContext, where: str) -> Controller:
         rest = dict(settings)
         checkpoint = rest.pop("checkpoint", None)
+        preset_name = rest.pop("mpc", DEFAULT_MPC_PRESET)
+        if not isinstance(preset_name, str):
+            raise ConfigError(f"{where}: mpc must be a preset name ('tuned', 'paper'); the settings go as "
+                              f"mpc.<field>, got mpc = {preset_name!r}")
         mpc_settings, rest = split_settings(rest, "mpc")
-        mpc = config_from_settings(MPCConfig, mpc_settings, f"{where} (MPC settings mpc.*)")
+        mpc = config_from_settings(MPCConfig, mpc_settings, f"{where} (MPC settings mpc.*)",
+                                   base=_mpc_preset(preset_name, where))
         base = preset("paper-5.2" if name == "nmpc-oc" else "paper-5.1", p_ww0=DEFAULT_P_WW0)
         if set(rest) - set(DualUKFConfig.__dataclass_fields__):
-            known = ["checkpoint", "mpc.<field>", *sorted(DualUKFConfig.__dataclass_fields__)]
+            known = ["checkpoint", "mpc", "mpc.<field>", *sorted(DualUKFConfig.__dataclass_fields__)]
             raise ConfigError(f"{where}: unknown setting(s) {sorted(set(rest) - set(DualUKFConfig.__dataclass_fields__))}; "
                               f"known: {known}")
         filter_config = config_from_settings(DualUKFConfig, rest, where, base=base)
         config = NeuralMPCConfig(adapt=name != "nmpc-fixed", offset=name == "nmpc-oc", filter=filter_config, mpc=mpc)
         path = checkpoint if checkpoint is not None else shipped_checkpoint(DEFAULT_CONTROL_MODEL)
-        return NeuralMPC.from_checkpoint(path, config, name=name + ("+preview" if mpc.reference_preview else ""))
+        label = name if preset_name == DEFAULT_MPC_PRESET else f"{name}+{preset_name}"
+        return NeuralMPC.from_checkpoint(path, config, name=label)
 
     return factory
+
+
+def _mpc_preset(name: str, where: str) -> MPCConfig:
+    try:
+        return mpc_preset(name)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
 
 
 def _exact_model_bound(forecast: bool) -> ControllerFactory:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["SETTLE_AFTER_S", "compute_metrics"]
+__all__ = ["SETTLE_AFTER_S", "compute_metrics", "recovery_time_s"]
 
 #: Time after a reference step or a fault change from which the error counts as settled [s].
 SETTLE_AFTER_S = 600.0
@@ -99,3 +99,45 @@ def compute_metrics(
         at_limit = (flow <= lo + tol) | (flow >= hi - tol)
         metrics["iae_at_flow_limit_c_h"] = float(abs_err[at_limit].sum() * sample_time_s / 3600.0)
     return metrics
+
+
+def recovery_time_s(time_s: np.ndarray, abs_error_c: np.ndarray, start_s: float, end_s: float,
+                    threshold_c: float = 0.5, window_s: float = 600.0) -> float:
+    """How long after ``start_s`` the error settles for good [s], or inf if it never does.
+
+    The error has settled at t when the mean |error| over every window of ``window_s`` that
+    starts at or after t and ends by ``end_s`` is at most ``threshold_c``; the result is the
+    earliest such t minus ``start_s``. It measures how fast a controller recovers from an
+    event at ``start_s`` (a soiling event, a fault) before the next change at ``end_s``.
+
+    Parameters
+    ----------
+    time_s : (N,) sample times [s], increasing and evenly spaced.
+    abs_error_c : (N,) |reference − true outlet| [°C].
+    start_s, end_s : the event and the next change [s], with at least one window between them.
+    threshold_c : the settled error [°C].
+    window_s : the averaging window [s].
+
+    Examples
+    --------
+    >>> t = np.arange(0.0, 3600.0, 15.0)
+    >>> err = np.where(t < 1200.0, 2.0, 0.1)  # the window from 1080 s: 8 samples of 2, 32 of 0.1, mean 0.48
+    >>> recovery_time_s(t, err, 0.0, 3600.0)
+    1080.0
+    >>> recovery_time_s(t, np.full_like(t, 1.0), 0.0, 3600.0)
+    inf
+    """
+    t = np.asarray(time_s, dtype=float)
+    e = np.asarray(abs_error_c, dtype=float)
+    dt = float(t[1] - t[0])
+    n = int(round(window_s / dt))
+    idx = np.flatnonzero((t >= start_s) & (t < end_s))
+    if n < 1 or len(idx) < n:
+        raise ValueError(f"recovery_time_s needs a window of {window_s} s between {start_s} and {end_s} s")
+    seg = e[idx]
+    means = np.convolve(seg, np.ones(n) / n, mode="valid")  # means[i]: window starting at idx[i]
+    bad = np.flatnonzero(means > threshold_c)
+    if len(bad) == 0:
+        return float(t[idx[0]] - start_s)
+    first_good = bad[-1] + 1
+    return float(t[idx[first_good]] - start_s) if first_good < len(means) else float("inf")

@@ -233,9 +233,16 @@ def _normal(mean: float, sd: float) -> Distribution:
 
 
 #: ``nominal``: the field as designed. ``realistic``: spreads of trough fields in service
-#: (their sources are in docs/plants.md).
+#: (their sources are in docs/plants.md). ``drifted``: one fixed field that has aged away from
+#: its model — mirrors 13 % less efficient, heat losses 35 % higher, a flow meter reading 3 %
+#: high — the plant on which an adaptive controller has something to adapt to.
 PLANT_PRESETS: dict[str, PlantSpec] = {
     "nominal": PlantSpec("nominal"),
+    "drifted": PlantSpec("drifted", {
+        "optical_efficiency_factor": Distribution("fixed", 0.87),
+        "heat_loss_factor": Distribution("fixed", 1.35),
+        "flow_meter_gain": Distribution("fixed", 1.03),
+    }),
     "realistic": PlantSpec("realistic", {
         "optical_efficiency_factor": _normal(1.0, 0.05),
         "soiling_loss_per_day": Distribution("uniform", 0.001, 0.005),

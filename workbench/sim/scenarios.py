@@ -30,7 +30,7 @@ import numpy as np
 from workbench.errors import ConfigError, DataError
 from workbench.signals import clock_s
 from workbench.sim.fault_schedule import paper_5_3_faults
-from workbench.sim.faults import Fault, fault_from_dict
+from workbench.sim.faults import Fault, OpticalEfficiencyLoss, fault_from_dict
 from workbench.sim.weather import WeatherSpec
 from workbench.validation import check_keys, require_range
 
@@ -203,6 +203,17 @@ SCENARIOS: dict[str, Scenario] = {
             reference=(("12:30", 255.0), ("14:10", 265.0)),
             weather=WeatherSpec(cloudiness="clear", t_in_start_c=170.0),
             faults=paper_5_3_faults(),
+        ),
+        Scenario(
+            name="soiling-event",
+            description=("A clear day on which the optical efficiency of every loop falls 10 % at 12:00 and "
+                         "stays down (dust storm, defocused mirrors): what online adaptation is for"),
+            date="2002-07-17",
+            start="11:00",
+            end="15:00",
+            reference=(("11:00", 250.0), ("13:30", 265.0)),
+            weather=WeatherSpec(cloudiness="clear", t_in_start_c=165.0),
+            faults=(OpticalEfficiencyLoss(start_s=clock_s("12:00"), duration_s=3 * 3600.0, factor=0.9),),
         ),
         Scenario(
             name="cloudy-day",

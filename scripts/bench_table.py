@@ -57,12 +57,34 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
     def gap(b: dict) -> str:
         cells = []
         for day in ("paper-5.2", "cloudy-day"):
-            c = b["mpc"]["comparison"][day]
-            o = b["oracle"]["scenarios"][day]
-            pi, oc, bound = c["pi-ff"]["iae_c_h"], c["nmpc-oc"]["iae_c_h"], o["oracle-no-forecast"]["iae_c_h"]
-            cells.append(f"{day}: IAE {_f(oc)} against pi-ff {_f(pi)} and the bound {_f(bound)} °C·h, "
-                         f"{_f(100 * (pi - oc) / (pi - bound), 2)} % of the gap closed")
+            c = b["control"]["nominal"][day]
+            oc, pi, bound = (c[k]["summary"] for k in ("nmpc-oc", "pi-ff", "oracle-no-forecast"))
+            seed0 = c["nmpc-oc"]["runs"][0]
+            cells.append(f"{day}: {_f(100 * seed0['gap_closed'], 2)} % on seed 0, {_f(100 * oc['gap_closed_of_means'], 2)} % "
+                         f"of the seed means (IAE {_f(oc['iae_c_h']['mean'])} against pi-ff {_f(pi['iae_c_h']['mean'])} "
+                         f"and the bound {_f(bound['iae_c_h']['mean'])} °C·h), flow variation "
+                         f"{_f(oc['flow_tv_over_pi_ff_of_means'])} × pi-ff's, outlet ≤ {_f(oc['max_t_out_c']['max'], 4)} °C, "
+                         f"{_f(oc['flagged_solves']['max'])} flagged solves; `--mpc paper` "
+                         f"{_f(100 * c['nmpc-oc:paper']['summary']['gap_closed_of_means'], 2)} %")
         return "; ".join(cells)
+
+    def drifted(b: dict) -> str:
+        cells = []
+        for day in ("paper-5.2", "cloudy-day"):
+            c = b["control"]["drifted"][day]
+            t = c["targets"]
+            resets = c["nmpc"]["summary"]["model_resets"]["max"]
+            cells.append(f"{day}: nmpc ÷ nmpc-fixed {_f(t['nmpc_over_nmpc_fixed'])}, ÷ pi-ff {_f(t['nmpc_over_pi_ff'])} "
+                         f"(at most {_f(resets)} model resets per run)")
+        return "; ".join(cells) + f"; {b['control']['diverged_runs']} of {b['control']['runs']} runs diverged"
+
+    def soiling(b: dict) -> str:
+        s = b["control"]["soiling_event"]
+        cells = []
+        for ctrl in ("nmpc", "nmpc-fixed", "nmpc-oc"):
+            rec = ", ".join("never" if r is None else f"{r / 60:.0f}" for r in s[ctrl]["recovery_s"])
+            cells.append(f"{ctrl} {rec} min (mean error 30–90 min after it {_f(s[ctrl]['mae_30_to_90_min_after_event_c'])} °C)")
+        return "settled under 0.5 °C after the event, seeds 0–2: " + "; ".join(cells)
 
     def campaigns(b: dict) -> str:
         c = b["campaign"]
@@ -132,7 +154,10 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         ("README training recipe, as commands (`train`)", recipe, "≤ 60 s CPU, ≤ 180 s wall"),
         ("the same model in float32 and float64 (`train`)", float32, "—"),
         ("closed-loop sample, nmpc-oc on paper-5.2 (`mpc`)", sample, "≤ 5 ms; ≤ 2×"),
-        ("tracking: share of the pi-ff → oracle-no-forecast gap (`mpc`, `oracle`)", gap, "—"),
+        ("nmpc-oc: share of the pi-ff → oracle-no-forecast IAE gap closed, seeds 0–4 (`control`)", gap,
+         "≥ 50 %, flow variation ≤ 1.5×, ≤ 305 °C, no flagged solve"),
+        ("adaptation on the `drifted` plant, mean IAE over seeds 0–4 (`control`)", drifted, "nmpc ÷ nmpc-fixed ≤ 0.85, ÷ pi-ff ≤ 1"),
+        ("`soiling-event`: optics −10 % at 12:00 (`control`)", soiling, "≤ 30 min with adaptation (nmpc), not without"),
         ("campaign jobs, field-days per wall minute on 2 workers (`campaign`)", campaigns, "nmpc-oc ≥ 20"),
         ("`make-faultset --workers 2`, as the command (`campaign`)", faultset, "≥ 20"),
         ("150-s prediction on the held-out PSA day (`adapt`)", adapt, "adapted ≤ 1.0 °C and < frozen"),

@@ -1,8 +1,8 @@
 """Benchmark: what is reachable on the MPC targets' days.
 
-On paper-5.2 and cloudy-day (seed 0, as scripts/bench/mpc.py), beside pi-ff and the best
-neural MPC of that benchmark (nmpc-oc with the reference preview on
-checkpoints/acurex-physics-warm.pt), runs the oracle of workbench/experiments/oracle.py:
+On paper-5.2 and cloudy-day (seed 0), beside pi-ff and the default nmpc-oc (the ``tuned``
+MPC preset on checkpoints/acurex-physics-warm.pt), runs the exact-model bound
+(workbench/control/exact_model_bound.py):
 a controller that knows the plant exactly, with the day's disturbance forecast (``oracle``)
 and without it (``oracle-no-forecast``). Reported per run: the metrics of the MPC targets
 (IAE, its part at a pump limit, settled MAE, maximum outlet), the IAE over pi-ff's, the IAE
@@ -85,8 +85,8 @@ def main() -> None:
     for name in SCENARIO_NAMES:
         scenario = SCENARIOS[name]
         pi = _metrics(run_experiment(scenario, "pi-ff", seed=SEED))
-        nmpc = make_controller("nmpc-oc", {"checkpoint": WARM, "mpc.reference_preview": True})
-        runs = {"pi-ff": pi, "nmpc-oc+preview@warm": _metrics(run_experiment(scenario, nmpc, seed=SEED)),
+        nmpc = make_controller("nmpc-oc", {"checkpoint": WARM})
+        runs = {"pi-ff": pi, "nmpc-oc": _metrics(run_experiment(scenario, nmpc, seed=SEED)),
                 "oracle": oracles[(name, True)], "oracle-no-forecast": oracles[(name, False)]}
         for row in runs.values():
             row["iae_over_pi_ff"] = row["iae_c_h"] / pi["iae_c_h"]

@@ -56,12 +56,12 @@ def test_one_loop_plans_equal_the_ten_loop_field():
     oracle = OracleController(STEP, seed=3, config=SMALL)
     first, second = np.array([3.0, 7.5, 12.0]), np.array([5.0, 2.0, 9.0])
     ahead = np.full(SMALL.horizon_samples, 256.0)
-    costs = oracle._plan_costs(0, first, second, ahead)
+    costs = oracle._plan_costs(first, second, ahead)
     p = scenario_profile(STEP, 3)
     for a, b, cost in zip(first, second, costs):
         field = AcurexField(oracle.params, batch_size=1)
-        field.t_fluid_c, field.t_metal_c = oracle._twin_fluid_c.copy(), oracle._twin_metal_c.copy()
-        delivered, expected = oracle._twin_flow_l_s, 0.0
+        field.t_fluid_c, field.t_metal_c = oracle.twin.fluid_c.copy(), oracle.twin.metal_c.copy()
+        delivered, expected = oracle.twin.flow_l_s, 0.0
         for j in range(SMALL.horizon_samples):
             target = a if j < SMALL.first_move_samples else b
             step = oracle.pump_config.max_rate_l_s2 * 15.0
@@ -81,11 +81,13 @@ def test_oracle_bounds_the_baseline(oracle_run):
 
 def test_forecast_off_holds_the_present_disturbances():
     oracle = OracleController(STEP, seed=3, config=dataclasses.replace(SMALL, forecast=False))
-    irr, t_in, _ = oracle._disturbances(5)
+    oracle.twin.k = 5
+    irr, t_in, _ = oracle.twin.disturbances(SMALL.horizon_samples)
     assert np.all(irr == oracle.profile.irradiance_w_m2[5]) and np.all(t_in == oracle.profile.t_in_c[5])
     forecast = OracleController(STEP, seed=3, config=SMALL)
     k = len(STEP.times_s()) - 8
-    irr, _, _ = forecast._disturbances(k)  # past the end: the last sample held
+    forecast.twin.k = k
+    irr, _, _ = forecast.twin.disturbances(SMALL.horizon_samples)  # past the end: the last sample held
     np.testing.assert_array_equal(irr[:8], forecast.profile.irradiance_w_m2[k:])
     assert np.all(irr[8:] == forecast.profile.irradiance_w_m2[-1])
 

@@ -97,9 +97,10 @@ def test_unconstrained_mpc_equals_least_squares(m):
 
 
 def test_cooling_flow_clip_equals_the_mpc_on_the_clipped_gains():
-    """With ``cooling_flow`` the MPC decides as the plain MPC would on G clipped at zero: the
-    same unconstrained least squares on min(G, 0); a model whose flow heats then gets no reason
-    to pump (a zero gain leaves only the move weight: hold u(k−1))."""
+    """With ``cooling_flow`` the MPC decides as the plain MPC would on G clipped at zero around
+    the current input: the least squares of ŷ = F + G·u(k−1) + min(G, 0)·(U − u(k−1)); a model
+    whose flow heats then gets no reason to pump (a zero gain leaves only the move weight:
+    hold u(k−1))."""
     p, m = 10, 3
     free = dict(horizon_p=p, control_m=m, q=1.0, r=0.0, s=20.0, u_min_l_s=-1e3, u_max_l_s=1e3, du_max_l_s=1e3,
                 y_min_c=-1e6, y_max_c=1e6)
@@ -108,11 +109,13 @@ def test_cooling_flow_clip_equals_the_mpc_on_the_clipped_gains():
     F, G = prediction_matrices(lin, x0, p, m)
     assert (G > 1e-3).any() and (G < -1e-3).any()  # the clip matters for this model
     Gc = np.minimum(G, 0.0)
+    Fc = F + G @ np.full(m, u_prev) - Gc @ np.full(m, u_prev)
     D = np.eye(m) - np.eye(m, k=-1)
     d0 = np.r_[u_prev, np.zeros(m - 1)]
-    U = np.linalg.solve(Gc.T @ Gc + 20.0 * D.T @ D, Gc.T @ (ref - F) + 20.0 * D.T @ d0)
+    U = np.linalg.solve(Gc.T @ Gc + 20.0 * D.T @ D, Gc.T @ (ref - Fc) + 20.0 * D.T @ d0)
     res = MPC(MPCConfig(**free, cooling_flow=True)).solve(lin, x0, ref, u_prev)
     assert res.ok and np.allclose(res.moves, U, atol=1e-5)
+    np.testing.assert_allclose(res.y_pred, Fc + Gc @ res.moves, atol=1e-9)
     heating = LinearModel(A=0.9 * np.eye(1), B=np.array([1.0]), c=np.zeros(1), C=np.array([5.0]), e=250.0,
                           Phi=0.9 * np.eye(1), Gamma=np.zeros((1, 1)))
     res = MPC(MPCConfig(cooling_flow=True)).solve(heating, np.zeros(1), 200.0, 0.6)

@@ -13,7 +13,7 @@ import pandas as pd
 from workbench.cli.common import output_options, overwrite_option, plant_option, print_json, print_table, progress_bar
 from workbench.cli.common import seed
 from workbench.control.mpc import DEFAULT_MPC_PRESET, MPC_PRESETS
-from workbench.control.registry import CONTROLLER_NAMES
+from workbench.control.registry import CONTROLLER_NAMES, DEFAULT_P_WW0
 from workbench.experiments.closed_loop import build_controller, run_experiment
 from workbench.experiments.rundir import write_run
 from workbench.io.atomic import atomic_path
@@ -190,7 +190,7 @@ def cmd_log(args: argparse.Namespace) -> int:
 def _nmpc_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint", type=Path, help="model checkpoint of the NMPC controllers "
                    "(default the shipped acurex-physics-warm.pt)")
-    p.add_argument("--pww", type=float, help="initial weight covariance of the adaptive NMPC (default 1e-6)")
+    p.add_argument("--pww", type=float, help=f"initial weight covariance of the adaptive NMPC (default {DEFAULT_P_WW0:g})")
     p.add_argument("--mu", type=float, help="forgetting factor of the adaptive NMPC (default: the paper's)")
     p.add_argument("--mpc", choices=sorted(MPC_PRESETS), default=DEFAULT_MPC_PRESET,
                    help=f"NMPC settings: 'paper' (P = 10, M = 1, r(k) held over the horizon) or 'tuned' "

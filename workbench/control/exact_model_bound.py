@@ -28,16 +28,15 @@ Only fault-free days (the twin does not model faults). The logged
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
+from workbench.control.field_twin import FieldTwin
 from workbench.errors import ConfigError, DataError
 from workbench.loop import ControlAction, Observation, Reference, reference_ahead
-from workbench.physics import distributed
 from workbench.physics.field import FieldParameters
-from workbench.physics.pump import PumpConfig, pump_response
-from workbench.physics.steady_state import steady_flow_in_pump_range
+from workbench.physics.pump import PumpConfig
 from workbench.signals import DisturbanceProfile
 from workbench.validation import require_int
 
@@ -126,47 +125,22 @@ class ExactModelBound:
         self.ts = sample_time_s
         self.preview_samples = self.config.horizon_samples
         self.profile = disturbances
-        p0 = self.profile
-        q0 = float(steady_flow_in_pump_range(params, pump, p0.irradiance_w_m2[0], p0.t_in_c[0], p0.t_amb_c[0],
-                                             float(initial_reference_c)))
-        self._twin_fluid_c, self._twin_metal_c = distributed.steady_state(
-            params, p0.irradiance_w_m2[0], p0.t_in_c[0], p0.t_amb_c[0], q0)
-        self._twin_flow_l_s = q0
-        # all loops are open and alike, so one loop carries the field's outlet: the plans are
-        # simulated on a one-loop field with a tenth of the flow
-        self._loop_params = replace(self.params, n_loops=1)
-        self._k = 0
+        self.twin = FieldTwin(params, pump, disturbances, initial_reference_c, sample_time_s, self.config.forecast)
         self._last_plan: tuple[float, float] | None = None
 
     # plans ----------------------------------------------------------------------------------
-    def _disturbances(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Irradiance, inlet and ambient temperature over samples k … k+H−1 of the plan."""
-        p, h = self.profile, self.config.horizon_samples
-        idx = np.arange(k, k + h) if self.config.forecast else np.full(h, k)
-        idx = np.minimum(idx, len(p.time_s) - 1)
-        return p.irradiance_w_m2[idx], p.t_in_c[idx], p.t_amb_c[idx]
-
-    def _plan_costs(self, k: int, first: np.ndarray, second: np.ndarray, ahead_c: np.ndarray) -> np.ndarray:
+    def _plan_costs(self, first: np.ndarray, second: np.ndarray, ahead_c: np.ndarray) -> np.ndarray:
         """Σ_j |r(k+j) − T_out(k+j)|, j = 1…H, of each plan (total flows ``first``, ``second``)."""
-        c, pc = self.config, self.pump_config
-        n = first.size
-        tf = np.repeat(self._twin_fluid_c[:, :1], n, axis=0)
-        tm = np.repeat(self._twin_metal_c[:, :1], n, axis=0)
-        irr, t_in, t_amb = self._disturbances(k)
-        delivered = np.full(n, self._twin_flow_l_s)
-        max_change = pc.max_rate_l_s2 * self.ts
-        n_loops = self.params.n_loops
-        cost = np.zeros(n)
-        for j in range(c.horizon_samples):
-            target = first if j < c.first_move_samples else second
-            delivered = delivered + np.clip(target - delivered, -max_change, max_change)
-            step = distributed.advance(self._loop_params, tf, tm, delivered / n_loops, irr[j], t_in[j], t_amb[j],
-                                       dt_s=self.ts)
-            tf, tm = step.t_fluid_c, step.t_metal_c
-            cost += np.abs(ahead_c[j] - step.output.t_out_c)
+        c = self.config
+        j = np.arange(c.horizon_samples)
+        targets = np.where(j < c.first_move_samples, first[:, None], second[:, None])
+        outlets = self.twin.outlet_plans(targets)
+        cost = np.zeros(first.size)
+        for i in range(c.horizon_samples):
+            cost += np.abs(ahead_c[i] - outlets[:, i])
         return cost
 
-    def _best_plan(self, k: int, ahead_c: np.ndarray) -> tuple[float, float]:
+    def _best_plan(self, ahead_c: np.ndarray) -> tuple[float, float]:
         """Coarse grid, then pattern search; returns (first total flow [l/s], plan cost [°C·samples]).
 
         The coarse round also tries the previous sample's plan and that plan shifted on (its
@@ -179,7 +153,7 @@ class ExactModelBound:
         if self._last_plan is not None:
             pa, pb = self._last_plan
             a, b = np.append(a, [pa, pb]), np.append(b, [pb, pb])
-        cost = self._plan_costs(k, a, b, ahead_c)
+        cost = self._plan_costs(a, b, ahead_c)
         i = int(np.argmin(cost))
         best = (float(a[i]), float(b[i]), float(cost[i]))
         spacing = (hi - lo) / (c.grid - 1)
@@ -190,7 +164,7 @@ class ExactModelBound:
             keep = (da != 0) | (db != 0)  # the centre is the best plan already costed
             a = np.clip(best[0] + spacing * da[keep], lo, hi)
             b = np.clip(best[1] + spacing * db[keep], lo, hi)
-            cost = self._plan_costs(k, a, b, ahead_c)
+            cost = self._plan_costs(a, b, ahead_c)
             i = int(np.argmin(cost))
             if cost[i] < best[2]:
                 best = (float(a[i]), float(b[i]), float(cost[i]))
@@ -200,7 +174,7 @@ class ExactModelBound:
     # the loop's step ------------------------------------------------------------------------
     def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
         """Choose u(k) by the plan search, then advance the twin over the sample."""
-        k = self._k
+        k = self.twin.k
         if k >= len(self.profile.time_s):
             raise DataError(f"the exact-model bound's day has {len(self.profile.time_s)} samples; step {k} is past its end")
         if abs(observation.time_s - self.profile.time_s[k]) > 1e-6:
@@ -208,18 +182,11 @@ class ExactModelBound:
                 f"the exact-model bound is at t={self.profile.time_s[k]:.0f} s but observation.time_s={observation.time_s!r}: "
                 "it must see every sample of its scenario, in order"
             )
-        twin_t_out_c = float(self._twin_fluid_c[0, 0, -1])
+        twin_t_out_c = self.twin.t_out_c
         ahead = reference_ahead(reference_c, self.config.horizon_samples)  # checks r(k) as well
-        command_total, cost = self._best_plan(k, ahead)
-        delivered = pump_response(self._twin_flow_l_s, command_total, self.ts, self.pump_config).flow_total_l_s
-        self._twin_flow_l_s = delivered
-        p = self.profile
-        step = distributed.advance(self.params, self._twin_fluid_c, self._twin_metal_c, delivered,
-                                   p.irradiance_w_m2[k], p.t_in_c[k], p.t_amb_c[k], dt_s=self.ts)
-        self._twin_fluid_c, self._twin_metal_c = step.t_fluid_c, step.t_metal_c
-        self._k += 1
-        n_loops = self.params.n_loops
+        command_total, cost = self._best_plan(ahead)
+        self.twin.advance(command_total)
         return ControlAction(
-            command_total / n_loops,
+            command_total / self.params.n_loops,
             info={"oracle_twin_t_out_c": twin_t_out_c, "oracle_plan_iae_c_samples": cost},
         )

@@ -83,8 +83,8 @@ class MPCConfig:
         held r(k) over the horizon). Used by the neural MPC controllers.
     cooling_flow : bool
         Clip the predicted response of the outlet to each move at zero from above
-        (G ≤ 0): more flow never heats the outlet, as the energy balance says while the
-        outlet is above the inlet. A learned model can lose that sign far from its training
+        (G ≤ 0, the prediction at the current input unchanged): more flow never heats the
+        outlet, as the energy balance says while the outlet is above the inlet. A learned model can lose that sign far from its training
         data (a field cooled by a cloud); without the clip the MPC then pumps harder the
         colder the outlet is. Off by default (the paper's MPC uses the model as it is).
     """
@@ -246,12 +246,20 @@ class MPC:
     def solve(self, lin: LinearModel, x0: np.ndarray, reference_c: np.ndarray | float, u_prev_l_s: float) -> MPCResult:
         """Optimal input for state ``x0``, reference (scalar or (P,)) and the previous input."""
         c = self.config
+        F, G = prediction_matrices(lin, x0, c.horizon_p, c.control_m)
+        return self.solve_affine(F, G, reference_c, u_prev_l_s)
+
+    def solve_affine(self, F: np.ndarray, G: np.ndarray, reference_c: np.ndarray | float,
+                     u_prev_l_s: float) -> MPCResult:
+        """Optimal input for the predictions ŷ = F + G·U of any predictor (F (P,), G (P×M))."""
+        c = self.config
         p, m = c.horizon_p, c.control_m
-        F, G = prediction_matrices(lin, x0, p, m)
-        if c.cooling_flow:
-            G = np.minimum(G, 0.0)
         ref = np.broadcast_to(np.asarray(reference_c, dtype=float), (p,))
         u_prev = min(max(float(u_prev_l_s), c.u_min_l_s), c.u_max_l_s)
+        if c.cooling_flow:
+            # clip the sensitivities, not the prediction: ŷ at U = u(k−1)·1 stays F + G·U
+            clipped = np.minimum(G, 0.0)
+            F, G = F + (G - clipped) @ np.full(m, u_prev), clipped
         if not (np.all(np.isfinite(F)) and np.all(np.isfinite(G)) and np.all(np.isfinite(ref))):
             return self._hold(u_prev, F, G, "non-finite problem data")
         t0 = time.perf_counter()

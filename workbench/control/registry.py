@@ -15,12 +15,16 @@ A factory takes flat settings (as options and campaign specs give them) and the
 * ``oracle``, ``oracle-no-forecast`` — the exact-model bound with and without the day's
   disturbance forecast; settings: fields of
   :class:`~workbench.control.exact_model_bound.ExactModelBoundConfig`; it needs the
-  simulated plant and the day's disturbances in the context.
+  simulated plant and the day's disturbances in the context;
+* ``mpc-exact-plant`` — the neural controllers' MPC on the exact plant's predictions
+  (:class:`~workbench.control.exact_plant_mpc.ExactPlantMPC`), a bound for the decomposition
+  of the gap; settings: ``mpc`` and ``mpc.<field>`` as the neural MPCs', ``forecast``,
+  ``delta_l_s`` and ``passes``; it needs the same context as the oracle.
 
 Examples
 --------
 >>> sorted(CONTROLLERS)
-['nmpc', 'nmpc-fixed', 'nmpc-oc', 'oracle', 'oracle-no-forecast', 'pi-ff']
+['mpc-exact-plant', 'nmpc', 'nmpc-fixed', 'nmpc-oc', 'oracle', 'oracle-no-forecast', 'pi-ff']
 >>> make_controller("pi-ff", {"kp": 0.8}).config.kp
 0.8
 >>> make_controller("nmpc-oc", {"mpc": "paper"}).config.mpc.horizon_p
@@ -38,6 +42,7 @@ from typing import Any, Callable, Mapping
 
 from workbench.control.baselines import PIFeedforward, PIFeedforwardConfig
 from workbench.control.exact_model_bound import ExactModelBound, ExactModelBoundConfig
+from workbench.control.exact_plant_mpc import ExactPlantMPC
 from workbench.control.mpc import DEFAULT_MPC_PRESET, MPCConfig, mpc_preset
 from workbench.control.nmpc import NeuralMPC, NeuralMPCConfig
 from workbench.errors import ConfigError
@@ -54,9 +59,10 @@ __all__ = ["ControllerContext", "ControllerFactory", "CONTROLLERS", "CONTROLLER_
 
 #: Initial weight covariance Pww(0) of the adaptive controllers. The paper's values (5e-3 in
 #: 5.1, 2e-3 in 5.2) refer to its own signal scaling; on the workbench's (zero mean, unit
-#: variance) they make the closed loop diverge, and 1e-6 is the value that tracks best on the
-#: paper's days (docs/control.md). The paper's μ and Pxx(0) are kept.
-DEFAULT_P_WW0 = 1e-6
+#: variance) they make the closed loop diverge. 1e-5 follows a 10 % optical loss within the
+#: hour and tracks the paper's days as well as smaller values (docs/control.md). The paper's μ
+#: and Pxx(0) are kept.
+DEFAULT_P_WW0 = 1e-5
 
 
 @dataclass(frozen=True)
@@ -127,16 +133,35 @@ def _mpc_preset(name: str, where: str) -> MPCConfig:
         raise ConfigError(f"{where}: {exc}") from None
 
 
+def _require_world(context: ControllerContext) -> None:
+    if context.plant is None or context.disturbances is None or context.initial_reference_c is None:
+        raise ConfigError("the exact-model bounds (oracle, mpc-exact-plant) need the simulated plant, the day's "
+                          "disturbances and the first set point: they can only run on a fault-free simulated scenario")
+
+
 def _exact_model_bound(forecast: bool) -> ControllerFactory:
     def factory(settings: Mapping[str, Any], context: ControllerContext, where: str) -> Controller:
         config = config_from_settings(ExactModelBoundConfig, {**settings, "forecast": forecast}, where)
-        if context.plant is None or context.disturbances is None or context.initial_reference_c is None:
-            raise ConfigError("the exact-model bound (oracle) needs the simulated plant, the day's disturbances "
-                              "and the first set point: it can only run on a fault-free simulated scenario")
+        _require_world(context)
         return ExactModelBound(context.plant, context.pump, context.disturbances, context.initial_reference_c,
                                context.sample_time_s, config)
 
     return factory
+
+
+def _exact_plant_mpc(settings: Mapping[str, Any], context: ControllerContext, where: str) -> Controller:
+    rest = dict(settings)
+    preset_name = rest.pop("mpc", DEFAULT_MPC_PRESET)
+    forecast, delta, passes = rest.pop("forecast", False), rest.pop("delta_l_s", 0.02), rest.pop("passes", 1)
+    mpc_settings, rest = split_settings(rest, "mpc")
+    if rest:
+        raise ConfigError(f"{where}: unknown setting(s) {sorted(rest)}; known: ['delta_l_s', 'forecast', 'mpc', 'mpc.<field>', 'passes']")
+    if not isinstance(forecast, bool):
+        raise ConfigError(f"{where}: forecast must be true or false, got {forecast!r}")
+    mpc = config_from_settings(MPCConfig, mpc_settings, f"{where} (MPC settings mpc.*)", base=_mpc_preset(preset_name, where))
+    _require_world(context)
+    return ExactPlantMPC(context.plant, context.pump, context.disturbances, context.initial_reference_c,
+                         context.sample_time_s, mpc, forecast=forecast, delta_l_s=delta, passes=passes)
 
 
 #: The controllers by name.
@@ -147,10 +172,11 @@ CONTROLLERS: dict[str, ControllerFactory] = {
     "nmpc-oc": _neural_mpc("nmpc-oc"),
     "oracle": _exact_model_bound(forecast=True),
     "oracle-no-forecast": _exact_model_bound(forecast=False),
+    "mpc-exact-plant": _exact_plant_mpc,
 }
 CONTROLLER_NAMES = tuple(CONTROLLERS)
 #: The names that are performance bounds rather than controllers a field could run.
-EXACT_MODEL_BOUNDS = ("oracle", "oracle-no-forecast")
+EXACT_MODEL_BOUNDS = ("oracle", "oracle-no-forecast", "mpc-exact-plant")
 
 
 def make_controller(name: str, settings: Mapping[str, Any] | None = None, context: ControllerContext | None = None,

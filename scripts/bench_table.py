@@ -75,13 +75,14 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
             t = c["targets"]
             resets = c["nmpc"]["summary"]["model_resets"]["max"]
             cells.append(f"{day}: nmpc ÷ nmpc-fixed {_f(t['nmpc_over_nmpc_fixed'])}, ÷ pi-ff {_f(t['nmpc_over_pi_ff'])} "
-                         f"(at most {_f(resets)} model resets per run)")
+                         f"(at most {_f(resets)} model resets per run); with Pww(0) 1e-5 "
+                         f"{_f(t['nmpc_pww_1e-5_over_nmpc_fixed'])} and {_f(t['nmpc_pww_1e-5_over_pi_ff'])}")
         return "; ".join(cells) + f"; {b['control']['diverged_runs']} of {b['control']['runs']} runs diverged"
 
     def soiling(b: dict) -> str:
         s = b["control"]["soiling_event"]
         cells = []
-        for ctrl in ("nmpc", "nmpc-fixed", "nmpc-oc"):
+        for ctrl in ("nmpc", "nmpc-fixed", "nmpc-oc", "nmpc:pww=1e-5"):
             rec = ", ".join("never" if r is None else f"{r / 60:.0f}" for r in s[ctrl]["recovery_s"])
             cells.append(f"{ctrl} {rec} min (mean error 30–90 min after it {_f(s[ctrl]['mae_30_to_90_min_after_event_c'])} °C)")
         return "settled under 0.5 °C after the event, seeds 0–2: " + "; ".join(cells)

@@ -11,9 +11,10 @@ Every run is ``run_experiment`` — what ``workbench run SCENARIO --controller N
    ``(IAE_pi-ff − IAE) / (IAE_pi-ff − IAE_oracle)``; per controller the mean and range over the
    seeds, and the same ratios of the seed means.
 2. The same two scenarios on the ``drifted`` plant (optics 0.87, heat loss 1.35, flow meter
-   +3 %), seeds 0–4: pi-ff, nmpc-fixed, nmpc, nmpc-oc (the bound models the nominal plant
-   only). Targets: nmpc's IAE ≤ 0.85 × nmpc-fixed's and ≤ pi-ff's.
-3. ``soiling-event`` (optics −10 % at 12:00), seeds 0–2: nmpc-fixed, nmpc, nmpc-oc, pi-ff; the
+   +3 %), seeds 0–4: pi-ff, nmpc-fixed, nmpc, nmpc-oc and nmpc with Pww(0) = 1e-5
+   (``nmpc:pww=1e-5``; the bound models the nominal plant only). Targets: nmpc's IAE
+   ≤ 0.85 × nmpc-fixed's and ≤ pi-ff's.
+3. ``soiling-event`` (optics −10 % at 12:00), seeds 0–2: the same five controllers; the
    time from the event until the 10-min mean error stays ≤ 0.5 °C up to the 13:30 step
    (``workbench.sim.metrics.recovery_time_s``). Target: ≤ 30 min with adaptation (nmpc), not
    without (nmpc-fixed).
@@ -42,9 +43,11 @@ from _common import emit  # noqa: E402
 
 SEEDS = (0, 1, 2, 3, 4)
 SOILING_SEEDS = (0, 1, 2)
+#: label → (registry name, settings): the defaults, the paper's MPC, and faster adaptation
+VARIANTS = {"nmpc-oc:paper": ("nmpc-oc", {"mpc": "paper"}), "nmpc:pww=1e-5": ("nmpc", {"p_ww0": 1e-5})}
 NOMINAL = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-oc:paper", "oracle-no-forecast")
-DRIFTED = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc")
-SOILING = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc")
+DRIFTED = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc:pww=1e-5")
+SOILING = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc:pww=1e-5")
 KEYS = ("iae_c_h", "settled_mae_c", "flow_total_variation_l_s", "max_t_out_c", "time_above_305_s")
 EVENT, NEXT_CHANGE = clock_s("12:00"), clock_s("13:30")
 
@@ -52,8 +55,7 @@ EVENT, NEXT_CHANGE = clock_s("12:00"), clock_s("13:30")
 def run_one(job: tuple[str, str, str, str, int]) -> dict:
     """One closed-loop run: (group, scenario, plant, controller label, seed) → its metrics."""
     group, scenario, plant, label, seed = job
-    name, _, preset = label.partition(":")
-    settings = {"mpc": preset} if preset else None
+    name, settings = VARIANTS.get(label, (label, None))
     result = run_experiment(SCENARIOS[scenario], name, seed=seed, settings=settings, plant=load_plant(plant))
     s = result.signals
     row = {k: float(result.metrics[k]) for k in KEYS}
@@ -128,7 +130,9 @@ def drifted_tables(rows: list[dict]) -> dict:
                 "group", "scenario", "plant", "controller")} for r in runs])}
         iae = {c: table[c]["summary"]["iae_c_h"]["mean"] for c in DRIFTED}
         table["targets"] = {"nmpc_over_nmpc_fixed": iae["nmpc"] / iae["nmpc-fixed"], "nmpc_over_pi_ff": iae["nmpc"] / iae["pi-ff"],
-                            "nmpc_oc_over_pi_ff": iae["nmpc-oc"] / iae["pi-ff"]}
+                            "nmpc_oc_over_pi_ff": iae["nmpc-oc"] / iae["pi-ff"],
+                            "nmpc_pww_1e-5_over_nmpc_fixed": iae["nmpc:pww=1e-5"] / iae["nmpc-fixed"],
+                            "nmpc_pww_1e-5_over_pi_ff": iae["nmpc:pww=1e-5"] / iae["pi-ff"]}
         out[scenario] = table
     return out
 

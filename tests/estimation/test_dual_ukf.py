@@ -1,11 +1,13 @@
 """The dual UKF (paper eqs. 8–11) on data from a known NSSNN."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import torch
 
 from workbench.estimation.dual_ukf import PRESETS, DualUKF, DualUKFConfig, preset
-from workbench.model.nssnn import NSSNN, NSSNNConfig
+from workbench.model.nssnn import NSSNN, NSSNNConfig, unflatten
 from workbench.model.stability import model_bound
 
 CFG = NSSNNConfig()
@@ -92,6 +94,33 @@ def test_frozen_filter_leaves_weights_untouched(teacher_data):
     f.unfreeze()
     f.step(torch.tensor(ys[150]), torch.tensor(u[149]))
     assert not torch.equal(f.theta, theta)
+
+
+def test_input_output_adaptation_moves_only_W_B_and_W_C(teacher_data):
+    """``adapted="input-output"``: the weight filter holds the weights of W_B and W_C only;
+    the dynamics stay the student's. With all weights adapted every matrix moves."""
+    teacher, u, ys = teacher_data
+    student = perturbed_student(teacher)
+    before = unflatten(student.flat_weights().detach().clone(), CFG)
+    f = DualUKF(student, replace(config(), adapted="input-output"))
+    assert f.wf.x.numel() == CFG.n_states * CFG.n_inputs + CFG.n_outputs * CFG.n_states
+    f.initialise(torch.tensor(ys[0]))
+    for k in range(1, 200):
+        f.step(torch.tensor(ys[k]), torch.tensor(u[k - 1]))
+    after = unflatten(f.theta, CFG)
+    for name in before:
+        assert torch.equal(before[name], after[name]) == (name not in ("W_B", "W_C")), name
+    assert torch.equal(student.flat_weights().detach(), f.theta)  # the model carries the adapted weights
+    f.reset_weights(torch.cat([m.reshape(-1) for m in before.values()]))
+    assert torch.equal(f.theta, torch.cat([m.reshape(-1) for m in before.values()]))
+    everything = DualUKF(perturbed_student(teacher), config())
+    everything.initialise(torch.tensor(ys[0]))
+    for k in range(1, 50):
+        everything.step(torch.tensor(ys[k]), torch.tensor(u[k - 1]))
+    moved = unflatten(everything.theta, CFG)
+    assert all(not torch.equal(before[n], moved[n]) for n in before)
+    with pytest.raises(ValueError, match="adapted"):
+        DualUKFConfig(adapted="dynamics")
 
 
 def test_missing_measurement_is_skipped_and_flagged(teacher_data):

@@ -50,6 +50,29 @@ def test_a_file_round_trips_and_presets_load(tmp_path):
     assert load_plant("nominal").is_nominal and not load_plant("realistic").is_nominal
 
 
+def test_the_drifted_preset_is_one_fixed_aged_field():
+    draw = PLANT_PRESETS["drifted"].draw(np.random.default_rng(5), 10)
+    assert draw.optical_efficiency_factor.tolist() == [0.87] * 10
+    assert draw.heat_loss_factor.tolist() == [1.35] * 10 and draw.flow_meter_gain == 1.03
+    assert draw.to_dict() == PLANT_PRESETS["drifted"].draw(np.random.default_rng(6), 10).to_dict()  # nothing drawn
+
+
+def test_the_soiling_event_equals_a_plant_with_that_optics_after_it():
+    """The scenario's optical loss is the plant's optics: after 12:00 the loss of factor 0.9 on
+    a fixed flow heats the oil as a plant of optics 0.9 does (the state at 12:00 aside, the
+    outlets meet once the loop's oil has been replaced)."""
+    from workbench.sim.scenarios import SCENARIOS
+
+    event = replace(SCENARIOS["soiling-event"], start="11:50", end="12:40", reference=(("11:50", 250.0),))
+    lost = run_scenario(event, _Fixed(), seed=0).signals
+    plant = PlantSpec.from_dict({"name": "dim", "parameters": {"optical_efficiency_factor": 0.9}})
+    dim = run_scenario(replace(event, faults=()), _Fixed(), seed=0, plant=plant).signals
+    t = lost["time_s"].to_numpy()
+    assert (lost["faults"].astype(str).str.len()[t >= 43200.0] > 0).all()
+    np.testing.assert_allclose(lost["t_out_true_c"][t > 43200.0 + 1800.0], dim["t_out_true_c"][t > 43200.0 + 1800.0],
+                               atol=0.05)
+
+
 @pytest.mark.parametrize("parameters, message", [
     ({"optics_factor": 1.0}, "unknown plant parameter 'optics_factor'"),
     ({"heat_loss_factor": {"normal": [1.0, -0.1]}}, "standard deviation must be >= 0"),

@@ -83,10 +83,12 @@ class MPCConfig:
         held r(k) over the horizon). Used by the neural MPC controllers.
     cooling_flow : bool
         Clip the predicted response of the outlet to each move at zero from above
-        (G ≤ 0, the prediction at the current input unchanged): more flow never heats the
-        outlet, as the energy balance says while the outlet is above the inlet. A learned model can lose that sign far from its training
-        data (a field cooled by a cloud); without the clip the MPC then pumps harder the
-        colder the outlet is. Off by default (the paper's MPC uses the model as it is).
+        (G ≤ 0, the prediction at the current input unchanged): more flow does not heat the
+        outlet. That is the energy balance's steady-state sign; in a transient, more flow can
+        bring a hotter slug of oil out sooner, which the clip ignores. It guards against a
+        learned model whose sign is unreliable far from its training data (a field cooled by
+        a cloud), on which the MPC pumps harder the colder the outlet is. Off by default (the
+        paper's MPC uses the model as it is).
     """
 
     horizon_p: int = 10

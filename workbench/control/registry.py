@@ -59,10 +59,10 @@ __all__ = ["ControllerContext", "ControllerFactory", "CONTROLLERS", "CONTROLLER_
 
 #: Initial weight covariance Pww(0) of the adaptive controllers. The paper's values (5e-3 in
 #: 5.1, 2e-3 in 5.2) refer to its own signal scaling; on the workbench's (zero mean, unit
-#: variance) they make the closed loop diverge. 1e-5 follows a 10 % optical loss within the
-#: hour and tracks the paper's days as well as smaller values (docs/control.md). The paper's μ
-#: and Pxx(0) are kept.
-DEFAULT_P_WW0 = 1e-5
+#: variance) they make the closed loop diverge. 1e-6 is the value that keeps the faulted day's
+#: error within its target; 1e-5 adapts faster to a drifted plant but learns more of a sensor
+#: fault before it is isolated (docs/control.md). The paper's μ and Pxx(0) are kept.
+DEFAULT_P_WW0 = 1e-6
 
 
 @dataclass(frozen=True)

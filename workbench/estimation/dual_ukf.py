@@ -42,7 +42,10 @@ from workbench.model.stability import Bound, project_flat
 from workbench.errors import ConfigError, DataError
 from workbench.validation import require_finite, require_positive, require_range
 
-__all__ = ["PRESETS", "DualUKFConfig", "preset", "DualEstimate", "DualUKF"]
+__all__ = ["ADAPTED_WEIGHTS", "PRESETS", "DualUKFConfig", "preset", "DualEstimate", "DualUKF"]
+
+#: The weight matrices each ``DualUKFConfig.adapted`` choice adapts (None: all).
+ADAPTED_WEIGHTS: dict[str, tuple[str, ...] | None] = {"all": None, "input-output": ("W_B", "W_C")}
 
 
 @dataclass(frozen=True)
@@ -78,6 +81,11 @@ class DualUKFConfig:
         (0 = adapt from the first sample, as eqs. 8–11 read). Until the state estimate has
         settled, the innovations are mostly its initial error; a weight filter that adapts on
         them learns that error instead of the plant's.
+    adapted : {'all', 'input-output'}
+        Which weights the weight filter adapts: all of them (the paper's), or only the input
+        and output matrices W_B and W_C — the model's gains from the inputs (sun, flow,
+        inlet) and to the outlet, which a drifted plant changes (optics, heat loss), while
+        its dynamics (W_A, W_D, W_E) stay the offline ones and stable without projection.
     bound : {'paper', 'strict'}
         Stability bound enforced on the weights after each update.
     margin : float
@@ -96,6 +104,7 @@ class DualUKFConfig:
     gate: float = 10.83
     reject_gated: bool = False
     settle_samples: int = 0
+    adapted: str = "all"
     bound: Bound = "paper"
     margin: float = 0.01
 
@@ -111,6 +120,8 @@ class DualUKFConfig:
         require_positive(self, "beta", allow_zero=True)
         require_finite(self, "kappa")
         require_range(self, "margin", 0.0, 1.0, high_open=True)
+        if self.adapted not in ADAPTED_WEIGHTS:
+            raise ConfigError(f"DualUKFConfig.adapted must be one of {list(ADAPTED_WEIGHTS)}, got {self.adapted!r}")
         if self.bound not in ("paper", "strict"):
             raise ConfigError(f"DualUKFConfig.bound must be 'paper' or 'strict', got {self.bound!r}")
         if not isinstance(self.reject_gated, bool):
@@ -186,14 +197,18 @@ class DualUKF:
         y_var = (model.y_std.detach() ** 2)
         R = torch.diag(torch.full((mc.n_outputs,), c.r_output, dtype=dtype) / y_var)
 
-        # Weight filter: random walk, forgetting applied to P in predict().
+        # Weight filter: random walk over the adapted weights θ[idx], forgetting applied to P
+        # in predict(); the other weights stay at their values in self._theta.
+        self._theta = model.flat_weights().detach().clone()
+        self._idx = _adapted_indices(mc, c.adapted)
+        n_adapted = int(self._idx.numel())
         self.wf = UnscentedKalmanFilter(
-            mc.n_weights, mc.n_outputs, fx=lambda s: s, hx=self._h_weights,
-            points=MerweScaledSigmaPoints(mc.n_weights, c.alpha, c.beta, c.kappa, dtype=dtype), gate=c.gate, dtype=dtype,
+            n_adapted, mc.n_outputs, fx=lambda s: s, hx=self._h_weights,
+            points=MerweScaledSigmaPoints(n_adapted, c.alpha, c.beta, c.kappa, dtype=dtype), gate=c.gate, dtype=dtype,
         )
-        self.wf.x = model.flat_weights()
-        self.wf.P = c.p_ww0 * torch.eye(mc.n_weights, dtype=dtype)
-        self.wf.Q = torch.zeros(mc.n_weights, mc.n_weights, dtype=dtype)
+        self.wf.x = self._theta[self._idx].clone()
+        self.wf.P = c.p_ww0 * torch.eye(n_adapted, dtype=dtype)
+        self.wf.Q = torch.zeros(n_adapted, n_adapted, dtype=dtype)
         self.wf.R = R.clone()
 
         self.xf = UnscentedKalmanFilter(
@@ -206,8 +221,15 @@ class DualUKF:
         self.xf.R = R.clone()
 
     # Model maps (scaled units) -----------------------------------------------------------------
+    def _full(self, adapted: Tensor) -> Tensor:
+        """All weights (..., n_weights) with the adapted ones (..., n_adapted) in place."""
+        full = self._theta.expand(*adapted.shape[:-1], -1).clone()
+        full[..., self._idx] = adapted
+        return full
+
     def _h_weights(self, thetas: Tensor, x: Tensor, u: Tensor) -> Tensor:
-        return output_flat(step_flat(x, u, thetas, self.model.config), thetas, self.model.config)
+        full = self._full(thetas)
+        return output_flat(step_flat(x, u, full, self.model.config), full, self.model.config)
 
     def _f_state(self, sigmas: Tensor, u: Tensor, theta: Tensor) -> Tensor:
         return step_flat(sigmas, u, theta, self.model.config)
@@ -226,16 +248,17 @@ class DualUKF:
 
     @property
     def theta(self) -> Tensor:
-        """Current weight estimate θ̂ (flat)."""
-        return self.wf.x
+        """Current weight estimate θ̂ (flat, all weights)."""
+        return self._theta
 
     def reset_weights(self, theta: Tensor) -> None:
         """Restart the weight filter from ``theta`` with its initial covariance Pww(0)
         (e.g. the offline weights, when adaptation has led the model astray)."""
-        self.wf.x = theta.detach().clone().to(self.wf.x.dtype)
+        self._theta = theta.detach().clone().to(self.wf.x.dtype)
+        self.wf.x = self._theta[self._idx].clone()
         self.wf.P = self.config.p_ww0 * torch.eye(self.wf.x.numel(), dtype=self.wf.x.dtype)
         with torch.no_grad():
-            self.model.theta.copy_(self.wf.x)
+            self.model.theta.copy_(self._theta)
 
     @property
     def jitter_repairs(self) -> int:
@@ -283,7 +306,7 @@ class DualUKF:
             raise DataError(f"DualUKF.step: input u must be finite, got {torch.as_tensor(u).tolist()}")
         y_phys = torch.as_tensor(y, dtype=dtype).reshape(-1)
         y_s = m.scale_y(y_phys)
-        theta_prev = self.wf.x.clone()
+        theta_prev = self._theta.clone()
         x_prev = self.xf.x.clone()
         missing = bool(torch.isnan(y_s).any())
 
@@ -296,9 +319,10 @@ class DualUKF:
         if adapting:
             self.wf.P = self._forget(self.wf.P)
             self.wf.update(y_s, redraw=True, x=x_prev, u=u_s)
-            self.wf.x = self._keep_stable(self.wf.x)
+            self._theta = self._keep_stable(self._full(self.wf.x))
+            self.wf.x = self._theta[self._idx].clone()
             with torch.no_grad():
-                m.theta.copy_(self.wf.x)
+                m.theta.copy_(self._theta)
         # state measurement update with the weights of k−1
         updated = self.xf.update(y_s, theta=theta_prev)
         self.steps += 1
@@ -307,7 +331,7 @@ class DualUKF:
         return DualEstimate(
             x=self.xf.x.clone(),
             y_pred=m.unscale_y(y_pred_s).detach(),
-            y_filt=m.unscale_y(output_flat(self.xf.x, self.wf.x, m.config)).detach(),
+            y_filt=m.unscale_y(output_flat(self.xf.x, self._theta, m.config)).detach(),
             innovation=innovation.detach(),
             nis=self.xf.nis if (updated or rejected) else float("nan"),
             gated=bool((updated or rejected) and self.xf.last_gated),
@@ -323,6 +347,17 @@ class DualUKF:
         out = []
         with torch.no_grad():
             for k in range(u_s.shape[0]):
-                x = step_flat(x, u_s[k], self.wf.x, m.config)
-                out.append(output_flat(x, self.wf.x, m.config))
+                x = step_flat(x, u_s[k], self._theta, m.config)
+                out.append(output_flat(x, self._theta, m.config))
         return m.unscale_y(torch.stack(out))
+
+
+def _adapted_indices(config, adapted: str) -> Tensor:
+    """Positions in the flat weight vector of the matrices ``adapted`` names."""
+    names = ADAPTED_WEIGHTS[adapted]
+    idx, i = [], 0
+    for name, (r, c) in config.shapes().items():
+        if names is None or name in names:
+            idx.extend(range(i, i + r * c))
+        i += r * c
+    return torch.tensor(idx, dtype=torch.long)

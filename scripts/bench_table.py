@@ -60,12 +60,12 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
             c = b["control"]["nominal"][day]
             oc, pi, bound = (c[k]["summary"] for k in ("nmpc-oc", "pi-ff", "oracle-no-forecast"))
             seed0 = c["nmpc-oc"]["runs"][0]
-            cells.append(f"{day}: {_f(100 * seed0['gap_closed'], 2)} % on seed 0, {_f(100 * oc['gap_closed_of_means'], 2)} % "
+            cells.append(f"{day}: {100 * seed0['gap_closed']:.1f} % on seed 0, {100 * oc['gap_closed_of_means']:.1f} % "
                          f"of the seed means (IAE {_f(oc['iae_c_h']['mean'])} against pi-ff {_f(pi['iae_c_h']['mean'])} "
                          f"and the bound {_f(bound['iae_c_h']['mean'])} °C·h), flow variation "
                          f"{_f(oc['flow_tv_over_pi_ff_of_means'])} × pi-ff's, outlet ≤ {_f(oc['max_t_out_c']['max'], 4)} °C, "
                          f"{_f(oc['flagged_solves']['max'])} flagged solves; `--mpc paper` "
-                         f"{_f(100 * c['nmpc-oc:paper']['summary']['gap_closed_of_means'], 2)} %")
+                         f"{100 * c['nmpc-oc:paper']['summary']['gap_closed_of_means']:.1f} %")
         return "; ".join(cells)
 
     def drifted(b: dict) -> str:
@@ -82,9 +82,9 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
     def soiling(b: dict) -> str:
         s = b["control"]["soiling_event"]
         cells = []
-        for ctrl in ("nmpc", "nmpc-fixed", "nmpc-oc", "nmpc:pww=1e-5"):
-            rec = ", ".join("never" if r is None else f"{r / 60:.0f}" for r in s[ctrl]["recovery_s"])
-            cells.append(f"{ctrl} {rec} min (mean error 30–90 min after it {_f(s[ctrl]['mae_30_to_90_min_after_event_c'])} °C)")
+        for ctrl in ("nmpc", "nmpc-fixed", "nmpc-oc", "nmpc:pww=1e-5", "pi-ff"):
+            rec = ", ".join("never" if r is None else f"{r / 60:.0f} min" for r in s[ctrl]["recovery_s"])
+            cells.append(f"{ctrl} {rec} (mean error 30–90 min after it {_f(s[ctrl]['mae_30_to_90_min_after_event_c'])} °C)")
         return "settled under 0.5 °C after the event, seeds 0–2: " + "; ".join(cells)
 
     def campaigns(b: dict) -> str:

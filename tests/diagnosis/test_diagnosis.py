@@ -216,7 +216,9 @@ def test_pump_and_flow_meter_faults_are_told_apart_and_a_pump_bias_is_accommodat
 def test_a_lost_outlet_reading_is_replaced_by_the_model_estimate(kind):
     """A stuck outlet reading misleads the controller; the supervisor isolates a stuck or a
     missing one and the neural MPC controls on its own model's estimate instead. (A missing
-    reading the neural MPC already bridges by itself, so there diagnosis must do no worse.)"""
+    reading the neural MPC already bridges by itself, so there diagnosis must do no worse.)
+    With the paper's MPC settings, which a stuck reading misleads most: the default ``tuned``
+    preset leans on its model's feedforward and is misled far less (docs/diagnosis.md)."""
     from workbench.sim.faults import SensorDropout, SensorStuck
 
     onset = clock_s("12:55")
@@ -225,7 +227,7 @@ def test_a_lost_outlet_reading_is_replaced_by_the_model_estimate(kind):
     window = None
     errors = {}
     for diag in (False, True):
-        s = run_experiment(scenario, "nmpc-oc", seed=2, diagnosis=diag).signals
+        s = run_experiment(scenario, "nmpc-oc", seed=2, diagnosis=diag, settings={"mpc": "paper"}).signals
         window = (s["time_s"] >= onset + 60) & (s["time_s"] < fault.end_s)
         errors[diag] = float((s["reference_c"] - s["t_out_true_c"])[window].abs().mean())
         if diag:
@@ -259,8 +261,8 @@ def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, w
     """Reconnecting loops 4 and 6 flushes stagnant oil: a sudden outlet rise the step test
     took for a sensor offset (random day 8 of the parameter-fault trial). The observer fed
     with the raw reading fits the physics; the subtracted bias is withdrawn. The controller
-    runs on the model the case was found with (acurex-physics.pt): the false step depends on
-    how the controller moved the flow before it."""
+    runs on the model and the MPC settings the case was found with (acurex-physics.pt, the
+    paper's): the false step depends on how the controller moved the flow before it."""
     from workbench.diagnosis.supervisor_config import SupervisorConfig
     from workbench.sim.faults import LoopDisconnection
 
@@ -270,7 +272,8 @@ def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, w
         reference=(("12:00", 254.5), ("12:50", 263.0), ("13:40", 250.0), ("14:30", 273.0)),
         weather=dataclasses.replace(base.weather, t_in_start_c=175.97),
         faults=(LoopDisconnection(loops=(4, 6), start_s=46800.0, duration_s=3000.0),))
-    ctrl = supervised(make_controller("nmpc-oc", {"checkpoint": shipped_checkpoint(DEFAULT_RESIDUAL_MODEL)}), config=SupervisorConfig(verify_samples=verify_samples))
+    ctrl = supervised(make_controller("nmpc-oc", {"checkpoint": shipped_checkpoint(DEFAULT_RESIDUAL_MODEL), "mpc": "paper"}),
+                      config=SupervisorConfig(verify_samples=verify_samples))
     s = run_experiment(scenario, ctrl, seed=261037649).signals
     classes = s["ctrl_diag_class"].map(lambda v: CLASSES[int(v)])
     assert (classes == "sensor_offset:t_out_c").any()  # the false step happens

@@ -28,6 +28,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from tqdm import tqdm  # noqa: E402
+
 from workbench.experiments.closed_loop import run_experiment  # noqa: E402
 from workbench.parallel import worker_init  # noqa: E402
 from workbench.sim.plant_spec import PlantSpec, load_plant  # noqa: E402
@@ -65,7 +67,9 @@ def main() -> int:
     jobs = [(i, day) for i in range(len(ROWS)) for day in DAYS]
     jobs.sort(key=lambda j: ROWS[j[0]][1] == "nmpc-oc")  # the long bounds first
     with get_context("spawn").Pool(2, initializer=worker_init) as pool:
-        results = pool.map(run_one, jobs, chunksize=1)
+        results = []
+        for r in tqdm(pool.imap_unordered(run_one, jobs, chunksize=1), total=len(jobs), desc="runs"):
+            results.append(r)
     by = {(r["row"], r["day"]): r for r in results}
     print("| settings | " + " | ".join(DAYS) + " |")
     print("|---|" + "---|" * len(DAYS))

@@ -43,6 +43,9 @@ class Observation:
     irradiance_w_m2 : effective direct irradiance [W/m²].
     t_amb_c : ambient temperature [°C].
     flow_l_s : measured total field flow [l/s].
+    loops_open : number of loops whose valves are open, as the control room's valve states
+        report it (an operator's action, known without a measurement); None when not reported,
+        then all loops are taken as open.
 
     Examples
     --------
@@ -58,11 +61,18 @@ class Observation:
     irradiance_w_m2: float
     t_amb_c: float
     flow_l_s: float
+    loops_open: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.loops_open is not None and (isinstance(self.loops_open, bool) or int(self.loops_open) != self.loops_open
+                                            or self.loops_open < 0):
+            raise ConfigError(f"Observation.loops_open must be a count of loops >= 0 or None, got {self.loops_open!r}")
 
     @classmethod
-    def from_readings(cls, time_s: float, readings: dict[str, float]) -> "Observation":
-        """The observation of a dict of readings holding every name of :data:`SIGNALS`."""
-        return cls(time_s=time_s, **{name: float(readings[name]) for name in SIGNALS})
+    def from_readings(cls, time_s: float, readings: dict[str, float], loops_open: int | None = None) -> "Observation":
+        """The observation of a dict of readings holding every name of :data:`SIGNALS` (and the
+        valve states' count of open loops, if reported)."""
+        return cls(time_s=time_s, **{name: float(readings[name]) for name in SIGNALS}, loops_open=loops_open)
 
 
 @dataclass

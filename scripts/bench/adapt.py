@@ -15,7 +15,10 @@ state with the logged future inputs, for each filter setting (weights held for t
 
 The filter setting of each structure is chosen on the validation day: the one with the
 least median (over the seeds) adapted 10-step RMSE on 4 July. Its held-out figures are the
-result. Target: adapted horizon RMSE ≤ 1.0 °C and below the frozen model's.
+result. Target: adapted horizon RMSE ≤ 1.0 °C and below the frozen model's. For scale, the
+frozen model's held-out errors: their mean, and the RMSE left after subtracting a causal,
+exponentially weighted estimate of their bias (:func:`causal_bias_rmse`), the part of the
+error a slowly adapting offset could remove.
 Reference points: persistence ≈ 7.3 °C, a fitted lumped energy balance ≈ 2.2 °C.
 The (structure, seed) jobs run on a pool of two processes. Skipped (reported as such) when
 ../shared/data is absent. Prints one JSON object.
@@ -37,6 +40,7 @@ sys.path.insert(0, str(ROOT))
 
 from workbench.estimation.dual_ukf import DualUKFConfig  # noqa: E402
 from workbench.estimation.replay import replay  # noqa: E402
+from workbench.model.evaluate import WARMUP_SAMPLES  # noqa: E402
 from workbench.parallel import one_torch_thread  # noqa: E402
 from workbench.model.data import load_segments  # noqa: E402
 from workbench.model.nssnn import NSSNNConfig  # noqa: E402
@@ -61,7 +65,14 @@ SETTINGS = {
     "Pww 1e-5": DualUKFConfig(p_ww0=1e-5, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20),
     "Pww 1e-6": DualUKFConfig(p_ww0=1e-6, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20),
     "Pww 1e-7": DualUKFConfig(p_ww0=1e-7, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20),
+    # the gains only (W_B, W_C): where a plant's slow drift (soiling, heat loss) lives
+    "gains only, Pww 1e-5": DualUKFConfig(p_ww0=1e-5, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20,
+                                          adapted="input-output"),
+    "gains only, Pww 1e-4": DualUKFConfig(p_ww0=1e-4, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20,
+                                          adapted="input-output"),
 }
+#: Time constants [samples] of the causal bias trackers in :func:`causal_bias_rmse`.
+BIAS_TAUS = (20, 60, 240)
 SEEDS = (0, 1, 2)
 TRAIN = TrainConfig(iterations=1000, window=240, stride=60, eval_every=50, patience=6,
                     level_shifts_c=PSA_LEVEL_SHIFTS_C, level_inputs=PSA_PHYSICS_LEVEL_INPUTS,
@@ -71,6 +82,24 @@ TRAIN = TrainConfig(iterations=1000, window=240, stride=60, eval_every=50, patie
 def persistence_rmse(segments, horizon: int) -> float:
     e = np.concatenate([s.outputs[20 + horizon:, 0] - s.outputs[20:-horizon, 0] for s in segments])
     return float(np.sqrt(np.mean(e**2)))
+
+
+def causal_bias_rmse(record, horizon: int, tau: int) -> float:
+    """The frozen model's horizon RMSE less a causal estimate of its bias: at sample k, the
+    exponentially weighted mean (time constant ``tau`` samples) of the errors already
+    measurable then (targets up to k). What a slowly adapting output offset could gain: a
+    reference for what adaptation has to work with."""
+    scored = record[(record["k"] >= WARMUP_SAMPLES) & record["frozen_error_h"].notna()]
+    residual = []
+    for _, g in scored.groupby("segment"):
+        e = g["frozen_error_h"].to_numpy()
+        est, b = 0.0, np.zeros_like(e)
+        for k in range(len(e)):
+            b[k] = est
+            if k >= horizon:
+                est += (e[k - horizon] - est) / tau
+        residual.append(e - b)
+    return float(np.sqrt(np.mean(np.concatenate(residual) ** 2)))
 
 
 def days():
@@ -86,8 +115,12 @@ def job(structure: str, seed: int) -> dict:
     for name, cfg in SETTINGS.items():
         t0 = time.perf_counter()
         val = replay(model, va, cfg, horizon=10).metrics
-        test = replay(model, te, cfg, horizon=10).metrics
-        out["settings"][name] = {"validation": val, "heldout": test, "wall_s": time.perf_counter() - t0}
+        test = replay(model, te, cfg, horizon=10)
+        out["settings"][name] = {"validation": val, "heldout": test.metrics, "wall_s": time.perf_counter() - t0}
+        if name == "Pww 1e-7":  # the frozen run is the same for every setting
+            sc = test.record[(test.record["k"] >= WARMUP_SAMPLES)]["frozen_error_h"].dropna()
+            out["heldout_frozen_error"] = {"bias_c": float(sc.mean()), **{
+                f"rmse_less_causal_bias_tau{tau}": causal_bias_rmse(test.record, 10, tau) for tau in BIAS_TAUS}}
     return out
 
 
@@ -117,6 +150,13 @@ def main() -> None:
             "heldout_adapted_horizon_rmse": adapted, "heldout_frozen_horizon_rmse": frozen,
             "heldout_adapted_horizon_rmse_median": float(np.median(adapted)),
             "target_met_all_seeds": all(a <= 1.0 and a < f for a, f in zip(adapted, frozen)),
+            "heldout_median_adapted_horizon_rmse": {
+                name: float(np.median([r["settings"][name]["heldout"]["adapted"]["horizon_rmse"] for r in per_seed.values()]))
+                for name in SETTINGS},
+            # the best a causal output-bias tracker does with the frozen model's errors, ÷ frozen
+            "heldout_causal_bias_ratio": [
+                min(r["heldout_frozen_error"][f"rmse_less_causal_bias_tau{tau}"] for tau in BIAS_TAUS)
+                / r["settings"]["Pww 1e-7"]["heldout"]["frozen"]["horizon_rmse"] for r in per_seed.values()],
         }
     emit("adapt", result)
 

@@ -105,14 +105,28 @@ def test_adaptation_is_frozen_while_an_alarm_is_up():
 
 
 def test_every_paper_fault_raises_an_alarm_in_its_window():
+    """The loops' disconnection and the two sensor offsets are alarmed; the inlet perturbation
+    is a real change of the process that a healthy sensor measures (the controller's
+    feedforward answers it), so no alarm starts in it and no inlet bias is subtracted."""
     scenario = SCENARIOS["paper-5.3"]
     s = run_experiment(scenario, "nmpc-oc", seed=0, diagnosis=True).signals
     for fault in scenario.faults:
         window = (s["time_s"] >= fault.start_s) & (s["time_s"] < fault.end_s)
-        assert s["ctrl_diag_alarm"][window].any(), fault.label
+        if fault.kind == "inlet_perturbation":  # no alarm starts in it
+            assert not (s["ctrl_diag_alarm"][window].diff() > 0).any()
+            assert (s["ctrl_diag_bias_t_in_c"][window] == 0).all()
+        else:
+            assert s["ctrl_diag_alarm"][window].any(), fault.label
     # and a quiet start: no alarm in the fault-free half hour before the first fault
     quiet = s["time_s"] < scenario.faults[0].start_s
     assert not s["ctrl_diag_alarm"][quiet].any()
+    # the valve states reach the supervisor: the open loops keep their flow over the
+    # disconnection, and after the reconnection's flush the outlet does not overshoot
+    # (without them: 246.7 °C at the disconnection, 272.3 °C after the reconnection)
+    loops = scenario.faults[0]
+    out = (s["time_s"] >= loops.start_s) & (s["time_s"] < loops.end_s)
+    after = (s["time_s"] >= loops.end_s) & (s["time_s"] < loops.end_s + 900.0)  # to the 14:10 set-point step
+    assert s["t_out_true_c"][out].min() > 252.0 and s["t_out_true_c"][after].max() < 258.0
 
 
 class _Hold:
@@ -256,29 +270,87 @@ def test_a_controller_without_a_model_gets_the_residual_model_estimate():
     assert np.isfinite(s["flow_cmd_l_s"]).all()
 
 
-@pytest.mark.parametrize("verify_samples, withdrawn", [(40, True), (10**6, False)])
-def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, withdrawn):
-    """Reconnecting loops 4 and 6 flushes stagnant oil: a sudden outlet rise the step test
-    took for a sensor offset (random day 8 of the parameter-fault trial). The observer fed
-    with the raw reading fits the physics; the subtracted bias is withdrawn. The controller
-    runs on the model and the MPC settings the case was found with (acurex-physics.pt, the
-    paper's): the false step depends on how the controller moved the flow before it."""
-    from workbench.diagnosis.supervisor_config import SupervisorConfig
+class _ValvesUnreported:
+    """The supervisor on a plant whose valve states do not reach it (``loops_open`` None)."""
+
+    def __init__(self, supervisor):
+        self.supervisor = supervisor
+        self.name = supervisor.name
+
+    def __getattr__(self, name):
+        return getattr(self.supervisor, name)
+
+    def step(self, observation, reference_c):
+        return self.supervisor.step(dataclasses.replace(observation, loops_open=None), reference_c)
+
+
+def _reconnection_day():
+    """Random day 8 of the parameter-fault trial: loops 4 and 6 out for 50 min."""
     from workbench.sim.faults import LoopDisconnection
 
     base = SCENARIOS["paper-5.2"]
-    scenario = dataclasses.replace(
+    return dataclasses.replace(
         base, name="reconnection", date="2002-07-09", start="12:40", end="14:40",
         reference=(("12:00", 254.5), ("12:50", 263.0), ("13:40", 250.0), ("14:30", 273.0)),
         weather=dataclasses.replace(base.weather, t_in_start_c=175.97),
         faults=(LoopDisconnection(loops=(4, 6), start_s=46800.0, duration_s=3000.0),))
+
+
+@pytest.mark.parametrize("verify_samples, withdrawn", [(40, True), (10**6, False)])
+def test_a_false_outlet_step_at_loop_reconnection_is_withdrawn(verify_samples, withdrawn):
+    """Reconnecting loops 4 and 6 flushes stagnant oil: a sudden outlet rise the step test
+    took for a sensor offset, when the valve states do not reach the supervisor. The
+    observer fed with the raw reading fits the physics; the subtracted bias is withdrawn.
+    The controller runs on the model and the MPC settings the case was found with
+    (acurex-physics.pt, the paper's): the false step depends on how the controller moved
+    the flow before it."""
+    from workbench.diagnosis.supervisor_config import SupervisorConfig
+
     ctrl = supervised(make_controller("nmpc-oc", {"checkpoint": shipped_checkpoint(DEFAULT_RESIDUAL_MODEL), "mpc": "paper"}),
                       config=SupervisorConfig(verify_samples=verify_samples))
-    s = run_experiment(scenario, ctrl, seed=261037649).signals
+    s = run_experiment(_reconnection_day(), _ValvesUnreported(ctrl), seed=261037649).signals
     classes = s["ctrl_diag_class"].map(lambda v: CLASSES[int(v)])
     assert (classes == "sensor_offset:t_out_c").any()  # the false step happens
     late = s["time_s"] >= clock_s("14:20")
     assert bool((s["ctrl_diag_bias_t_out_c"][late] == 0.0).all()) == withdrawn
+
+
+def test_reported_valve_states_flush_a_reconnection_instead_of_taking_it_for_a_sensor_step():
+    """The same day with the valve states reported: the reconnection starts a flush, which
+    ends within ``flush_samples``, and no outlet step is taken; over the disconnection the
+    pump is asked for the open loops' share of the flow, so no false step happens."""
+    ctrl = supervised(make_controller("nmpc-oc", {"checkpoint": shipped_checkpoint(DEFAULT_RESIDUAL_MODEL), "mpc": "paper"}))
+    s = run_experiment(_reconnection_day(), ctrl, seed=261037649).signals
+    classes = s["ctrl_diag_class"].map(lambda v: CLASSES[int(v)])
+    assert not (classes == "sensor_offset:t_out_c").any()
+    flushing = s["ctrl_diag_flushing"] > 0
+    reconnected = int(np.flatnonzero(np.diff(s["loops_open"].to_numpy()) > 0)[0]) + 1
+    assert flushing.iloc[reconnected] and 0 < flushing.sum() <= SupervisorConfig().flush_samples
+    assert (s["ctrl_diag_loops_open"] == s["loops_open"]).all()
+
+
+def test_the_open_loops_get_the_flow_per_loop_the_controller_meant():
+    """With 8 of 10 loops open, the controller sees the measured flow per open loop as if all
+    were open (÷ 0.8) and the pump is asked for 8 · u."""
+    from workbench.loop import Observation
+
+    seen = []
+
+    class _Record(_Hold):
+        def step(self, observation, reference_c):
+            seen.append(observation.flow_l_s)
+            return super().step(observation, reference_c)
+
+    sup = supervised(_Record())
+    obs = Observation(43200.0, t_out_c=250.0, t_in_c=180.0, irradiance_w_m2=900.0, t_amb_c=28.0, flow_l_s=4.8,
+                      loops_open=8)
+    action = sup.step(obs, 250.0)
+    assert seen[-1] == pytest.approx(6.0)
+    assert action.flow_per_loop_l_s == pytest.approx(0.6 * 0.8)
+    assert sup.diagnosis.events[0].name == "LOOPS_DISCONNECTED"
+    action = sup.step(dataclasses.replace(obs, time_s=43215.0, loops_open=None), 250.0)  # not reported: all open
+    assert action.flow_per_loop_l_s == pytest.approx(0.6)
+    assert sup.diagnosis.events[0].name == "LOOPS_RECONNECTED"
 
 
 @pytest.mark.parametrize("field, value", [("verify_samples", 0), ("low_sun_w_m2", -1.0), ("verify_ratio", float("nan")),

@@ -51,3 +51,20 @@ def test_a_fault_free_run_has_no_detection_figure():
     assert math.isnan(m["fault_detected"])
     m = compute_metrics(_frame([0, 0, 0, 0], ["", "actuator_bias", "actuator_bias", ""]), 15.0, [])
     assert m["fault_detected"] == 0.0
+
+
+def test_reconnection_metrics_by_hand():
+    """Two of four loops come back at sample 2 with 80 °C oil into 250 °C: the mix as the
+    valves open is (2·250 + 2·80)/4 = 165 °C, 85 °C below the set point; the outlet then dips
+    to 230 °C and overshoots to 252 °C within the window."""
+    t = np.arange(6) * 15.0
+    t_out = np.array([250.0, 250.0, 250.0, 230.0, 252.0, 250.0])
+    signals = pd.DataFrame({"time_s": t, "reference_c": 250.0, "t_out_true_c": t_out, "power_w": 1e6,
+                            "flow_total_l_s": 6.0, "loops_open": [2, 2, 4, 4, 4, 4],
+                            **{f"loop{i}_t_out_c": [250.0] * 6 for i in (1, 2)},
+                            **{f"loop{i}_t_out_c": [80.0] * 6 for i in (3, 4)}})
+    m = compute_metrics(signals, 15.0, [])
+    assert m["reconnection_mix_dip_c"] == 85.0
+    assert m["reconnection_dip_c"] == 20.0 and m["reconnection_overshoot_c"] == 2.0
+    assert m["reconnection_iae_c_h"] == (20.0 + 2.0) * 15.0 / 3600.0
+    assert "reconnection_dip_c" not in compute_metrics(signals.assign(loops_open=4), 15.0, [])

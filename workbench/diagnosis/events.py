@@ -31,6 +31,8 @@ class Event(enum.Enum):
     OUTLET_CLEARED = "outlet cleared"
     OUTLET_BIAS_WITHDRAWN = "outlet bias withdrawn"
     PUMP_NOT_RESPONDING = "pump not responding"
+    LOOPS_DISCONNECTED = "loops disconnected"
+    LOOPS_RECONNECTED = "loops reconnected"
 
 
 @dataclass

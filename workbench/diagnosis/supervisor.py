@@ -41,7 +41,9 @@ account is in docs/diagnosis.md):
 7. **overheating** — above ``defocus_above_c`` a further ``defocus_step`` of the collectors
    is defocused each sample, refocused below ``refocus_below_c``. The residual models get the
    irradiance times the focused share; the controller is told the full sun, so that its flow
-   stays where the focused field needs it.
+   stays where the focused field needs it;
+8. **open loops** (:class:`~workbench.diagnosis.open_loops.OpenLoops`) — n of N open: n·u
+   in total; while a reconnection flushes, control on the estimate, learn and alarm nothing.
 
 The isolated class, the alarm, the biases and the residuals go to the controller's info
 (and so to the run's MCAP log under /control); what happened in a sample is a list of
@@ -70,6 +72,7 @@ from pathlib import Path
 from workbench.diagnosis.detectors import Cusum
 from workbench.diagnosis.events import CLASSES, Diagnosis, Event
 from workbench.diagnosis.inlet_check import InletCheck
+from workbench.diagnosis.open_loops import OpenLoops
 from workbench.diagnosis.residuals import RESIDUALS, ResidualGenerator
 from workbench.diagnosis.self_calibration import FlowCalibration, RepeatRate
 from workbench.diagnosis.supervisor_config import SupervisorConfig
@@ -110,23 +113,19 @@ class Supervisor:
         self.flow_calibration = FlowCalibration(self.config.flow.sigma, sample_time_s=generator.config.sample_time_s)
         self.repeats = RepeatRate(self.config.stuck_samples)
         self.out_of_range = False
-        self._t_out_prev = float("nan")
+        self._t_out_prev = self._t_out_raw_prev = self._irr_prev = self._cmd_total_prev = float("nan")
         self._innovation_prev = 0.0
         self._misfit_c2 = self.config.energy.sigma ** 2  # mean square of the healthy energy balance
         self._change_prev = 0.0
-        self._t_out_raw_prev = float("nan")
-        self._same_count = 0
-        self._pending = 0
+        self._same_count = self._pending = self._cloud_hold = 0
         self._bias_before = 0.0
         self._verify = [0.0, 0.0, 0]  # Σ e² of the raw-reading and corrected-reading balances, samples
-        self._irr_prev = float("nan")
-        self._cloud_hold = 0
-        self._cmd_total_prev = float("nan")
         self._flow_fit = [0.0, 0.0, 0]  # Σ e² of the measured-flow and the commanded-flow balances, samples
         self._flow_class: str | None = None
         self.pump_error_l_s = 0.0  # estimate of measured − modelled delivered flow (actuator faults)
         self._pump_stuck = False
         self.focus = 1.0  # share of the collectors focused (the overheating interlock)
+        self.loops = OpenLoops(N_LOOPS, self.config.flush_samples, self.config.outlet_jump_min_c)
 
     @classmethod
     def from_checkpoint(cls, controller: Controller, path: str | Path,
@@ -183,6 +182,7 @@ class Supervisor:
         change = corrected.t_out_c - self._t_out_prev
         jump = change - (gen.y_pred_c - gen.y_prev_c)
         out_of_trend = not math.isfinite(change) or abs(change - self._change_prev) > c.outlet_trend_c
+        outlet_lost = outlet_lost or ("flush" if self.loops.flushing else None)  # a flush is no sensor step
         # the innovation must step by outlet_jump_sigma: on a plant that differs from the model
         # it carries a standing bias of its own, which a step's evidence is not measured from
         innovation_step = res["innovation"] - self._innovation_prev
@@ -326,6 +326,10 @@ class Supervisor:
         """u(k) of the wrapped controller on the corrected readings, accommodated."""
         d = self.diagnosis
         d.events = []
+        loops_event = self.loops.observe(observation.loops_open)
+        d.events.extend([loops_event] if loops_event else [])
+        open_share, flushing = self.loops.share, self.loops.flushing
+        self._cloud_hold = max(self._cloud_hold, self.loops.flush_left)  # no slow alarm on a flush
         t_in = self.inlet.corrected_c(observation.t_in_c, d)
         # the collectors defocused by the interlock (7.) collect that much less of the sun
         corrected = replace(observation, t_in_c=t_in, t_out_c=observation.t_out_c - d.bias_t_out_c,
@@ -333,14 +337,15 @@ class Supervisor:
         raw = observation.t_out_c
         outlet_lost = self._outlet_lost(raw)
         cmd_prev = self._cmd_total_prev if math.isfinite(self._cmd_total_prev) else observation.flow_l_s
-        res = self.generator.step(corrected, cmd_prev, outlet_valid=outlet_lost is None, raw_t_out_c=raw,
+        res = self.generator.step(corrected, cmd_prev, outlet_valid=outlet_lost is None and not flushing, raw_t_out_c=raw,
                                   raw_t_in_c=observation.t_in_c)
         d.residuals = res
         if self.inlet.verify(res, d):  # a real change of the inlet: the reading is right
             for name in ("energy", "innovation"):
                 self.cusum[name].reset()
             corrected = replace(corrected, t_in_c=observation.t_in_c)
-        if outlet_lost is not None and math.isfinite(self.generator.y_pred_c):
+        estimate_outlet = outlet_lost is not None or flushing
+        if estimate_outlet and math.isfinite(self.generator.y_pred_c):
             corrected = replace(corrected, t_out_c=self.generator.y_pred_c)  # the model's estimate
         corrected = self._confirm_pending_step(observation, corrected, res)
         corrected, change = self._outlet_step(observation, corrected, res, outlet_lost)
@@ -350,21 +355,25 @@ class Supervisor:
         self._isolate_flow(alarms.flow, res)
         d.fault_class = self._classify(outlet_lost, alarms)
         d.alarm = d.fault_class != "none"
-        self._freeze(d.alarm)  # 6. no learning of faults
+        self._freeze(d.alarm or flushing)  # 6. no learning of faults (nor of a flush)
         if d.fault_class == "sensor:flow_l_s":
             corrected = replace(corrected, flow_l_s=self.generator.delivered_l_s)
         # the controller is told the full sun (see 7.)
         to_controller = replace(corrected, irradiance_w_m2=observation.irradiance_w_m2)
-        own_estimate = outlet_lost is not None and getattr(self.controller, "predicts_without_outlet", False)
+        if 0.0 < open_share < 1.0:  # 8. the flow per open loop, as if all loops were open
+            to_controller = replace(to_controller, flow_l_s=to_controller.flow_l_s / open_share)
+        own_estimate = estimate_outlet and getattr(self.controller, "predicts_without_outlet", False)
         if own_estimate:
             # a controller with its own model of the outlet (the neural MPC) runs on without the
             # lost reading: it controls on its own estimate rather than on the residual model's
             to_controller = replace(to_controller, t_out_c=float("nan"))
         action = self.controller.step(to_controller, reference_c)
+        action.flow_per_loop_l_s *= open_share  # n·u in total: u in each open loop
         self._accommodate_pump(action, res)
         self._cmd_total_prev = N_LOOPS * action.flow_per_loop_l_s
         self._interlock(corrected, action)
         action.info.update(self._info(action, corrected, res, own_estimate))
+        self.loops.end_flush(raw, self.generator.y_pred_c)
         return action
 
     def _info(self, action: ControlAction, corrected: Observation, res: dict[str, float],
@@ -379,6 +388,8 @@ class Supervisor:
             "diag_t_in_used_c": corrected.t_in_c,
             "diag_pump_error_l_s": self.pump_error_l_s,
             "diag_focus": action.focus,
+            "diag_loops_open": float(self.loops.loops_open),
+            "diag_flushing": float(self.loops.flushing),
             "diag_out_of_range": float(self.out_of_range),
             "diag_flow_meter_gain": self.flow_calibration.gain,
             "diag_flow_meter_offset_l_s": self.flow_calibration.offset_l_s,

@@ -88,6 +88,13 @@ class SupervisorConfig:
         The overheating interlock (see 7.): outlet temperature [°C] above which collectors
         are defocused, below which they are refocused, and the share of the field moved per
         sample [-]. ``defocus_step`` = 0 disables it.
+    flush_samples : int
+        After loops are reconnected (the valve states' count of open loops rises), their
+        stagnant oil, cooled in the dark, and their cold receivers flush through the outlet
+        for a few minutes. For this many samples the controller controls on the model's
+        estimate instead of the reading (as for a lost reading), adaptation is frozen and the
+        slow-fault CUSUMs pause (0 disables). The default, 5 min, is about two loop volumes
+        (2 × 87 l) at 0.6 l/s per loop.
     energy, innovation, flow : CusumConfig
         CUSUMs of the energy-balance [°C], normalised innovation [-] and flow [l/s] residuals.
         The neural model's innovation is biased under passing clouds, so its CUSUM's high
@@ -125,6 +132,7 @@ class SupervisorConfig:
     defocus_above_c: float = 300.0
     refocus_below_c: float = 290.0
     defocus_step: float = 0.1
+    flush_samples: int = 40
     energy: CusumConfig = CusumConfig(sigma=3.0, drift=1.5, threshold=50.0)
     innovation: CusumConfig = CusumConfig(sigma=2.0, drift=1.5, threshold=200.0)
     flow: CusumConfig = CusumConfig(sigma=0.05, drift=2.0, threshold=15.0)
@@ -142,6 +150,8 @@ class SupervisorConfig:
         if self.refocus_below_c >= self.defocus_above_c or self.defocus_step > 1.0:
             raise ConfigError(f"SupervisorConfig: refocus_below_c ({self.refocus_below_c}) must be below "
                              f"defocus_above_c ({self.defocus_above_c}) and defocus_step ({self.defocus_step}) at most 1")
+        if not isinstance(self.flush_samples, int):
+            raise ConfigError(f"SupervisorConfig.flush_samples must be an integer >= 0, got {self.flush_samples!r}")
         for name in ("stuck_samples", "verify_samples", "flow_isolation_samples", "inlet_verify_samples", "misfit_memory_samples",
                      "inlet_delay_samples"):
             v = getattr(self, name)

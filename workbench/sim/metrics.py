@@ -18,10 +18,12 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-__all__ = ["SETTLE_AFTER_S", "compute_metrics", "recovery_time_s"]
+__all__ = ["SETTLE_AFTER_S", "RECONNECTION_WINDOW_S", "compute_metrics", "recovery_time_s"]
 
 #: Time after a reference step or a fault change from which the error counts as settled [s].
 SETTLE_AFTER_S = 600.0
+#: Window after a reconnection of loops over which its transient is measured [s].
+RECONNECTION_WINDOW_S = 900.0
 
 
 def compute_metrics(
@@ -61,7 +63,8 @@ def compute_metrics(
     diagnosing supervisor (``ctrl_diag_alarm`` logged) add ``false_alarm_fraction`` (alarmed share of the samples
     before the first fault, all samples of a fault-free run; after a fault, an alarm may
     rightly outlast it) and ``fault_detected`` (1 if an alarm was raised while a fault was
-    active, 0 if not, NaN without a fault).
+    active, 0 if not, NaN without a fault). Runs in which loops are reconnected add the
+    ``reconnection_*`` metrics of :func:`_reconnection`.
     """
     t = signals["time_s"].to_numpy(dtype=float)
     err = signals["reference_c"].to_numpy(dtype=float) - signals["t_out_true_c"].to_numpy(dtype=float)
@@ -91,6 +94,8 @@ def compute_metrics(
         before = np.cumsum(faulty) == 0
         metrics["false_alarm_fraction"] = float(alarm[before].mean()) if before.any() else float("nan")
         metrics["fault_detected"] = float(alarm[faulty].any()) if faulty.any() else float("nan")
+    if "loops_open" in signals:
+        metrics.update(_reconnection(signals, err, sample_time_s))
     if "pump_saturated" in signals:
         metrics["pump_saturated_fraction"] = float(signals["pump_saturated"].to_numpy(dtype=float).mean())
     if flow_limits_l_s is not None:
@@ -99,6 +104,26 @@ def compute_metrics(
         at_limit = (flow <= lo + tol) | (flow >= hi - tol)
         metrics["iae_at_flow_limit_c_h"] = float(abs_err[at_limit].sum() * sample_time_s / 3600.0)
     return metrics
+
+
+def _reconnection(signals: pd.DataFrame, err_c: np.ndarray, sample_time_s: float) -> dict[str, float]:
+    """The transient after the first reconnection of loops (``loops_open`` rises), over the
+    :data:`RECONNECTION_WINDOW_S` after it: ``reconnection_dip_c`` (largest r − T [°C]),
+    ``reconnection_overshoot_c`` (largest T − r [°C]), ``reconnection_iae_c_h``, and
+    ``reconnection_mix_dip_c``: r less the equal-share mix of the loops' outlets as the
+    valves open (``loopN_t_out_c``), the dip the stagnant oil makes in the first sample
+    whatever the controller does then. Empty without a reconnection."""
+    rises = np.flatnonzero(np.diff(signals["loops_open"].to_numpy(dtype=float)) > 0)
+    if rises.size == 0:
+        return {}
+    k = int(rises[0]) + 1  # the sample whose step opens the valves
+    t = signals["time_s"].to_numpy(dtype=float)
+    window = (t > t[k]) & (t <= t[k] + RECONNECTION_WINDOW_S)
+    loops = signals[[c for c in signals.columns if c.startswith("loop") and c.endswith("_t_out_c")]]
+    mix = float(loops.iloc[k].mean()) if loops.shape[1] else float("nan")
+    return {"reconnection_dip_c": float(err_c[window].max()), "reconnection_overshoot_c": float(-err_c[window].min()),
+            "reconnection_iae_c_h": float(np.abs(err_c[window]).sum() * sample_time_s / 3600.0),
+            "reconnection_mix_dip_c": float(signals["reference_c"].iloc[k] - mix)}
 
 
 def recovery_time_s(time_s: np.ndarray, abs_error_c: np.ndarray, start_s: float, end_s: float,

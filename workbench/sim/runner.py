@@ -316,7 +316,7 @@ class _FieldRun:
         readings = schedule.apply_measurement(t, self.instruments.measure(true))
         n = self.preview_samples
         reference = float(self.reference[k]) if n == 0 else self.reference_ext[k : k + n + 1].copy()
-        action = self.ctrl.step(Observation.from_readings(t, readings), reference)
+        action = self.ctrl.step(Observation.from_readings(t, readings, loops_open=int(process.loop_open.sum())), reference)
         command_total = n_loops * action.flow_per_loop_l_s
         pump_out = self.actuator.step(command_total, self.ts)
         # actuator faults act on the flow the pump delivers, after its limits (a worn pump

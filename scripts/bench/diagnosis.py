@@ -10,7 +10,9 @@
 2. The supervisor (residuals + CUSUM + step isolation): delays to the correction and to the
    alarm of ±10 °C outlet and inlet sensor offsets (target ≤ 4 samples); alarms on fault-free cloudy and clear
    days (target ≤ 0.5 % on cloudy days); paper-5.3 with nmpc-oc, diagnosis off and on:
-   ``sensor_fault_true_mae_c`` (target ≤ 2 °C with it on).
+   ``sensor_fault_true_mae_c`` (target ≤ 2 °C with it on), and the transient after loops 4
+   and 6 are reconnected (``reconnection_*``: the dip, the dip the mix of the loops' outlets
+   makes as the valves open, the overshoot, the IAE over 15 min).
 Prints one JSON object.
 """
 
@@ -106,7 +108,9 @@ def paper_5_3() -> dict:
     out = {}
     for diag in (False, True):
         m = run_experiment(SCENARIOS["paper-5.3"], "nmpc-oc", seed=0, diagnosis=diag).metrics
-        out["on" if diag else "off"] = {k: m[k] for k in ("sensor_fault_true_mae_c", "iae_c_h", "settled_mae_c", "max_t_out_c")}
+        out["on" if diag else "off"] = {k: m[k] for k in ("sensor_fault_true_mae_c", "iae_c_h", "settled_mae_c", "max_t_out_c",
+                                                          "reconnection_dip_c", "reconnection_mix_dip_c",
+                                                          "reconnection_overshoot_c", "reconnection_iae_c_h")}
     return out
 
 

@@ -105,8 +105,12 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         s = b["adapt"]["structures"]
         key = next((k for k in s if "volume" in k), next(iter(s)))
         r = s[key]
-        return (f"adapted {', '.join(_f(x) for x in r['heldout_adapted_horizon_rmse'])} against frozen "
-                f"{', '.join(_f(x) for x in r['heldout_frozen_horizon_rmse'])} °C (seeds 0–2)")
+        ratios = ", ".join(_f(a / f) for a, f in zip(r["heldout_adapted_horizon_rmse"], r["heldout_frozen_horizon_rmse"]))
+        bias = ", ".join(_f(x) for x in r["heldout_causal_bias_ratio"])
+        return (f"{key}, {r['chosen_setting']} (chosen on the stopping day): adapted "
+                f"{', '.join(_f(x) for x in r['heldout_adapted_horizon_rmse'])} against frozen "
+                f"{', '.join(_f(x) for x in r['heldout_frozen_horizon_rmse'])} °C (seeds 0–2), {ratios} × frozen; "
+                f"a causal bias tracker on the frozen errors: {bias} ×")
 
     def classifier(b: dict) -> str:
         c = b["diagnosis"]["classifiers"]["recurrent"]
@@ -117,6 +121,12 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         p = b["diagnosis"]["paper_5_3_nmpc_oc"]
         return (f"{_f(p['on']['sensor_fault_true_mae_c'])} °C with diagnosis, {_f(p['off']['sensor_fault_true_mae_c'])}"
                 " °C without")
+
+    def reconnection(b: dict) -> str:
+        p = b["diagnosis"]["paper_5_3_nmpc_oc"]["on"]
+        return (f"dip {_f(p['reconnection_dip_c'])} °C below the set point (the loops' mix as the valves open: "
+                f"{_f(p['reconnection_mix_dip_c'])} °C), overshoot {_f(p['reconnection_overshoot_c'])} °C, "
+                f"{_f(p['reconnection_iae_c_h'])} °C·h over the 15 min after it")
 
     def real_days(b: dict) -> str:
         r = b["realistic_diagnosis"]["real_days"]
@@ -161,10 +171,13 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         ("`soiling-event`: optics −10 % at 12:00 (`control`)", soiling, "≤ 30 min with adaptation (nmpc), not without"),
         ("campaign jobs, field-days per wall minute on 2 workers (`campaign`)", campaigns, "nmpc-oc ≥ 20"),
         ("`make-faultset --workers 2`, as the command (`campaign`)", faultset, "≥ 20"),
-        ("150-s prediction on the held-out PSA day (`adapt`)", adapt, "adapted ≤ 1.0 °C and < frozen"),
+        ("150-s prediction on the PSA day neither fitted nor stopped on (`adapt`)", adapt,
+         "adapted ≤ 1.0 °C and ≤ 0.85 × frozen"),
         ("recurrent isolation classifier, held-out fault set of nominal plants (`diagnosis`)", classifier,
          "macro-F1 ≥ 0.95"),
         ("true outlet error during paper-5.3's sensor faults (`diagnosis`)", sensor, "≤ 0.5 °C"),
+        ("paper-5.3, nmpc-oc with diagnosis: loops 4 and 6 reconnected (`diagnosis`)", reconnection,
+         "dip ≤ 16 °C (half of 32.5)"),
         ("supervisor on the real fault-free ACUREX days (`realistic_diagnosis`)", real_days, "≤ 0.5 %; IAE ÷ ≤ 1.05"),
         ("supervisor on `realistic` plants (`realistic_diagnosis`)", realistic, "≤ 0.5 %; MAE ≤ 0.5 / 1.0 °C"),
         ("shipped isolation classifiers on realistic plants (`realistic_classifiers`)",

@@ -64,8 +64,8 @@ class Observation:
     loops_open: int | None = None
 
     def __post_init__(self) -> None:
-        if self.loops_open is not None and (isinstance(self.loops_open, bool) or int(self.loops_open) != self.loops_open
-                                            or self.loops_open < 0):
+        n = self.loops_open
+        if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0):
             raise ConfigError(f"Observation.loops_open must be a count of loops >= 0 or None, got {self.loops_open!r}")
 
     @classmethod

@@ -53,7 +53,7 @@ def test_missing_reading_falls_back_and_bad_reference_rejected():
         PIFeedforward().step(obs(float("nan")), 250.0)
 
 
-@pytest.mark.parametrize("count", [-1, 2.5, True, "8"])
+@pytest.mark.parametrize("count", [-1, 2.5, float("nan"), True, "8"])
 def test_a_bad_count_of_open_loops_names_the_field(count):
     with pytest.raises(ValueError, match="Observation.loops_open"):
         Observation(0.0, t_out_c=250.0, t_in_c=180.0, irradiance_w_m2=900.0, t_amb_c=28.0, flow_l_s=6.0, loops_open=count)

@@ -91,10 +91,11 @@ class SupervisorConfig:
     flush_samples : int
         After loops are reconnected (the valve states' count of open loops rises), their
         stagnant oil, cooled in the dark, and their cold receivers flush through the outlet
-        for a few minutes. For this many samples the controller controls on the model's
+        for a few minutes. Until the reading is back within ``outlet_jump_min_c`` of the
+        model's estimate, for at most this many samples, the controller controls on that
         estimate instead of the reading (as for a lost reading), adaptation is frozen and the
-        slow-fault CUSUMs pause (0 disables). The default, 5 min, is about two loop volumes
-        (2 × 87 l) at 0.6 l/s per loop.
+        slow-fault CUSUMs pause (0 disables). The default, 10 min, is about four loop volumes
+        (4 × 87 l) at 0.6 l/s per loop: the stagnant oil and the receivers it must warm.
     energy, innovation, flow : CusumConfig
         CUSUMs of the energy-balance [°C], normalised innovation [-] and flow [l/s] residuals.
         The neural model's innovation is biased under passing clouds, so its CUSUM's high

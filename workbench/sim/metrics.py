@@ -112,13 +112,15 @@ def _reconnection(signals: pd.DataFrame, err_c: np.ndarray, sample_time_s: float
     ``reconnection_overshoot_c`` (largest T − r [°C]), ``reconnection_iae_c_h``, and
     ``reconnection_mix_dip_c``: r less the equal-share mix of the loops' outlets as the
     valves open (``loopN_t_out_c``), the dip the stagnant oil makes in the first sample
-    whatever the controller does then. Empty without a reconnection."""
+    whatever the controller does then. Empty without a reconnection (or a sample after it)."""
     rises = np.flatnonzero(np.diff(signals["loops_open"].to_numpy(dtype=float)) > 0)
     if rises.size == 0:
         return {}
     k = int(rises[0]) + 1  # the sample whose step opens the valves
     t = signals["time_s"].to_numpy(dtype=float)
     window = (t > t[k]) & (t <= t[k] + RECONNECTION_WINDOW_S)
+    if not window.any():  # the run ends as the valves open
+        return {}
     loops = signals[[c for c in signals.columns if c.startswith("loop") and c.endswith("_t_out_c")]]
     mix = float(loops.iloc[k].mean()) if loops.shape[1] else float("nan")
     return {"reconnection_dip_c": float(err_c[window].max()), "reconnection_overshoot_c": float(-err_c[window].min()),

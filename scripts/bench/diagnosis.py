@@ -12,7 +12,8 @@
    days (target ≤ 0.5 % on cloudy days); paper-5.3 with nmpc-oc, diagnosis off and on:
    ``sensor_fault_true_mae_c`` (target ≤ 2 °C with it on), and the transient after loops 4
    and 6 are reconnected (``reconnection_*``: the dip, the dip the mix of the loops' outlets
-   makes as the valves open, the overshoot, the IAE over 15 min).
+   makes as the valves open, the overshoot, the IAE over 15 min), also on ``paper-5.3-preheat``,
+   whose set-point programme heats the open loops for the reconnection.
 Prints one JSON object.
 """
 
@@ -104,13 +105,17 @@ def false_alarms() -> dict:
     return out
 
 
+PAPER_5_3_METRICS = ("sensor_fault_true_mae_c", "iae_c_h", "settled_mae_c", "max_t_out_c", "reconnection_dip_c",
+                     "reconnection_mix_dip_c", "reconnection_overshoot_c", "reconnection_iae_c_h")
+
+
 def paper_5_3() -> dict:
     out = {}
     for diag in (False, True):
         m = run_experiment(SCENARIOS["paper-5.3"], "nmpc-oc", seed=0, diagnosis=diag).metrics
-        out["on" if diag else "off"] = {k: m[k] for k in ("sensor_fault_true_mae_c", "iae_c_h", "settled_mae_c", "max_t_out_c",
-                                                          "reconnection_dip_c", "reconnection_mix_dip_c",
-                                                          "reconnection_overshoot_c", "reconnection_iae_c_h")}
+        out["on" if diag else "off"] = {k: m[k] for k in PAPER_5_3_METRICS}
+    m = run_experiment(SCENARIOS["paper-5.3-preheat"], "nmpc-oc", seed=0, diagnosis=True).metrics
+    out["preheat_on"] = {k: m[k] for k in PAPER_5_3_METRICS}
     return out
 
 

@@ -329,6 +329,16 @@ def test_reported_valve_states_flush_a_reconnection_instead_of_taking_it_for_a_s
     assert (s["ctrl_diag_loops_open"] == s["loops_open"]).all()
 
 
+def test_a_preheated_reconnection_halves_the_dip():
+    """The stagnant oil's dip is made as the valves open: with 2 of 10 loops at about 80 °C,
+    the open loops must be at (255 − 16 − 0.2 · 80) / 0.8 ≈ 279 °C then for the mix to stay
+    within 16 °C of 255 °C (half of paper-5.3's 32.5 °C). The set-point programme of
+    ``paper-5.3-preheat`` does that."""
+    m = run_experiment(SCENARIOS["paper-5.3-preheat"], "nmpc-oc", seed=0, diagnosis=True).metrics
+    assert m["reconnection_dip_c"] <= 16.0
+    assert m["max_t_out_c"] < 290.0 and m["false_alarm_fraction"] == 0.0
+
+
 def test_the_open_loops_get_the_flow_per_loop_the_controller_meant():
     """With 8 of 10 loops open, the controller sees the measured flow per open loop as if all
     were open (÷ 0.8) and the pump is asked for 8 · u."""

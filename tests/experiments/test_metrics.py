@@ -68,3 +68,7 @@ def test_reconnection_metrics_by_hand():
     assert m["reconnection_dip_c"] == 20.0 and m["reconnection_overshoot_c"] == 2.0
     assert m["reconnection_iae_c_h"] == (20.0 + 2.0) * 15.0 / 3600.0
     assert "reconnection_dip_c" not in compute_metrics(signals.assign(loops_open=4), 15.0, [])
+    # a programme raising the set point to 270 °C around the reconnection: the dips are taken
+    # below the level the field is held to, 250 °C
+    raised = compute_metrics(signals.assign(reference_c=[250.0, 270.0, 270.0, 270.0, 250.0, 250.0]), 15.0, [])
+    assert raised["reconnection_dip_c"] == 20.0 and raised["reconnection_mix_dip_c"] == 85.0

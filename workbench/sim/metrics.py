@@ -108,11 +108,13 @@ def compute_metrics(
 
 def _reconnection(signals: pd.DataFrame, err_c: np.ndarray, sample_time_s: float) -> dict[str, float]:
     """The transient after the first reconnection of loops (``loops_open`` rises), over the
-    :data:`RECONNECTION_WINDOW_S` after it: ``reconnection_dip_c`` (largest r − T [°C]),
-    ``reconnection_overshoot_c`` (largest T − r [°C]), ``reconnection_iae_c_h``, and
-    ``reconnection_mix_dip_c``: r less the equal-share mix of the loops' outlets as the
-    valves open (``loopN_t_out_c``), the dip the stagnant oil makes in the first sample
-    whatever the controller does then. Empty without a reconnection (or a sample after it)."""
+    :data:`RECONNECTION_WINDOW_S` after it: ``reconnection_dip_c``, how far the outlet falls
+    below the lowest set point of the window [°C] (the level the field is held to, also when
+    a set-point programme raises it around the reconnection); ``reconnection_mix_dip_c``,
+    how far below it the equal-share mix of the loops' outlets is as the valves open
+    (``loopN_t_out_c``): the dip the stagnant oil makes in the first sample whatever the
+    controller does then; ``reconnection_overshoot_c``, the largest T − r [°C]; and
+    ``reconnection_iae_c_h``. Empty without a reconnection (or a sample after it)."""
     rises = np.flatnonzero(np.diff(signals["loops_open"].to_numpy(dtype=float)) > 0)
     if rises.size == 0:
         return {}
@@ -123,9 +125,11 @@ def _reconnection(signals: pd.DataFrame, err_c: np.ndarray, sample_time_s: float
         return {}
     loops = signals[[c for c in signals.columns if c.startswith("loop") and c.endswith("_t_out_c")]]
     mix = float(loops.iloc[k].mean()) if loops.shape[1] else float("nan")
-    return {"reconnection_dip_c": float(err_c[window].max()), "reconnection_overshoot_c": float(-err_c[window].min()),
+    r_low = float(signals["reference_c"].to_numpy(dtype=float)[window | (t == t[k])].min())
+    t_out = signals["t_out_true_c"].to_numpy(dtype=float)
+    return {"reconnection_dip_c": r_low - float(t_out[window].min()), "reconnection_overshoot_c": float(-err_c[window].min()),
             "reconnection_iae_c_h": float(np.abs(err_c[window]).sum() * sample_time_s / 3600.0),
-            "reconnection_mix_dip_c": float(signals["reference_c"].iloc[k] - mix)}
+            "reconnection_mix_dip_c": r_low - mix}
 
 
 def recovery_time_s(time_s: np.ndarray, abs_error_c: np.ndarray, start_s: float, end_s: float,

@@ -205,6 +205,19 @@ SCENARIOS: dict[str, Scenario] = {
             faults=paper_5_3_faults(),
         ),
         Scenario(
+            name="paper-5.3-preheat",
+            description=(
+                "paper-5.3 with the set-point programme raised to 279 °C from 13:45 to 13:58 around the "
+                "planned reconnection at 13:53: the open loops, hotter, make up for the stagnant oil"
+            ),
+            date="2002-07-31",
+            start="12:30",
+            end="16:30",
+            reference=(("12:30", 255.0), ("13:45", 279.0), ("13:58", 255.0), ("14:10", 265.0)),
+            weather=WeatherSpec(cloudiness="clear", t_in_start_c=170.0),
+            faults=paper_5_3_faults(),
+        ),
+        Scenario(
             name="soiling-event",
             description=("A clear day on which the optical efficiency of every loop falls 10 % at 12:00 and "
                          "stays down (dust storm, defocused mirrors): what online adaptation is for"),

@@ -15,7 +15,8 @@ state with the logged future inputs, for each filter setting (weights held for t
 
 The filter setting of each structure is chosen on the validation day: the one with the
 least median (over the seeds) adapted 10-step RMSE on 4 July. Its held-out figures are the
-result. Target: adapted horizon RMSE ≤ 1.0 °C and below the frozen model's. For scale, the
+result. ``target_met_all_seeds``: adapted horizon RMSE ≤ 1.0 °C and below the frozen model's
+(the README's table asks for ≤ 0.85 × the frozen model's). For scale, the
 frozen model's held-out errors: their mean, and the RMSE left after subtracting a causal,
 exponentially weighted estimate of their bias (:func:`causal_bias_rmse`), the part of the
 error a slowly adapting offset could remove.

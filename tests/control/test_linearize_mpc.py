@@ -184,3 +184,34 @@ def test_bad_mpc_configs():
     with pytest.raises(ValueError, match="u_min_l_s"):
         MPCConfig(u_min_l_s=1.0, u_max_l_s=0.5)
     assert cp.CLARABEL in cp.installed_solvers()
+
+
+def test_offset_compensator_holds_through_an_inlet_transient_and_not_on_a_tank_drift():
+    # conditional integration: the same 2 °C error integrates with a still inlet, not while
+    # the inlet of the last window spans more than the hold range
+    cfg = OffsetConfig()
+    still, moving = OffsetCompensator(cfg), OffsetCompensator(cfg)
+    for k in range(30):
+        still.step(250.0, 248.0, 180.0 + 4.0 * k * 15.0 / 3600.0)  # a tank drifting 4 °C/h
+        moving.step(250.0, 248.0, 180.0 - 2.0 * k)  # a tank switch: 2 °C per sample
+    assert still.offset_c == pytest.approx(30 * cfg.gain * still.alpha(2.0) * 2.0, rel=1e-12)
+    assert not still.inlet_transient and moving.inlet_transient
+    # the first sample integrates (one reading spans nothing); then the range exceeds 3 °C
+    assert moving.offset_c == pytest.approx(2 * cfg.gain * moving.alpha(2.0) * 2.0, rel=1e-12)
+    # the inlet settles at 122 °C with no error to integrate; the window holds the last
+    # 20 readings: transient while it still holds a reading of the ramp over 125 °C
+    for n in range(1, cfg.inlet_window_samples):
+        moving.step(250.0, 250.0, 122.0)
+        window = [180.0 - 2.0 * k for k in range(30)][-(cfg.inlet_window_samples - n):] + [122.0] * n
+        assert moving.inlet_transient == (max(window) - min(window) > cfg.inlet_hold_range_c)
+    held = moving.offset_c
+    moving.step(250.0, 248.0, 122.0)
+    assert not moving.inlet_transient
+    assert moving.offset_c == pytest.approx(held + cfg.gain * moving.alpha(2.0) * 2.0, rel=1e-12)
+
+
+def test_offset_config_rejects_a_bad_hold_window():
+    with pytest.raises(ValueError, match="inlet_window_samples"):
+        OffsetConfig(inlet_window_samples=0)
+    with pytest.raises(ValueError, match="inlet_hold_range_c"):
+        OffsetConfig(inlet_hold_range_c=-1.0)

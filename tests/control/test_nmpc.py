@@ -8,6 +8,7 @@ import torch
 
 from workbench.control.nmpc import NeuralMPC
 from workbench.control.registry import CONTROLLER_NAMES, EXACT_MODEL_BOUNDS, make_controller
+from workbench.errors import ConfigError
 from workbench.experiments.closed_loop import build_controller, run_experiment
 from workbench.sim.scenarios import SCENARIOS
 
@@ -102,3 +103,12 @@ def test_preview_of_a_coming_step_up_lowers_the_flow_before_the_step():
     assert u_ahead < u_plain - 1e-3
     with pytest.raises(ValueError, match="MPCConfig.reference_preview"):
         MPCConfig(reference_preview="yes")
+
+
+def test_offset_settings_reach_the_compensator_of_nmpc_oc_only():
+    ctrl = make_controller("nmpc-oc", {"offset.inlet_hold_range_c": 5.0, "offset.gain": 0.1})
+    assert ctrl.offset.config.inlet_hold_range_c == 5.0 and ctrl.offset.config.gain == 0.1
+    with pytest.raises(ConfigError, match="offset.gain"):
+        make_controller("nmpc", {"offset.gain": 0.1})  # nmpc has no compensator
+    with pytest.raises(ConfigError, match="unknown setting 'window'"):
+        make_controller("nmpc-oc", {"offset.window": 3})

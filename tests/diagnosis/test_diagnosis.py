@@ -65,6 +65,16 @@ def test_paper_sensor_faults_detected_isolated_and_accommodated(paper_5_3_sensor
     assert on.metrics["sensor_fault_true_mae_c"] < 2.0 < off.metrics["sensor_fault_true_mae_c"]
 
 
+def test_compensator_hold_through_the_inlet_perturbation_keeps_the_outlet_fault_accommodated():
+    # paper-5.3's 50 °C inlet perturbation ends 7 min before the +10 °C outlet sensor fault:
+    # an offset compensator that integrates the perturbation's transient enters the fault
+    # wound up and drives the true outlet off the set point while the reading is corrected
+    scenario = dataclasses.replace(SCENARIOS["paper-5.3"], start="14:30", end="15:30")
+    held = run_experiment(scenario, "nmpc-oc", seed=0, diagnosis=True)
+    wound = run_experiment(scenario, "nmpc-oc", seed=0, diagnosis=True, settings={"offset.inlet_hold_range_c": 1e9})
+    assert held.metrics["sensor_fault_true_mae_c"] <= 0.5 < 1.0 < wound.metrics["sensor_fault_true_mae_c"]
+
+
 def test_fault_free_day_raises_no_sensor_alarm_and_few_alarms():
     scenario = dataclasses.replace(SCENARIOS["paper-5.1"], start="12:00", end="13:30")
     s = run_experiment(scenario, "nmpc-fixed", seed=1, diagnosis=True).signals

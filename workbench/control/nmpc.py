@@ -160,7 +160,7 @@ class NeuralMPC:
             self.filter.reset_weights(self._theta_offline)
             self.model_resets += 1
             lin = self._linearize(signals, u0)
-        shifted = self.offset.step(r_now, y) if self.offset is not None else r_now
+        shifted = self.offset.step(r_now, y, observation.t_in_c) if self.offset is not None else r_now
         target: float | np.ndarray = shifted
         if self.preview_samples:
             # the compensator's shift ε applies to the whole previewed schedule: r(k+i) + ε

@@ -45,6 +45,7 @@ from workbench.control.exact_model_bound import ExactModelBound, ExactModelBound
 from workbench.control.exact_plant_mpc import ExactPlantMPC
 from workbench.control.mpc import DEFAULT_MPC_PRESET, MPCConfig, mpc_preset
 from workbench.control.nmpc import NeuralMPC, NeuralMPCConfig
+from workbench.control.offset import OffsetConfig
 from workbench.errors import ConfigError
 from workbench.estimation.dual_ukf import DualUKFConfig, preset
 from workbench.loop import Controller
@@ -112,13 +113,19 @@ def _neural_mpc(name: str) -> ControllerFactory:
         mpc_settings, rest = split_settings(rest, "mpc")
         mpc = config_from_settings(MPCConfig, mpc_settings, f"{where} (MPC settings mpc.*)",
                                    base=_mpc_preset(preset_name, where))
+        offset_settings, rest = split_settings(rest, "offset")
+        if offset_settings and name != "nmpc-oc":
+            raise ConfigError(f"{where}: offset.* settings apply to nmpc-oc only (the controller with the offset "
+                              f"compensator), got {sorted('offset.' + k for k in offset_settings)} for {name}")
+        offset = config_from_settings(OffsetConfig, offset_settings, f"{where} (offset compensator settings offset.*)")
         base = preset("paper-5.2" if name == "nmpc-oc" else "paper-5.1", p_ww0=DEFAULT_P_WW0)
         if set(rest) - set(DualUKFConfig.__dataclass_fields__):
-            known = ["checkpoint", "mpc", "mpc.<field>", *sorted(DualUKFConfig.__dataclass_fields__)]
+            known = ["checkpoint", "mpc", "mpc.<field>", "offset.<field>", *sorted(DualUKFConfig.__dataclass_fields__)]
             raise ConfigError(f"{where}: unknown setting(s) {sorted(set(rest) - set(DualUKFConfig.__dataclass_fields__))}; "
                               f"known: {known}")
         filter_config = config_from_settings(DualUKFConfig, rest, where, base=base)
-        config = NeuralMPCConfig(adapt=name != "nmpc-fixed", offset=name == "nmpc-oc", filter=filter_config, mpc=mpc)
+        config = NeuralMPCConfig(adapt=name != "nmpc-fixed", offset=name == "nmpc-oc", filter=filter_config, mpc=mpc,
+                                 offset_config=offset)
         path = checkpoint if checkpoint is not None else shipped_checkpoint(DEFAULT_CONTROL_MODEL)
         label = name if preset_name == DEFAULT_MPC_PRESET else f"{name}+{preset_name}"
         return NeuralMPC.from_checkpoint(path, config, name=label)

@@ -19,13 +19,21 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def code_version() -> str:
-    """``git describe --always --dirty`` of the checkout, or "unknown" outside a git tree."""
+    """``git describe --always --tags`` of the checkout, with ``-dirty`` when a tracked file
+    other than ``bench.json`` (which ``make bench`` itself rewrites after each benchmark) has
+    uncommitted changes; "unknown" outside a git tree."""
     try:
-        out = subprocess.run(["git", "describe", "--always", "--dirty", "--tags"], cwd=ROOT, capture_output=True,
+        out = subprocess.run(["git", "describe", "--always", "--tags"], cwd=ROOT, capture_output=True,
                              text=True, timeout=30, check=True)
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                 ":(exclude)bench.json"], cwd=ROOT, capture_output=True, text=True, timeout=30,
+                                check=True)
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-    return out.stdout.strip() or "unknown"
+    version = out.stdout.strip()
+    if not version:
+        return "unknown"
+    return version + ("-dirty" if status.stdout.strip() else "")
 
 
 def machine() -> dict:

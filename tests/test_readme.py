@@ -5,6 +5,8 @@ from __future__ import annotations
 import importlib.util
 import json
 import re
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -30,3 +32,24 @@ def test_the_results_table_is_the_rendering_of_bench_json():
 def test_the_readme_names_no_tracker_issue_and_no_path_outside_the_project():
     assert not re.search(r"\bissues? #?\d+", README, re.I)
     assert "../shared" not in README
+
+
+def test_benchmark_code_version_is_dirty_for_code_not_for_bench_json(tmp_path):
+    # make bench rewrites bench.json after each benchmark: the later ones still measure the
+    # committed code, but a change to any other tracked file is marked
+    bench = tmp_path / "scripts" / "bench"
+    bench.mkdir(parents=True)
+    shutil.copy(ROOT / "scripts" / "bench" / "_common.py", bench / "_common.py")
+    (tmp_path / "bench.json").write_text("{}")
+    git = ["git", "-c", "user.name=t", "-c", "user.email=t@t", "-C", str(tmp_path)]
+    subprocess.run([*git, "init", "-q"], check=True)
+    subprocess.run([*git, "add", "."], check=True)
+    subprocess.run([*git, "commit", "-qm", "c"], check=True)
+    spec = importlib.util.spec_from_file_location("bench_common_copy", bench / "_common.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], check=True, capture_output=True, text=True).stdout.strip()
+    (tmp_path / "bench.json").write_text('{"x": 1}')
+    assert module.code_version() == head
+    (bench / "_common.py").write_text((bench / "_common.py").read_text() + "\n")
+    assert module.code_version() == head + "-dirty"

@@ -21,6 +21,9 @@ Examples
 >>> oc = OffsetCompensator()
 >>> round(oc.step(250.0, 248.0), 3)  # 2 °C below: ε grows by g·α(2)·2
 250.059
+>>> held = OffsetCompensator()
+>>> [round(held.step(250.0, 248.0, t_in), 3) for t_in in (180.0, 176.0)]  # the inlet falls 4 °C: ε holds
+[250.059, 250.059]
 """
 
 from __future__ import annotations

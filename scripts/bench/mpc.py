@@ -36,7 +36,7 @@ def resolve_timing(config: MPCConfig, problems: list[tuple]) -> dict:
         mpc = MPC(replace(config, resolve=mode))
         total, solver, moves = [], [], []
         for args in problems:
-            r = mpc.solve(*args)
+            r = mpc.solve_affine(*args)
             total.append(r.solve_time_s * 1e3)
             solver.append(r.solver_time_s * 1e3)
             moves.append(r.u)
@@ -55,13 +55,13 @@ def timed_run(settings: dict | None, recorded: list[tuple] | None = None) -> dic
     collects the MPC problems it solved."""
     controller = make_controller("nmpc-oc", settings)
     if recorded is not None:
-        solve = controller.mpc.solve
+        solve = controller.mpc.solve_affine
 
-        def recording(lin, x0, target, u_prev, solve=solve):
-            recorded.append((lin, np.array(x0, dtype=float), target, u_prev))
-            return solve(lin, x0, target, u_prev)
+        def recording(F, G, target, u_prev, solve=solve):
+            recorded.append((np.array(F), np.array(G), np.array(target, dtype=float), u_prev))
+            return solve(F, G, target, u_prev)
 
-        controller.mpc.solve = recording
+        controller.mpc.solve_affine = recording
     s = run_experiment(SCENARIOS["paper-5.2"], controller, seed=0).signals
     return {"closed_loop_sample_ms_median": float(np.median(s["sample_wall_ms"])),
             "resolve_ms_median": float(np.median(s["ctrl_solve_ms"])),

@@ -57,7 +57,8 @@ def test_a_non_physical_adapted_model_is_reset_to_the_offline_weights():
     n_a = bad["W_A"].numel()
     flipped[n_a:n_a + bad["W_B"].numel()] *= -1.0  # W_B follows W_A in the flat layout
     ctrl.filter.reset_weights(flipped)
-    assert not ctrl._physical(ctrl._linearize(ctrl._signals(obs), ctrl.inputs.values(ctrl._signals(obs), ctrl._u_prev)))
+    lin = ctrl._linearize(ctrl._signals(obs), ctrl.inputs.values(ctrl._signals(obs), ctrl._u_prev))
+    assert not ctrl._physical(ctrl._predictions(lin)[1])
     action = ctrl.step(obs, 255.0)
     assert ctrl.model_resets == 1 and action.info["model_resets"] == 1.0
     # the reset weights are the offline ones, moved by at most this sample's adaptation step

@@ -87,6 +87,7 @@ def jacobians(model: NSSNN, x0: torch.Tensor, u0_scaled: torch.Tensor) -> tuple[
     return phi, gamma
 
 
+@torch.inference_mode()
 def linearize(
     model: NSSNN,
     x0: torch.Tensor,
@@ -113,9 +114,8 @@ def linearize(
     x0 = torch.as_tensor(x0, dtype=torch.float64).reshape(-1)
     u0 = torch.as_tensor(u0_phys, dtype=torch.float64).reshape(-1)
     u0_s = model.scale_u(u0).detach()
-    with torch.no_grad():
-        phi, gamma = jacobians(model, x0, u0_s)
-        f0 = step_flat(x0, u0_s, model.theta.detach(), model.config)
+    phi, gamma = jacobians(model, x0, u0_s)  # in inference mode: no autograd bookkeeping
+    f0 = step_flat(x0, u0_s, model.theta.detach(), model.config)
     if flow_gradient is None:
         grad = torch.zeros_like(u0)
         grad[manipulated] = 1.0

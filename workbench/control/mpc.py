@@ -190,26 +190,23 @@ def move_expansion(p: int, m: int) -> np.ndarray:
 
 
 def prediction_matrices(lin: LinearModel, x0: np.ndarray, p: int, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """F (P,) and G (P×M) of ŷ = F + G U (see the module docstring)."""
+    """F (P,) and G (P×M) of ŷ = F + G U (see the module docstring).
+
+    The free response and the impulse response come from one pass over the powers of A:
+    W_k = A^k [x0, c, B] (k = 0…P), projected by C, so that
+    F_i = C A^i x0 + Σ_{l<i} C A^l c + e and G = T E, with T the lower-triangular Toeplitz
+    matrix of the Markov parameters C A^k B and E the move expansion.
+    """
     n = lin.A.shape[0]
-    x0 = np.asarray(x0, dtype=float).reshape(n)
-    F = np.empty(p)
-    G = np.zeros((p, m))
-    # impulse responses: h_k = C A^k B and C A^k c
-    powers_x = x0.copy()
-    free_c = np.zeros(n)  # Σ_{j<i} A^{i−1−j} c
-    cab = np.empty(p)
-    a_k_b = lin.B.copy()
-    for k in range(p):
-        cab[k] = lin.C @ a_k_b
-        a_k_b = lin.A @ a_k_b
-    for i in range(1, p + 1):
-        powers_x = lin.A @ powers_x
-        free_c = lin.A @ free_c + lin.c
-        F[i - 1] = lin.C @ (powers_x + free_c) + lin.e
-        for j in range(i):
-            G[i - 1, min(j, m - 1)] += cab[i - 1 - j]
-    return F, G
+    w = np.column_stack([np.asarray(x0, dtype=float).reshape(n), lin.c, np.asarray(lin.B).reshape(n)])
+    y = np.empty((p + 1, 3))
+    for k in range(p + 1):
+        y[k] = lin.C @ w
+        w = lin.A @ w
+    F = y[1:, 0] + np.cumsum(y[:-1, 1]) + lin.e
+    lag = np.arange(p)[:, None] - np.arange(p)[None, :]
+    toeplitz = np.where(lag >= 0, y[np.maximum(lag, 0), 2], 0.0)
+    return F, toeplitz @ move_expansion(p, m)
 
 
 class MPC:

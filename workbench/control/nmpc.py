@@ -130,11 +130,15 @@ class NeuralMPC:
         return linearize(self.model, self.filter.xf.x, torch.as_tensor(u0),
                          flow_gradient=self.inputs.flow_gradient(signals, self._u_prev), flow=self._u_prev)
 
-    def _physical(self, lin: LinearModel) -> bool:
-        """More flow must cool the outlet: the model's response over the horizon to a step
-        of the flow is negative."""
+    def _predictions(self, lin: LinearModel) -> tuple[np.ndarray, np.ndarray]:
+        """F and G of ŷ = F + G·U over the horizon, from the filtered state."""
         c = self.config.mpc
-        _, G = prediction_matrices(lin, self.filter.xf.x.numpy(), c.horizon_p, c.control_m)
+        return prediction_matrices(lin, self.filter.xf.x.numpy(), c.horizon_p, c.control_m)
+
+    @staticmethod
+    def _physical(G: np.ndarray) -> bool:
+        """More flow must cool the outlet: the model's response over the horizon to a step
+        of the flow (the last row of G, summed over the moves) is negative."""
         return bool(G[-1].sum() < 0)
 
     def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
@@ -154,18 +158,20 @@ class NeuralMPC:
         signals = self._signals(observation)
         u0 = self.inputs.values(signals, self._u_prev)
         lin = self._linearize(signals, u0)
-        if self.config.adapt and not self._physical(lin):
+        F, G = self._predictions(lin)
+        if self.config.adapt and not self._physical(G):
             # adaptation has turned the model's flow gain non-physical (more flow, hotter
             # outlet): an MPC on it drives the field the wrong way. Restart from the offline weights.
             self.filter.reset_weights(self._theta_offline)
             self.model_resets += 1
             lin = self._linearize(signals, u0)
+            F, G = self._predictions(lin)
         shifted = self.offset.step(r_now, y, observation.t_in_c) if self.offset is not None else r_now
         target: float | np.ndarray = shifted
         if self.preview_samples:
             # the compensator's shift ε applies to the whole previewed schedule: r(k+i) + ε
             target = shifted + (reference_ahead(reference_c, c.horizon_p) - r_now)
-        result = self.mpc.solve(lin, self.filter.xf.x.numpy(), target, self._u_prev)
+        result = self.mpc.solve_affine(F, G, target, self._u_prev)
         self._u_prev = result.u
         self._inputs_prev = self.inputs.values(signals, result.u)
         info = {

@@ -297,8 +297,13 @@ class DualUKF:
         return projected
 
     # One sample ------------------------------------------------------------------------------
+    @torch.inference_mode()
     def step(self, y: Tensor, u: Tensor) -> DualEstimate:
-        """Filter the measurement y(k) (physical, (Ny,)) given the input u(k−1) (physical, (Nu,))."""
+        """Filter the measurement y(k) (physical, (Ny,)) given the input u(k−1) (physical, (Nu,)).
+
+        Runs in inference mode (no autograd bookkeeping on its many small tensors): the
+        estimates it returns and keeps are not for differentiation.
+        """
         m = self.model
         dtype = m.theta.dtype
         u_s = m.scale_u(torch.as_tensor(u, dtype=dtype).reshape(-1))
@@ -321,8 +326,7 @@ class DualUKF:
             self.wf.update(y_s, redraw=True, x=x_prev, u=u_s)
             self._theta = self._keep_stable(self._full(self.wf.x))
             self.wf.x = self._theta[self._idx].clone()
-            with torch.no_grad():
-                m.theta.copy_(self._theta)
+            m.theta.data.copy_(self._theta)
         # state measurement update with the weights of k−1
         updated = self.xf.update(y_s, theta=theta_prev)
         self.steps += 1

@@ -103,9 +103,13 @@ class UnscentedKalmanFilter:
         sigmas_h = self.hx(self.sigmas_f, **hx_args)
         zp, self.S = unscented_transform(sigmas_h, self.points.Wm, self.points.Wc, self.R)
         Pxz = cross_covariance(self.sigmas_f, self.x, sigmas_h, zp, self.points.Wc)
-        self.K = torch.linalg.solve(self.S, Pxz.transpose(0, 1)).transpose(0, 1)  # Pxz S⁻¹ (S symmetric)
         self.y = z - zp
-        self.nis = float(self.y @ torch.linalg.solve(self.S, self.y))
+        if self.dim_z == 1:  # S⁻¹ of a scalar innovation: a division
+            self.K = Pxz / self.S
+            self.nis = float(self.y * self.y / self.S[0, 0])
+        else:
+            self.K = torch.linalg.solve(self.S, Pxz.transpose(0, 1)).transpose(0, 1)  # Pxz S⁻¹ (S symmetric)
+            self.nis = float(self.y @ torch.linalg.solve(self.S, self.y))
         self.last_gated = self.nis > self.gate
         self.gated += int(self.last_gated)
         if self.last_gated and self.reject_gated:  # an outlier: keep the prior

@@ -43,6 +43,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import asdict, dataclass
 
@@ -124,16 +125,20 @@ class NSSNNConfig:
         return asdict(self)
 
 
+@functools.lru_cache(maxsize=64)
+def _layout(config: NSSNNConfig) -> tuple[tuple[str, ...], tuple[int, ...], tuple[tuple[int, int], ...]]:
+    """Names, sizes and shapes of the weight matrices in the flat layout's order."""
+    shapes = config.shapes()
+    return tuple(shapes), tuple(r * c for r, c in shapes.values()), tuple(shapes.values())
+
+
 def unflatten(theta: Tensor, config: NSSNNConfig) -> dict[str, Tensor]:
     """Views of a flat weight vector (..., n_weights) as matrices (..., rows, columns)."""
-    if theta.shape[-1] != config.n_weights:
-        raise ValueError(f"theta has {theta.shape[-1]} weights, the model needs {config.n_weights}")
-    out: dict[str, Tensor] = {}
-    i = 0
-    for name, (r, c) in config.shapes().items():
-        out[name] = theta[..., i : i + r * c].reshape(*theta.shape[:-1], r, c)
-        i += r * c
-    return out
+    names, sizes, shapes = _layout(config)
+    if theta.shape[-1] != sum(sizes):
+        raise ValueError(f"theta has {theta.shape[-1]} weights, the model needs {sum(sizes)}")
+    lead = theta.shape[:-1]
+    return {name: part.reshape(*lead, *shape) for name, part, shape in zip(names, theta.split(sizes, -1), shapes)}
 
 
 def _mv(m: Tensor, v: Tensor) -> Tensor:

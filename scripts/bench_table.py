@@ -89,7 +89,8 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
 
     def campaigns(b: dict) -> str:
         c = b["campaign"]
-        return (f"nmpc-oc {_f(c['nmpc_oc_campaign']['median_field_days_per_wall_min'])}, with diagnosis "
+        return (f"nmpc-oc {_f(c['nmpc_oc_campaign']['median_field_days_per_wall_min'])} batched "
+                f"({_f(c['nmpc_oc_campaign']['speedup'])}× one by one), with diagnosis "
                 f"{_f(c['nmpc_oc_diagnosis_campaign']['median_field_days_per_wall_min'])}; pi-ff "
                 f"{_f(c['pi_ff_campaign']['batched']['median_field_days_per_wall_min'])} batched "
                 f"({_f(c['pi_ff_campaign']['speedup'])}× one by one)")

@@ -10,8 +10,9 @@ imports included), in a subprocess, with 2 worker processes:
    plant; and, for the ratio, 32 cases batched against ``--batch-size 1``;
 2. a pi-ff campaign of 16 random cloudy days (plant and PI only, where batching matters
    most), ``workbench campaign SPEC --workers 2``, batched against one by one;
-3. closed-loop ``nmpc-oc`` campaign jobs (adaptive neural MPC, one field per job), with
-   and without diagnosis.
+3. a closed-loop ``nmpc-oc`` campaign of 16 random cloudy days (adaptive neural MPC), with
+   and without diagnosis: each job has its own controller, and the jobs of a batch share one
+   batched plant (without diagnosis also one by one, for the ratio).
 
 Medians of ``REPEATS`` repeats for 1 and 2; 3 runs once (its jobs are long). The CPU time
 of the command and its workers is reported beside the wall time.
@@ -103,8 +104,11 @@ def main() -> None:
     s = campaign(days_spec(16, "pi-ff", batch_size=1), REPEATS, 4)
     out["pi_ff_campaign"] = {"batched": b, "one_by_one": s,
                              "speedup": b["median_field_days_per_wall_min"] / s["median_field_days_per_wall_min"]}
-    out["nmpc_oc_campaign"] = campaign(days_spec(4, "nmpc-oc"), 1, 4)
-    out["nmpc_oc_diagnosis_campaign"] = campaign(days_spec(4, "nmpc-oc", diagnosis=True), 1, 4)
+    b = campaign(days_spec(16, "nmpc-oc"), 1, 4)
+    s = campaign(days_spec(16, "nmpc-oc", batch_size=1), 1, 4)
+    out["nmpc_oc_campaign"] = {**b, "one_by_one": s,
+                               "speedup": b["median_field_days_per_wall_min"] / s["median_field_days_per_wall_min"]}
+    out["nmpc_oc_diagnosis_campaign"] = campaign(days_spec(16, "nmpc-oc", diagnosis=True), 1, 4)
     emit("campaign", out)
 
 

@@ -123,6 +123,38 @@ def test_batched_runs_equal_one_by_one(tmp_path):
         np.testing.assert_equal(b.metrics, alone.metrics)  # NaN equals NaN here
 
 
+def test_batched_closed_loop_jobs_equal_one_by_one():
+    """The adaptive MPC with diagnosis, batched with other controllers on one plant, gives each
+    run what it gets alone (a faulted run beside a fault-free one)."""
+    base = dataclasses.replace(SCENARIOS["cloudy-day"], start="12:00", end="12:20")
+    faulted = dataclasses.replace(base, faults=(SensorOffset(signal="t_out_c", offset=8.0,
+                                                             start_s=12 * 3600 + 300, duration_s=300),))
+    variants = [{"name": "nmpc-oc", "diagnosis": True}, {"name": "nmpc-oc", "diagnosis": False},
+                {"name": "pi-ff", "diagnosis": True}]
+    scenarios, seeds = [faulted, base, faulted], [4, 5, 6]
+    batch = run_batch(scenarios, [C.build_controller(v, sc, seed) for v, sc, seed in zip(variants, scenarios, seeds)],
+                      seeds)
+    for v, sc, seed, b in zip(variants, scenarios, seeds, batch):
+        alone = run_batch([sc], [C.build_controller(v, sc, seed)], [seed])[0]
+        cols = wall_time_columns(alone.signals)
+        pd.testing.assert_frame_equal(b.signals.drop(columns=cols), alone.signals.drop(columns=cols), check_exact=True)
+
+
+def test_chunks_group_jobs_of_equal_sample_time_and_length(tmp_path):
+    spec = S.spec_from_dict(_spec(tmp_path))
+    jobs = C.expand(spec)
+    short = dataclasses.replace(Scenario.from_dict(jobs[0]["scenario"]), end="12:10")
+    odd = {**jobs[0], "job_id": "odd", "scenario": short.to_dict()}
+    tasks = C.chunks([*jobs, odd], batch_size=4, workers=2)
+    assert sorted(j["job_id"] for t in tasks for j in t) == sorted([*(j["job_id"] for j in jobs), "odd"])
+    assert all(len(t) <= 4 for t in tasks)
+    for t in tasks:  # a task shares one plant: one sample time, one length
+        assert len({(Scenario.from_dict(j["scenario"]).sample_time_s, len(Scenario.from_dict(j["scenario"]).times_s()))
+                    for j in t}) == 1
+    assert [j["job_id"] for t in tasks for j in t if len(t) == 1] == ["odd"]
+    assert [len(t) for t in C.chunks(jobs, batch_size=1)] == [1] * len(jobs)
+
+
 def test_batched_runs_reject_mismatched_lengths():
     a = dataclasses.replace(SCENARIOS["cloudy-day"], start="12:00", end="12:30")
     b = dataclasses.replace(a, end="12:45")

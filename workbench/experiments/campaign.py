@@ -9,9 +9,10 @@ Ray) and stores each in its own directory ``jobs/<job_id>/`` (``result.json``, a
 ``signals.parquet`` when the spec keeps signals), written atomically by the driver only.
 Jobs whose ``result.json`` says ``ok`` are skipped on a rerun (resumption); a job that
 raises is stored with its error and traceback and does not stop the others; failed jobs
-run again on the next resume. Jobs of batchable controllers (``pi-ff`` without
-diagnosis, default settings) are simulated ``batch_size`` at a time on one batched plant
-(:func:`~workbench.sim.runner.run_batch`), with identical results.
+run again on the next resume. Jobs of equal sample time and length are simulated
+``batch_size`` at a time on one batched plant (:func:`~workbench.sim.runner.run_batch`;
+each job keeps its own controller, diagnosis, weather and instruments), with identical
+results: the plant's PDE is the one part of a sample that vectorises across jobs.
 
 Examples
 --------
@@ -56,7 +57,7 @@ from workbench.sim.scenarios import Scenario, get_scenario
 from workbench.validation import split_settings
 from workbench.io.strict_json import dumps
 
-__all__ = ["BACKENDS", "JOB_RESULT", "JOB_SIGNALS", "MANIFEST", "LOCK", "build_controller", "check_variants", "is_batchable", "JobOutcome",
+__all__ = ["BACKENDS", "JOB_RESULT", "JOB_SIGNALS", "MANIFEST", "LOCK", "build_controller", "check_variants", "JobOutcome",
            "run_jobs", "chunks", "job_status", "run_campaign", "load_results"]
 
 BACKENDS = ("local", "ray")
@@ -99,12 +100,6 @@ def check_variants(spec: CampaignSpec) -> None:
             raise
         except Exception:  # noqa: BLE001 - not a setting's fault: the jobs will record it
             continue
-
-
-def is_batchable(job: dict[str, Any]) -> bool:
-    """Jobs whose controller is cheap and stateless enough to share a batched plant."""
-    c = job["controller"]
-    return c["name"] == "pi-ff" and not c["diagnosis"]
 
 
 @dataclass
@@ -166,23 +161,24 @@ def run_jobs(jobs: Sequence[dict[str, Any]], keep_signals: bool = True) -> list[
 
 
 def chunks(jobs: Sequence[dict[str, Any]], batch_size: int, workers: int = 1) -> list[list[dict[str, Any]]]:
-    """Tasks for the backend: batchable jobs of equal length grouped, the rest alone.
+    """Tasks for the backend: jobs of equal sample time and length grouped.
 
     A group is cut into batches of at most ``batch_size``, and into at least ``workers``
     batches when it has the jobs for it, so that batching never idles a worker.
     """
-    groups: dict[int, list[dict[str, Any]]] = {}
+    groups: dict[tuple[float, int], list[dict[str, Any]]] = {}
     tasks: list[list[dict[str, Any]]] = []
     for job in jobs:
-        if batch_size > 1 and is_batchable(job):
-            groups.setdefault(len(Scenario.from_dict(job["scenario"]).times_s()), []).append(job)
+        if batch_size > 1:
+            scenario = Scenario.from_dict(job["scenario"])
+            groups.setdefault((scenario.sample_time_s, len(scenario.times_s())), []).append(job)
         else:
             tasks.append([job])
     for members in groups.values():
         size = max(1, min(batch_size, math.ceil(len(members) / workers)))
         tasks += [members[i:i + size] for i in range(0, len(members), size)]
-    # the long (closed-loop, unbatched) tasks first keeps the pool busy to the end
-    return sorted(tasks, key=lambda t: len(t))
+    # the longest tasks first keeps the pool busy to the end
+    return sorted(tasks, key=lambda t: -sum(len(Scenario.from_dict(j["scenario"]).times_s()) for j in t))
 
 
 # Backends -----------------------------------------------------------------------------------

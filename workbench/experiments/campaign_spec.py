@@ -129,7 +129,7 @@ class CampaignSpec:
         ``"grid"`` (every case × every variant) or ``"random"`` (``n_jobs`` of them).
     n_jobs : int or None
     batch_size : int
-        Fields simulated at once for batchable jobs.
+        Fields simulated at once (jobs of equal sample time and length share a batched plant).
     keep_signals : bool
         Store each job's signal table.
     plants : tuple of str

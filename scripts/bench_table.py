@@ -51,8 +51,12 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
 
     def sample(b: dict) -> str:
         t = b["mpc"]["paper_5_2_nmpc_oc_timing"]
-        return (f"{_f(t['closed_loop_sample_ms_median'])} ms per sample; re-solve {_f(t['resolve_over_clarabel_median'])}"
-                f" × Clarabel's own solve time")
+        d = t["sample_breakdown"]
+        return (f"{_f(t['closed_loop_sample_ms_median'])} ms per sample, medians of its parts: controller "
+                f"{_f(d['controller_step_ms_median'])} (dual UKF {_f(d['dual_ukf_ms_median'])}, linearisation "
+                f"{_f(d['linearisation_ms_median'])}, prediction matrices {_f(d['prediction_matrices_ms_median'])}, "
+                f"MPC solve {_f(d['mpc_solve_ms_median'])}), plant and the rest {_f(d['plant_and_rest_ms_median'])}; "
+                f"re-solve {_f(t['resolve_over_clarabel_median'])} × Clarabel's own solve time")
 
     def gap(b: dict) -> str:
         cells = []

@@ -6,7 +6,10 @@
    parameter map + Clarabel) and CVXPY's ``problem.solve``, on the same recorded problems;
 2. wall time of one full closed-loop sample (plant PDE, sensors, dual UKF, linearisation,
    MPC), median over the same run (target ≤ 5 ms), with the paper's settings
-   (``--mpc paper``) beside it.
+   (``--mpc paper``) beside it;
+3. where a sample's time goes, medians over the same run: the controller's dual UKF step,
+   linearisation, prediction matrices and MPC solve (CVXPY's parameter update + Clarabel),
+   its whole step, and the rest of the sample (plant PDE, instruments, pump, logging).
 
 Control quality (IAE, the share of the oracle gap closed) is in the ``control`` benchmark.
 Prints one JSON object.
@@ -15,6 +18,7 @@ Prints one JSON object.
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -50,9 +54,45 @@ def resolve_timing(config: MPCConfig, problems: list[tuple]) -> dict:
     return out
 
 
+PARTS = {"dual_ukf": ("filter", "step"), "linearisation": (None, "_linearize"),
+         "prediction_matrices": (None, "_predictions"), "mpc_solve": ("mpc", "solve_affine")}
+
+
+def _time_parts(controller) -> list[dict[str, float]]:
+    """Wrap the controller's step and its parts with timers: one dict of wall times [ms] per
+    sample (a part called twice in a sample, as after a model reset, counts both calls)."""
+    samples: list[dict[str, float]] = []
+
+    def timed(owner, method: str, part: str) -> None:
+        inner = getattr(owner, method)
+
+        def wrapper(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                samples[-1][part] = samples[-1].get(part, 0.0) + (time.perf_counter() - t0) * 1e3
+
+        setattr(owner, method, wrapper)
+
+    for part, (attribute, method) in PARTS.items():
+        timed(getattr(controller, attribute) if attribute else controller, method, part)
+    step = controller.step
+
+    def whole(*args, **kwargs):
+        samples.append({})
+        t0 = time.perf_counter()
+        action = step(*args, **kwargs)
+        samples[-1]["controller_step"] = (time.perf_counter() - t0) * 1e3
+        return action
+
+    controller.step = whole
+    return samples
+
+
 def timed_run(settings: dict | None, recorded: list[tuple] | None = None) -> dict:
-    """One closed-loop nmpc-oc run of paper-5.2: sample and solve times; ``recorded``
-    collects the MPC problems it solved."""
+    """One closed-loop nmpc-oc run of paper-5.2: sample and solve times, and where a sample's
+    time goes; ``recorded`` collects the MPC problems it solved."""
     controller = make_controller("nmpc-oc", settings)
     if recorded is not None:
         solve = controller.mpc.solve_affine
@@ -62,8 +102,16 @@ def timed_run(settings: dict | None, recorded: list[tuple] | None = None) -> dic
             return solve(F, G, target, u_prev)
 
         controller.mpc.solve_affine = recording
+    parts = _time_parts(controller)
     s = run_experiment(SCENARIOS["paper-5.2"], controller, seed=0).signals
-    return {"closed_loop_sample_ms_median": float(np.median(s["sample_wall_ms"])),
+    sample_ms = s["sample_wall_ms"].to_numpy()
+    step_ms = np.array([p["controller_step"] for p in parts])
+    if len(step_ms) != len(sample_ms):
+        raise RuntimeError(f"{len(step_ms)} controller steps timed for {len(sample_ms)} samples")
+    breakdown = {f"{part}_ms_median": float(np.median([p.get(part, 0.0) for p in parts])) for part in PARTS}
+    breakdown["controller_step_ms_median"] = float(np.median(step_ms))
+    breakdown["plant_and_rest_ms_median"] = float(np.median(sample_ms - step_ms))
+    return {"closed_loop_sample_ms_median": float(np.median(sample_ms)), "sample_breakdown": breakdown,
             "resolve_ms_median": float(np.median(s["ctrl_solve_ms"])),
             "clarabel_solve_ms_median": float(np.median(s["ctrl_solver_ms"])),
             "resolve_over_clarabel_median": float(np.median(s["ctrl_solve_ms"] / s["ctrl_solver_ms"])),

@@ -44,6 +44,7 @@ import pandas as pd
 from workbench._version import __version__
 from workbench.errors import ConfigError, DivergenceError
 from workbench.loop import Controller, Observation, describe_controller
+from workbench.parallel import torch_threads
 from workbench.physics.field import NOMINAL_FIELD, FieldParameters
 from workbench.physics.pump import ACUREX_PUMP, PumpConfig
 from workbench.physics.steady_state import steady_flow_in_pump_range
@@ -173,7 +174,26 @@ def run_batch(
     :func:`run_scenario` of the same scenario, controller and seed. The scenarios must share
     the sample time and the number of samples. ``plant`` is one description for every run,
     or one per run; each run draws its plant from its own seed.
+
+    The loop runs with one torch thread (:func:`workbench.parallel.torch_threads`): the
+    controllers' and the diagnosis' filters and models are recurrences of tiny tensor
+    operations, which a second thread slows down (several times over when the cores are
+    busy), and a run then computes the same in a campaign worker, which has one thread.
     """
+    with torch_threads(1):
+        return _run_batch(scenarios, controllers, seeds, params, plant, pump, progress)
+
+
+def _run_batch(
+    scenarios: Sequence[Scenario],
+    controllers: Sequence[Controller],
+    seeds: Sequence[int],
+    params: FieldParameters | None,
+    plant: PlantSpec | Sequence[PlantSpec] | None,
+    pump: PumpConfig | None,
+    progress: ProgressCallback | None,
+) -> list[RunResult]:
+    """:func:`run_batch` in the calling thread's torch settings."""
     n = len(scenarios)
     if n == 0:
         raise ValueError("run_batch needs at least one scenario")

@@ -2,8 +2,11 @@ import dataclasses
 
 import numpy as np
 import pytest
+import torch
 
+from workbench.loop import ControlAction
 from workbench.sim.metrics import compute_metrics
+from workbench.sim.runner import run_batch
 from workbench.experiments.closed_loop import run_experiment
 from workbench.sim.scenarios import SCENARIOS, Scenario, get_scenario
 from workbench.sim.faults import SensorOffset
@@ -185,3 +188,29 @@ def test_a_stuck_pump_holds_the_flow_it_delivered_at_onset():
     during = s[(s["time_s"] >= fault.start_s) & (s["time_s"] < fault.end_s)]
     np.testing.assert_allclose(during["flow_total_l_s"], 4.0, rtol=0, atol=1e-12)
     assert s["flow_total_l_s"].iloc[-1] == pytest.approx(9.0)
+
+
+class _ThreadRecorder:
+    """A constant flow per loop that records the torch threads it is stepped with."""
+
+    name = "threads"
+
+    def __init__(self) -> None:
+        self.threads: list[int] = []
+
+    def step(self, observation, reference_c):
+        self.threads.append(torch.get_num_threads())
+        return ControlAction(0.6)
+
+
+def test_the_loop_runs_on_one_torch_thread_and_restores_the_caller_s():
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        scenario = short(end="12:05")
+        controllers = [_ThreadRecorder(), _ThreadRecorder()]
+        run_batch([scenario, scenario], controllers, [0, 1])
+        assert all(c.threads == [1] * len(scenario.times_s()) for c in controllers)
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)

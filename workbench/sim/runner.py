@@ -193,7 +193,7 @@ def _run_batch(
     pump: PumpConfig | None,
     progress: ProgressCallback | None,
 ) -> list[RunResult]:
-    """:func:`run_batch` in the calling thread's torch settings."""
+    """The body of :func:`run_batch`, in whatever torch threading its caller has set."""
     n = len(scenarios)
     if n == 0:
         raise ValueError("run_batch needs at least one scenario")

@@ -167,18 +167,15 @@ def chunks(jobs: Sequence[dict[str, Any]], batch_size: int, workers: int = 1) ->
     batches when it has the jobs for it, so that batching never idles a worker.
     """
     groups: dict[tuple[float, int], list[dict[str, Any]]] = {}
-    tasks: list[list[dict[str, Any]]] = []
     for job in jobs:
-        if batch_size > 1:
-            scenario = Scenario.from_dict(job["scenario"])
-            groups.setdefault((scenario.sample_time_s, len(scenario.times_s())), []).append(job)
-        else:
-            tasks.append([job])
-    for members in groups.values():
+        scenario = Scenario.from_dict(job["scenario"])
+        groups.setdefault((scenario.sample_time_s, len(scenario.times_s())), []).append(job)
+    tasks: list[tuple[int, list[dict[str, Any]]]] = []  # (samples per job, jobs)
+    for (_, n_samples), members in groups.items():
         size = max(1, min(batch_size, math.ceil(len(members) / workers)))
-        tasks += [members[i:i + size] for i in range(0, len(members), size)]
+        tasks += [(n_samples, members[i:i + size]) for i in range(0, len(members), size)]
     # the longest tasks first keeps the pool busy to the end
-    return sorted(tasks, key=lambda t: -sum(len(Scenario.from_dict(j["scenario"]).times_s()) for j in t))
+    return [task for _, task in sorted(tasks, key=lambda t: -t[0] * len(t[1]))]
 
 
 # Backends -----------------------------------------------------------------------------------

@@ -27,12 +27,12 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import torch
 
-from workbench.model.nssnn import NSSNN, step_flat, volume_fraction
+from workbench.model.nssnn import NSSNN, volume_fraction, weight_matrix
 
 __all__ = ["LinearModel", "jacobians", "linearize"]
 
@@ -67,24 +67,35 @@ def jacobians(model: NSSNN, x0: torch.Tensor, u0_scaled: torch.Tensor) -> tuple[
     Φ = (1 − s)I + sΦ_f and Γ = sΓ_f + (f − x) ∂s/∂u, with ∂s/∂u_j = c1 (``volume_scale``)
     inside the clamp 0 < s < 1 and 0 outside it.
     """
+    phi, gamma, _ = _jacobians_and_step(model, x0, u0_scaled)
+    return phi, gamma
+
+
+def _jacobians_and_step(model: NSSNN, x0: torch.Tensor,
+                        u0_scaled: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Φ, Γ (:func:`jacobians`) and f(x0, u0), from one unpacking of the weights."""
     w = {k: v.detach() for k, v in model.weights().items()}
     z = w["W_E"] @ x0
     if model.config.input_in_tanh:
         z = z + w["W_F"] @ u0_scaled
-    slope = 1.0 - torch.tanh(z) ** 2
+    h = torch.tanh(z)
+    slope = 1.0 - h**2
     phi = w["W_A"] + (w["W_D"] * slope) @ w["W_E"]
     gamma = w["W_B"].clone()
     if model.config.input_in_tanh:
         gamma = gamma + (w["W_D"] * slope) @ w["W_F"]
+    f0 = w["W_D"] @ h + w["W_A"] @ x0 + w["W_B"] @ u0_scaled  # eq. (7)'s f
     j = model.config.volume_input
-    if j is not None:
-        s = float(volume_fraction(u0_scaled, model.config))
-        f0 = step_flat(x0, u0_scaled, model.theta.detach(), replace(model.config, volume_input=None))  # eq. (7)'s f
-        phi = (1.0 - s) * torch.eye(len(x0), dtype=phi.dtype) + s * phi
-        gamma = s * gamma
-        if 0.0 < s < 1.0:
-            gamma[:, j] += model.config.volume_scale[1] * (f0 - x0)
-    return phi, gamma
+    if j is None:
+        return phi, gamma, f0
+    s = volume_fraction(u0_scaled, model.config)
+    step = x0 + s * (f0 - x0)
+    s = float(s)
+    phi = (1.0 - s) * torch.eye(len(x0), dtype=phi.dtype) + s * phi
+    gamma = s * gamma
+    if 0.0 < s < 1.0:
+        gamma[:, j] += model.config.volume_scale[1] * (f0 - x0)
+    return phi, gamma, step
 
 
 @torch.inference_mode()
@@ -114,8 +125,7 @@ def linearize(
     x0 = torch.as_tensor(x0, dtype=torch.float64).reshape(-1)
     u0 = torch.as_tensor(u0_phys, dtype=torch.float64).reshape(-1)
     u0_s = model.scale_u(u0).detach()
-    phi, gamma = jacobians(model, x0, u0_s)  # in inference mode: no autograd bookkeeping
-    f0 = step_flat(x0, u0_s, model.theta.detach(), model.config)
+    phi, gamma, f0 = _jacobians_and_step(model, x0, u0_s)  # in inference mode: no autograd bookkeeping
     if flow_gradient is None:
         grad = torch.zeros_like(u0)
         grad[manipulated] = 1.0
@@ -126,7 +136,7 @@ def linearize(
             raise ValueError("linearize: flow is needed with flow_gradient")
     B = gamma @ (grad / model.u_std.detach())
     c = f0 - phi @ x0 - B * flow
-    C = float(model.y_std[0]) * model.W_C.detach()[0]
+    C = float(model.y_std[0]) * weight_matrix(model.theta.detach(), model.config, "W_C")[0]
     return LinearModel(
         A=phi.numpy().copy(), B=B.numpy().copy(), c=c.numpy().copy(), C=C.numpy().copy(),
         e=float(model.y_mean[0]), Phi=phi.numpy().copy(), Gamma=gamma.numpy().copy(),

@@ -53,7 +53,7 @@ from torch import Tensor, nn
 from workbench.errors import ConfigError, DataError
 from workbench.model.free_run import free_run
 
-__all__ = ["NSSNNConfig", "unflatten", "volume_fraction", "step_flat", "output_flat", "NSSNN"]
+__all__ = ["NSSNNConfig", "unflatten", "weight_matrix", "volume_fraction", "step_flat", "output_flat", "NSSNN"]
 
 
 @dataclass(frozen=True)
@@ -132,6 +132,23 @@ def _layout(config: NSSNNConfig) -> tuple[tuple[str, ...], tuple[int, ...], tupl
     return tuple(shapes), tuple(r * c for r, c in shapes.values()), tuple(shapes.values())
 
 
+@functools.lru_cache(maxsize=64)
+def _offsets(config: NSSNNConfig) -> dict[str, tuple[int, int, int]]:
+    """Start in the flat layout, rows and columns of each weight matrix."""
+    out, i = {}, 0
+    for name, (r, c) in config.shapes().items():
+        out[name] = (i, r, c)
+        i += r * c
+    return out
+
+
+def weight_matrix(theta: Tensor, config: NSSNNConfig, name: str) -> Tensor:
+    """One weight matrix ``name`` (..., rows, columns) as a view of the flat weights
+    (..., n_weights): cheaper than :func:`unflatten` where one or two matrices are needed."""
+    start, r, c = _offsets(config)[name]
+    return theta[..., start : start + r * c].unflatten(-1, (r, c))
+
+
 def unflatten(theta: Tensor, config: NSSNNConfig) -> dict[str, Tensor]:
     """Views of a flat weight vector (..., n_weights) as matrices (..., rows, columns)."""
     names, sizes, shapes = _layout(config)
@@ -142,6 +159,9 @@ def unflatten(theta: Tensor, config: NSSNNConfig) -> dict[str, Tensor]:
 
 
 def _mv(m: Tensor, v: Tensor) -> Tensor:
+    """m v over the last dimensions, m (..., r, c), v (..., c): one matrix product for a single m."""
+    if m.dim() == 2:
+        return v @ m.mT
     return (m @ v.unsqueeze(-1)).squeeze(-1)
 
 
@@ -178,7 +198,10 @@ def step_flat(x: Tensor, u: Tensor, theta: Tensor, config: NSSNNConfig) -> Tenso
 
 def output_flat(x: Tensor, theta: Tensor, config: NSSNNConfig) -> Tensor:
     """y = W_C x (scaled), batched like :func:`step_flat`."""
-    return _mv(unflatten(theta, config)["W_C"], x)
+    n_weights = sum(_layout(config)[1])
+    if theta.shape[-1] != n_weights:
+        raise ValueError(f"theta has {theta.shape[-1]} weights, the model needs {n_weights}")
+    return _mv(weight_matrix(theta, config, "W_C"), x)
 
 
 class NSSNN(nn.Module):

@@ -29,7 +29,7 @@ import torch
 from torch import Tensor
 
 from workbench.errors import ConfigError
-from workbench.model.nssnn import NSSNN, NSSNNConfig, unflatten
+from workbench.model.nssnn import NSSNN, NSSNNConfig, weight_matrix
 
 __all__ = ["DEFAULT_MARGIN", "stability_bound", "model_bound", "is_stable", "project", "project_flat"]
 
@@ -41,7 +41,18 @@ _TOLERANCE = 1e-12
 
 
 def _spectral(m: Tensor) -> Tensor:
-    return torch.linalg.matrix_norm(m, ord=2)
+    """‖m‖₂ over the last two dimensions. With at most two rows or columns (the paper's
+    hyperstate of two), the square root of the largest eigenvalue of the 1×1 or 2×2 Gram
+    matrix in closed form: a few elementwise operations instead of an SVD, whose fixed cost
+    dominates on matrices this small."""
+    rows, cols = m.shape[-2:]
+    if min(rows, cols) > 2:
+        return torch.linalg.matrix_norm(m, ord=2)
+    gram = m @ m.mT if rows <= cols else m.mT @ m
+    if gram.shape[-1] == 1:
+        return gram[..., 0, 0].sqrt()
+    a, b, c = gram[..., 0, 0], gram[..., 0, 1], gram[..., 1, 1]
+    return (0.5 * (a + c) + torch.hypot(0.5 * (a - c), b)).sqrt()
 
 
 def stability_bound(w_a: Tensor, w_d: Tensor, w_e: Tensor, kind: Bound = "paper") -> Tensor:
@@ -80,9 +91,11 @@ def project(model: NSSNN, kind: Bound = "paper", margin: float = DEFAULT_MARGIN)
 
 def project_flat(theta: Tensor, config: NSSNNConfig, kind: Bound = "paper", margin: float = DEFAULT_MARGIN) -> Tensor:
     """The same projection on flat weight vectors (..., n_weights); returns a new tensor."""
-    w = unflatten(theta, config)
-    b = stability_bound(w["W_A"], w["W_D"], w["W_E"], kind)
-    s = torch.where(b <= (1.0 - margin) * (1.0 + _TOLERANCE), torch.ones_like(b), (1.0 - margin) / b)
+    b = stability_bound(*(weight_matrix(theta, config, name) for name in ("W_A", "W_D", "W_E")), kind)
+    inside = b <= (1.0 - margin) * (1.0 + _TOLERANCE)
+    if theta.dim() == 1 and bool(inside):  # one weight vector inside the bound: unchanged
+        return theta.clone()
+    s = torch.where(inside, torch.ones_like(b), (1.0 - margin) / b)
     out = theta.clone()
     shapes = config.shapes()
     i = 0

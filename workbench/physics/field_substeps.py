@@ -89,9 +89,24 @@ class _Work:
         self.up, self.au, self.slope, self.face, self.ftmp = (np.empty(f) for _ in range(5))
 
 
-def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, half_tau: np.ndarray, kq: np.ndarray,
-              absorbed: np.ndarray, tam: np.ndarray, loss: np.ndarray | None, w: _Work) -> np.ndarray:
-    """Crank–Nicolson step of length 2·``half_tau`` (fields × loops) of the local terms, in
+class _StepTerms:
+    """The per-loop (fields × loops) factors of one exchange step of length 2·``half_tau``,
+    formed once for the sub-steps that share that length."""
+
+    def __init__(self, p: FieldParameters, half_tau: np.ndarray, kq: np.ndarray, absorbed: np.ndarray,
+                 tam: np.ndarray, loss: np.ndarray | None) -> None:
+        self.g_factor = half_tau * kq
+        # l = τ/2·G·max(0.00249 (Tm − Ta) − 0.06133, 0) (oil.thermal_loss_coefficient_w_m2_k)
+        self.l_slope = half_tau * (p.aperture_width_m * 0.00249)
+        self.l_intercept = half_tau * (p.aperture_width_m * (-0.00249 * tam - 0.06133))
+        self.absorbed = half_tau * absorbed
+        decay = (-2.0 * p.passive_loss_w_m_k) * half_tau
+        self.passive_decay = decay if loss is None else decay * loss
+
+
+def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, terms: _StepTerms, tam: np.ndarray,
+              loss: np.ndarray | None, w: _Work) -> np.ndarray:
+    """Crank–Nicolson step of the local terms (lengths and per-loop factors in ``terms``), in
     place on the fluid ``tf`` and the metal ``tm`` (returned); ``loss`` multiplies the heat
     losses of each loop (None: the nominal losses)."""
     na, af, cm = p.n_active_cells, p.fluid_area_m2, p.metal_capacity_j_m_k
@@ -106,10 +121,9 @@ def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, half_tau: np.n
         g += c
         g *= t
     g += _HV[0]
-    g *= half_tau * kq
-    # l = τ/2·G·max(0.00249 (Tm − Ta) − 0.06133, 0) (oil.thermal_loss_coefficient_w_m2_k)
-    l = np.multiply(tm, half_tau * (p.aperture_width_m * 0.00249), out=w.l)
-    l += half_tau * (p.aperture_width_m * (-0.00249 * tam - 0.06133))
+    g *= terms.g_factor
+    l = np.multiply(tm, terms.l_slope, out=w.l)
+    l += terms.l_intercept
     np.maximum(l, 0.0, out=l)
     if loss is not None:
         l *= loss
@@ -120,7 +134,7 @@ def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, half_tau: np.n
     rho1 = np.subtract(tam, tm, out=w.r1)
     rho1 *= l
     rho1 += gd
-    rho1 += half_tau * absorbed
+    rho1 += terms.absorbed
     a11 = np.add(l, g, out=w.a11)
     a11 += cm
     a22 = np.add(cf, g, out=w.a22)
@@ -142,10 +156,7 @@ def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, half_tau: np.n
         cp += _RC[1] * af
         cp *= tc
         cp += _RC[0] * af
-        decay = (-2.0 * p.passive_loss_w_m_k) * half_tau
-        if loss is not None:
-            decay = decay * loss
-        share = np.divide(decay, cp, out=cp)
+        share = np.divide(terms.passive_decay, cp, out=cp)
         np.expm1(share, out=share)  # exp(−Up τ/ρc) − 1
         tc = np.subtract(tp, tam, out=tc)
         tc *= share
@@ -183,15 +194,18 @@ def _integrate_block(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, courant
     n_max = int(n_sub.max())
     uniform = bool(np.all(n_sub == n_max))
     n = n_sub[:, None].astype(float)
-    tm = _exchange(p, tf, tm, 0.25 * h, kq, absorbed, tam, loss, w)
+    quarter = _StepTerms(p, 0.25 * h, kq, absorbed, tam, loss)  # the first and the last half step
+    half = _StepTerms(p, 0.5 * h, kq, absorbed, tam, loss) if uniform and n_max > 1 else None
+    tm = _exchange(p, tf, tm, quarter, tam, loss, w)
     for i in range(n_max):
         if uniform:
-            c_i, half_tau = courant, (0.5 * h if i < n_max - 1 else 0.25 * h)
+            c_i, terms = courant, (half if i < n_max - 1 else quarter)
         else:  # the steps a field does not take: zero Courant number, zero length
             c_i = np.where(i < n, courant, 0.0)
             half_tau = np.where(i < n - 1, 0.5 * h, np.where(i == n - 1, 0.25 * h, 0.0))
+            terms = _StepTerms(p, half_tau, kq, absorbed, tam, loss)
         _advect(tf, c_i, tin, w)
-        tm = _exchange(p, tf, tm, half_tau, kq, absorbed, tam, loss, w)
+        tm = _exchange(p, tf, tm, terms, tam, loss, w)
     return tf, tm
 
 

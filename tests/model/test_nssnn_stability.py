@@ -185,3 +185,26 @@ def test_bad_configs_rejected():
         stability_bound(torch.eye(2), torch.eye(2), torch.eye(2), "loose")
     with pytest.raises(ValueError, match="u_std"):
         NSSNN().set_scaling(torch.zeros(1), torch.zeros(1), torch.zeros(1), torch.ones(1))
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (2, 2), (2, 7), (7, 2), (1, 5), (5, 1), (4, 2, 3), (3, 3), (3, 6)])
+def test_spectral_norm_in_closed_form_agrees_with_the_svd(shape):
+    from workbench.model.stability import _spectral
+
+    g = torch.Generator().manual_seed(sum(shape))
+    for scale in (1e-3, 1.0, 50.0):
+        m = scale * torch.randn(*shape, generator=g, dtype=torch.float64)
+        ref = torch.linalg.matrix_norm(m, ord=2)
+        assert torch.allclose(_spectral(m), ref, rtol=1e-14, atol=0.0)
+    rank_one = torch.outer(torch.tensor([1.0, 2.0], dtype=torch.float64), torch.tensor([3.0, -4.0], dtype=torch.float64))
+    assert float(_spectral(rank_one)) == pytest.approx(5.0 * 5.0 ** 0.5, rel=1e-15)  # ‖a‖‖b‖ for a bᵀ
+
+
+@pytest.mark.parametrize("config", CONFIGS)
+def test_one_weight_matrix_is_the_view_unflatten_gives(config):
+    from workbench.model.nssnn import weight_matrix
+
+    thetas = torch.stack([NSSNN(config, seed=s).flat_weights() for s in range(3)])
+    for theta in (thetas[0], thetas):
+        for name, matrix in unflatten(theta, config).items():
+            assert torch.equal(weight_matrix(theta, config, name), matrix)

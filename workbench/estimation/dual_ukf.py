@@ -202,6 +202,8 @@ class DualUKF:
         self._theta = model.flat_weights().detach().clone()
         self._idx = _adapted_indices(mc, c.adapted)
         n_adapted = int(self._idx.numel())
+        #: every weight adapted, in the layout's order: the filter's state is the flat vector itself
+        self._adapts_all = n_adapted == mc.n_weights
         self.wf = UnscentedKalmanFilter(
             n_adapted, mc.n_outputs, fx=lambda s: s, hx=self._h_weights,
             points=MerweScaledSigmaPoints(n_adapted, c.alpha, c.beta, c.kappa, dtype=dtype), gate=c.gate, dtype=dtype,
@@ -223,6 +225,8 @@ class DualUKF:
     # Model maps (scaled units) -----------------------------------------------------------------
     def _full(self, adapted: Tensor) -> Tensor:
         """All weights (..., n_weights) with the adapted ones (..., n_adapted) in place."""
+        if self._adapts_all:
+            return adapted
         full = self._theta.expand(*adapted.shape[:-1], -1).clone()
         full[..., self._idx] = adapted
         return full

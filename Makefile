@@ -28,10 +28,13 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/workbench run paper-5.3 --controller nmpc-oc --diagnosis on --out runs/demo
 
-# The default suite (under ten minutes here); the long tests (training runs, Ray, the
-# non-editable install, a killed campaign driver) are marked slow and run by test-slow, as CI does.
+# The default suite (under ten minutes here), spread over TEST_WORKERS processes (pytest-xdist;
+# 0 runs it in this one), each test module's tests in one process so that its fixtures are
+# made once; the long tests (training runs, Ray, the non-editable install, a killed campaign
+# driver) are marked slow and run by test-slow, one at a time, as CI does.
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -m "not slow" -n $(TEST_WORKERS) --dist loadscope
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow

@@ -60,3 +60,31 @@ def test_inputs_that_require_a_gradient_are_refused():
     u = torch.zeros(1, 3, 1, dtype=torch.float64, requires_grad=True)
     with pytest.raises(ValueError, match="inputs are data"):
         free_run(torch.zeros(1, 2, dtype=torch.float64), u, model.weights())
+
+
+@pytest.mark.parametrize("config", CONFIGS)
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_numpy_and_torch_recursions_agree(config, dtype):
+    # the CPU path (numpy) against the one other devices take (torch), on the same data
+    from workbench.model import free_run as fr
+
+    model = _model(config, 3)
+    w = {k: v.detach().to(dtype) for k, v in model.weights().items()}
+    gen = torch.Generator().manual_seed(4)
+    x0 = torch.randn(6, config.n_states, generator=gen, dtype=torch.float64).to(dtype)
+    u = torch.randn(6, 30, config.n_inputs, generator=gen, dtype=torch.float64).to(dtype)
+    s = None
+    if config.volume_input is not None:
+        s = torch.rand(6, 30, 1, generator=gen, dtype=torch.float64).to(dtype)
+    grad_y = torch.randn(6, 30, config.n_outputs, generator=gen, dtype=torch.float64).to(dtype)
+    args = (w["W_A"], w["W_B"], w["W_D"], w["W_E"], w.get("W_F"))
+    states_np, hs_np = fr._forward_numpy(x0, u, s, *args)
+    states_t, hs_t = fr._forward_torch(x0, u, s, *args)
+    tol = dict(rtol=1e-12, atol=1e-12) if dtype == torch.float64 else dict(rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(states_np, states_t, **tol)
+    torch.testing.assert_close(hs_np, hs_t, **tol)
+    back_np = fr._backward_numpy(grad_y, hs_t, s, w["W_A"], w["W_C"], w["W_D"], w["W_E"])
+    back_t = fr._backward_torch(grad_y, states_t, hs_t, s, w["W_A"], w["W_C"], w["W_D"], w["W_E"])
+    for a, b in zip(back_np, back_t):
+        assert a.dtype == dtype
+        torch.testing.assert_close(a, b, **tol)

@@ -428,3 +428,15 @@ def test_plant_show_prints_an_editable_file_that_runs(capsys, tmp_path):
     assert len(config["plant"]["values"]["heat_loss_factor"]) == 10
     code, out, _ = run_cli(capsys, "plant", "show", "nominal")
     assert code == 0 and "flow_meter_gain" in out
+
+
+def test_the_command_loads_no_solver_plotting_or_sun_library_until_used():
+    """``workbench`` starts without CVXPY, matplotlib, pvlib or scipy.optimize (seconds of
+    import on a small machine); the commands that need them import them on first use."""
+    import subprocess
+    import sys
+
+    heavy = ("cvxpy", "matplotlib", "pvlib", "scipy.optimize")
+    probe = f"import sys, workbench.cli; print([m for m in {heavy!r} if m in sys.modules])"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"

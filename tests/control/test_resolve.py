@@ -79,3 +79,12 @@ def test_compiled_refuses_what_it_cannot_do():
 def test_bad_resolve_mode_is_named():
     with pytest.raises(ValueError, match="MPCConfig.resolve"):
         MPCConfig(resolve="osqp")
+
+
+def test_ok_statuses_are_cvxpys_own():
+    """The statuses the MPC accepts, spelled without importing CVXPY, are CVXPY's constants."""
+    from workbench.control import resolve
+    from workbench.control.mpc import OK_STATUSES
+
+    assert OK_STATUSES == (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+    assert set(resolve._STATUS.values()) == set(OK_STATUSES)

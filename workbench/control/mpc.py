@@ -32,7 +32,6 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
-import cvxpy as cp
 import numpy as np
 
 from workbench.control.linearize import LinearModel
@@ -45,7 +44,8 @@ __all__ = [
     "move_expansion", "prediction_matrices", "MPC"
 ]
 
-OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+#: CVXPY's statuses with a usable solution (``cp.OPTIMAL``, ``cp.OPTIMAL_INACCURATE``).
+OK_STATUSES = ("optimal", "optimal_inaccurate")
 #: How each sample's problem is re-solved: CVXPY's compiled map + Clarabel, or problem.solve.
 RESOLVE_MODES = ("compiled", "cvxpy")
 
@@ -213,6 +213,10 @@ class MPC:
     """The DPP-compliant CVXPY problem of the module docstring, re-solved with Clarabel."""
 
     def __init__(self, config: MPCConfig | None = None) -> None:
+        # CVXPY is imported here, with the first MPC: a command that builds none (train, say)
+        # does not pay its import (about a second with scipy.sparse)
+        import cvxpy as cp
+
         self.config = c = config or MPCConfig()
         p, m = c.horizon_p, c.control_m
         self.E = move_expansion(p, m)
@@ -266,6 +270,8 @@ class MPC:
             sol = self.compiled.solve(F, G, ref, u_prev)
             status, u_value, solver_time = sol.status, sol.values["U"], sol.solver_time_s
         else:
+            import cvxpy as cp  # loaded already: the problem was built with it
+
             self.F.value, self.G.value, self.r.value, self.u_prev.value = F, G, np.array(ref), u_prev
             try:
                 self.problem.solve(solver=cp.CLARABEL)

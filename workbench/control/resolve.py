@@ -25,16 +25,18 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import clarabel
-import cvxpy as cp
 import numpy as np
-import scipy.sparse as sp
+
+if TYPE_CHECKING:
+    import cvxpy as cp
 
 __all__ = ["CompiledSolution", "CompiledClarabel"]
 
 #: Clarabel statuses with a usable solution, as CVXPY names them.
-_STATUS = {"Solved": cp.OPTIMAL, "AlmostSolved": cp.OPTIMAL_INACCURATE}
+_STATUS = {"Solved": "optimal", "AlmostSolved": "optimal_inaccurate"}
 
 
 @dataclass
@@ -63,6 +65,8 @@ class CompiledClarabel:
     """
 
     def __init__(self, problem: cp.Problem, parameters: list[cp.Parameter], variables: list[cp.Variable]) -> None:
+        import scipy.sparse as sp  # imported with the first solver, as CVXPY (which needs it)
+
         if not problem.is_dpp():
             raise ValueError("CompiledClarabel needs a DPP problem (problem.is_dpp() is False)")
         self.parameters = list(parameters)
@@ -120,6 +124,8 @@ class CompiledClarabel:
 
     def _data(self, problem: cp.Problem, theta: np.ndarray) -> dict:
         """CVXPY's own problem data at the parameter vector ``theta``, densified."""
+        import cvxpy as cp  # loaded already: ``problem`` was built with it
+
         start = 0
         for p, n in zip(self.parameters, self._sizes):
             chunk = theta[start:start + n]

@@ -15,16 +15,16 @@ Examples
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
+from workbench.io.atomic import atomic_path
+from workbench.signals import SIGNAL_TABLE, UNIT_SUFFIXES, unit_from_name
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
-from workbench.io.atomic import atomic_path  # noqa: E402
-from workbench.signals import SIGNAL_TABLE, UNIT_SUFFIXES, unit_from_name  # noqa: E402
-
-__all__ = ["PNG_DPI", "FIGURE_FORMATS", "save_figure", "metric_label", "metric_unit", "quantity_label",
+__all__ = ["PNG_DPI", "FIGURE_FORMATS", "subplots", "save_figure", "metric_label", "metric_unit", "quantity_label",
            "legend_outside"]
 
 #: Resolution of the raster copy [dots per inch].
@@ -83,12 +83,28 @@ def quantity_label(column: str) -> str:
     return stem.replace("_", " ")
 
 
-def legend_outside(ax: plt.Axes, **kwargs) -> None:
+def _pyplot() -> Any:
+    """``matplotlib.pyplot`` on the file-only Agg backend, imported on the first figure: a
+    command that draws nothing does not pay matplotlib's import (about half a second)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def subplots(*args: Any, **kwargs: Any) -> tuple[Figure, Any]:
+    """A new figure and its axes, as :func:`matplotlib.pyplot.subplots` (same arguments)."""
+    return _pyplot().subplots(*args, **kwargs)
+
+
+def legend_outside(ax: Axes, **kwargs) -> None:
     """The axes' legend to the right of its data, where it hides nothing."""
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8, frameon=False, **kwargs)
 
 
-def save_figure(fig: plt.Figure, path: str | Path) -> list[Path]:
+def save_figure(fig: Figure, path: str | Path) -> list[Path]:
     """Write ``fig`` as ``path`` with each of :data:`FIGURE_FORMATS` as suffix (atomically,
     the PNG at :data:`PNG_DPI`), close it and return the files."""
     base = Path(path).with_suffix("")
@@ -100,5 +116,5 @@ def save_figure(fig: plt.Figure, path: str | Path) -> list[Path]:
                 fig.savefig(tmp, format=fmt, dpi=PNG_DPI if fmt == "png" else None, bbox_inches="tight")
             written.append(target)
     finally:
-        plt.close(fig)
+        _pyplot().close(fig)
     return written

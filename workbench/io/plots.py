@@ -18,12 +18,15 @@ Examples
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 import pandas as pd
 
-from workbench.io.figures import legend_outside, plt, save_figure
+from workbench.io.figures import legend_outside, save_figure, subplots
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 __all__ = ["plot_run", "plot_replay", "plot_prediction"]
 
@@ -47,7 +50,7 @@ def plot_run(
     """
     hours = signals["time_s"].to_numpy() / 3600.0
     diag = "ctrl_res_innovation" in signals
-    fig, axes = plt.subplots(6 if diag else 4, 1, figsize=(9, 14 if diag else 10), sharex=True, constrained_layout=True)
+    fig, axes = subplots(6 if diag else 4, 1, figsize=(9, 14 if diag else 10), sharex=True, constrained_layout=True)
     ax = axes[0]
     ax.plot(hours, signals["reference_c"], "k--", lw=1.2, label="reference")
     ax.plot(hours, signals["t_out_c"], color="tab:red", lw=0.8, label="outlet, measured")
@@ -102,7 +105,7 @@ def plot_run(
 def plot_replay(record: pd.DataFrame, path: str | Path, horizon: int, quantity: str, unit: str) -> None:
     """Measured against predicted output ``horizon`` samples ahead, adapted and frozen, and
     their errors below; ``quantity`` and ``unit`` name the output in words."""
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True)
+    fig, axes = subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True)
     hours = record["time_s"].to_numpy() / 3600.0
     shifted = record.groupby("segment")["time_s"].shift(-horizon).to_numpy() / 3600.0
     ax = axes[0]
@@ -127,12 +130,12 @@ def plot_prediction(frame: pd.DataFrame, path: str | Path, horizon: int, quantit
     """A model against the measurements: the measured output, the free run and the
     prediction ``horizon`` samples ahead (each at the time it predicts), and both errors
     below; ``frame`` has ``time_s``, ``segment``, ``y``, ``free_run`` and ``pred_h``."""
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True,
+    fig, axes = subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True,
                              gridspec_kw={"height_ratios": [2, 1]})
     hours = frame["time_s"].to_numpy() / 3600.0
     breaks = np.flatnonzero(np.diff(frame["segment"].to_numpy()) != 0) + 1  # no line across segments
 
-    def line(ax: plt.Axes, y: np.ndarray, **kw) -> None:
+    def line(ax: Axes, y: np.ndarray, **kw) -> None:
         for i, (h, v) in enumerate(zip(np.split(hours, breaks), np.split(y, breaks))):
             ax.plot(h, v, **(kw if i == 0 else {k: x for k, x in kw.items() if k != "label"}))
 

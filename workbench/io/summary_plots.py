@@ -19,7 +19,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from workbench.io.figures import legend_outside, metric_label, plt, save_figure
+from workbench.io.figures import legend_outside, metric_label, save_figure, subplots
 
 __all__ = ["plot_comparison", "plot_comparison_metrics", "plot_confusion", "plot_campaign"]
 
@@ -28,7 +28,7 @@ def plot_comparison(runs: Mapping[str, pd.DataFrame], path: str | Path, title: s
     """Controllers on the same day, overlaid: true outlet temperature with the reference
     above, the delivered flow per loop below; ``runs`` maps a controller's label to its
     signals (the runner's table)."""
-    fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True, constrained_layout=True,
+    fig, axes = subplots(2, 1, figsize=(10, 7), sharex=True, constrained_layout=True,
                              gridspec_kw={"height_ratios": [3, 2]})
     first = next(iter(runs.values()))
     hours = first["time_s"].to_numpy() / 3600.0
@@ -54,7 +54,7 @@ def plot_comparison_metrics(rows: Sequence[Mapping], keys: Sequence[str], path: 
     keys = [k for k in keys if any(np.isfinite(float(r.get(k, np.nan))) for r in rows if r.get(k) is not None)]
     cols = min(3, len(keys)) or 1
     n_rows = max(1, -(-len(keys) // cols))
-    fig, axes = plt.subplots(n_rows, cols, figsize=(4.2 * cols, 2.8 * n_rows), constrained_layout=True,
+    fig, axes = subplots(n_rows, cols, figsize=(4.2 * cols, 2.8 * n_rows), constrained_layout=True,
                              squeeze=False)
     labels = [str(r["controller"]) for r in rows]
     for ax, key in zip(axes.flat, keys):
@@ -77,9 +77,9 @@ def plot_confusion(matrix: Sequence[Sequence[int]], classes: Sequence[str], path
     rows = cm.sum(axis=1, keepdims=True)
     norm = np.divide(cm, rows, out=np.zeros_like(cm), where=rows > 0)
     if f1 is None:
-        fig, ax = plt.subplots(figsize=(8, 7), constrained_layout=True)
+        fig, ax = subplots(figsize=(8, 7), constrained_layout=True)
     else:
-        fig, (ax, bar) = plt.subplots(1, 2, figsize=(11, 7), constrained_layout=True,
+        fig, (ax, bar) = subplots(1, 2, figsize=(11, 7), constrained_layout=True,
                                       gridspec_kw={"width_ratios": [4, 1.3]})
     im = ax.imshow(norm, cmap="Blues", vmin=0, vmax=1)
     ax.set_xticks(range(len(classes)), classes, rotation=60, ha="right", fontsize=7)
@@ -113,7 +113,7 @@ def plot_campaign(report: dict, path: str | Path,
     metrics = [m for m in metrics if rows and m in rows[0]["metrics"]]
     kinds = list(dict.fromkeys(r["fault_kind"] for r in rows))
     labels = list(dict.fromkeys(r["controller"] for r in rows))
-    fig, axes = plt.subplots(len(metrics), 1, figsize=(max(8, 0.7 * len(kinds) + 3), 2.6 * len(metrics) + 0.3 * len(labels)),
+    fig, axes = subplots(len(metrics), 1, figsize=(max(8, 0.7 * len(kinds) + 3), 2.6 * len(metrics) + 0.3 * len(labels)),
                              sharex=True, constrained_layout=True, squeeze=False)
     width = 0.8 / max(len(labels), 1)
     for ax, metric in zip(axes[:, 0], metrics):

@@ -23,7 +23,6 @@ from __future__ import annotations
 from dataclasses import replace
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import brentq
 
 from workbench.errors import ConfigError
 from workbench.physics import oil
@@ -236,6 +235,8 @@ def steady_state_flows_l_s(
         done = (np.abs(q2 - q1) < 1e-9) | (np.abs(g2) < 1e-8)
         flow[lanes[done]] = q2[done]
         lanes, q0, g0, q1, g1 = (a[~done] for a in (lanes, q1, g1, q2, g2))
+    from scipy.optimize import brentq  # on first use: scipy.optimize costs half a second to import
+
     for i in np.flatnonzero(np.isnan(flow)):
         lane = np.array([i])
         g_lo, g_hi = gap(np.array([lo, hi]), np.array([i, i]))
@@ -264,6 +265,8 @@ def calibrate_optical_efficiency(
 ) -> float:
     """Optical efficiency n0 [-] at which the steady state meets the operating point of the
     literature (defaults: 920 W/m², inlet 185 °C, ambient 25 °C, outlet 260 °C at 7.0 l/s)."""
+    from scipy.optimize import brentq  # on first use, as in steady_state_flows_l_s
+
     base = params or NOMINAL_FIELD
 
     def gap(n0: float) -> float:

@@ -14,10 +14,13 @@ True
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-import pvlib
+
+if TYPE_CHECKING:
+    import pvlib
 
 __all__ = ["Site", "PSA", "local_times", "incidence_rad", "clear_sky_dni_w_m2"]
 
@@ -46,6 +49,8 @@ class Site:
 
     def location(self) -> pvlib.location.Location:
         """The site as a pvlib location."""
+        import pvlib  # on first use: a command that needs no sun does not pay pvlib's import
+
         return pvlib.location.Location(
             self.latitude_deg, self.longitude_deg, tz=self.timezone, altitude=self.altitude_m, name="PSA"
         )
@@ -62,6 +67,8 @@ def local_times(date: str, seconds_of_day: np.ndarray, site: Site = PSA) -> pd.D
 
 def incidence_rad(times: pd.DatetimeIndex, site: Site = PSA) -> np.ndarray:
     """Incidence angle on a West–East single-axis tracker [rad]; π/2 when the sun is down."""
+    import pvlib  # on first use, as in Site.location
+
     sp = site.location().get_solarposition(times)
     trk = pvlib.tracking.singleaxis(
         sp["apparent_zenith"], sp["azimuth"], axis_tilt=0.0, axis_azimuth=site.axis_azimuth_deg,

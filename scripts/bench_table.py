@@ -44,6 +44,13 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         return (f"{_f(r['command_cpu_s'])} s of CPU, {_f(r['command_wall_s'])} s wall; held-out free-run RMSE "
                 f"{_f(r['heldout_free_run_rmse'])} °C")
 
+    def startup(b: dict) -> str:
+        s = b["startup"]
+        deferred = s["deferred_loaded_at_start"]
+        return (f"{_f(s['help_command']['cpu_s_median'])} s of CPU, {_f(s['help_command']['wall_s_median'])} s wall "
+                f"(importing torch alone: {_f(s['import_torch']['cpu_s_median'])} s of CPU); loaded at start of "
+                f"{', '.join(s['deferred_libraries'])}: {', '.join(deferred) if deferred else 'none'}")
+
     def float32(b: dict) -> str:
         r = b["train"]["float32_against_float64"]
         return (f"float32 {_f(r['float32']['wall_s'])} s, {_f(r['float32']['heldout_free_run_rmse'])} °C; "
@@ -171,6 +178,7 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         ("batched plant, 256 fields (`plant`)", plant, "≥ 10× per field"),
         ("README training recipe, as commands (`train`)", recipe, "≤ 60 s CPU, ≤ 180 s wall"),
         ("the same model in float32 and float64 (`train`)", float32, "—"),
+        ("a command's start, `workbench --help` (`startup`)", startup, "—"),
         ("closed-loop sample, nmpc-oc on paper-5.2 (`mpc`)", sample, "≤ 5 ms; ≤ 2×"),
         ("nmpc-oc: share of the pi-ff → oracle-no-forecast IAE gap closed, seeds 0–4 (`control`)", gap,
          "≥ 50 %, flow variation ≤ 1.5×, ≤ 305 °C, no flagged solve"),

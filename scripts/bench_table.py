@@ -1,9 +1,11 @@
-"""Render the README's results table from ``bench.json`` (what ``make bench`` writes).
+"""Render the README's results table and its tour from ``bench.json`` (what ``make bench`` writes).
 
 Usage: ``python scripts/bench_table.py [bench.json] [--update README.md]``. Without
 ``--update`` the table is printed; with it, the part of the README between the
-``<!-- bench-table -->`` and ``<!-- /bench-table -->`` markers is replaced by it. Every
-figure of the table comes from the file; a benchmark that did not run shows as such.
+``<!-- bench-table -->`` and ``<!-- /bench-table -->`` markers is replaced by it, and the
+tour between ``<!-- tour -->`` and ``<!-- /tour -->`` by the ``tour`` benchmark's commands,
+their wall times and what they printed. Every figure comes from the file; a benchmark of the
+table that did not run shows as such, and without a ``tour`` result the tour is left as it is.
 """
 
 from __future__ import annotations
@@ -15,6 +17,9 @@ from pathlib import Path
 from typing import Any, Callable
 
 START, END = "<!-- bench-table -->", "<!-- /bench-table -->"
+TOUR_START, TOUR_END = "<!-- tour -->", "<!-- /tour -->"
+#: Column of the comments in the tour (the width of its shorter commands).
+TOUR_COMMENT_COLUMN = 53
 
 
 def _get(data: dict, *keys: str) -> Any:
@@ -216,23 +221,56 @@ def render(bench: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def render_tour(bench: dict) -> str | None:
+    """The tour's shell block: each command, its wall time and note, what it printed (None
+    without a ``tour`` result)."""
+    commands = _get(bench, "tour", "commands")
+    if not commands:
+        return None
+    lines = [f"Each command with its wall time on a {_get(bench, 'tour', 'machine', 'cores')}-core machine "
+             f"(process start included; code {bench['tour']['code_version']}) and what it printed; `--help` on "
+             "any of them lists every option with its default.", "", "```sh"]
+    pad = " " * TOUR_COMMENT_COLUMN
+    for c in commands:
+        *head, last = c["lines"]
+        lines += head
+        comment = f"# {c['wall_s']:.0f} s" + (f": {c['note']}" if c["note"] else "")
+        lines.append((last.ljust(TOUR_COMMENT_COLUMN) if len(last) < TOUR_COMMENT_COLUMN else last + "    ") + comment)
+        lines += [f"{pad}#   {text}" for text in c["printed"]]
+    lines.append("```")
+    return "\n".join(lines) + "\n"
+
+
+def _replace_between(text: str, start: str, end: str, body: str) -> str | None:
+    if start not in text or end not in text:
+        return None
+    head, rest = text.split(start, 1)
+    _, tail = rest.split(end, 1)
+    return f"{head}{start}\n{body}{end}{tail}"
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("bench", type=Path, nargs="?", default=Path("bench.json"), help="results of make bench")
     parser.add_argument("--update", type=Path, metavar="README", help="replace the table between the markers")
     args = parser.parse_args()
-    table = render(json.loads(args.bench.read_text()))
+    bench = json.loads(args.bench.read_text())
+    table, tour = render(bench), render_tour(bench)
     if not args.update:
         print(table, end="")
         return 0
     text = args.update.read_text()
-    if START not in text or END not in text:
-        print(f"bench_table: {args.update} has no {START} … {END} markers", file=sys.stderr)
-        return 2
-    head, rest = text.split(START, 1)
-    _, tail = rest.split(END, 1)
-    args.update.write_text(f"{head}{START}\n{table}{END}{tail}")
+    for start, end, body in ((START, END, table), (TOUR_START, TOUR_END, tour)):
+        if body is None:
+            print(f"bench_table: no {start.strip('<!-> ')} result in {args.bench}; left as it is", file=sys.stderr)
+            continue
+        replaced = _replace_between(text, start, end, body)
+        if replaced is None:
+            print(f"bench_table: {args.update} has no {start} … {end} markers", file=sys.stderr)
+            return 2
+        text = replaced
+    args.update.write_text(text)
     return 0
 
 

@@ -29,6 +29,32 @@ def test_the_results_table_is_the_rendering_of_bench_json():
     assert table == module.render(json.loads((ROOT / "bench.json").read_text())).strip()
 
 
+@pytest.mark.skipif(not (ROOT / "bench.json").exists(), reason="no bench.json (make bench writes it)")
+def test_the_tour_is_the_rendering_of_the_tour_benchmark():
+    """Every wall time and printed figure of the tour comes from the ``tour`` benchmark."""
+    module = _bench_table()
+    bench = json.loads((ROOT / "bench.json").read_text())
+    assert "tour" in bench, "bench.json has no tour result (python scripts/run_benchmarks.py --only tour --merge)"
+    tour = README.split(module.TOUR_START, 1)[1].split(module.TOUR_END, 1)[0].strip()
+    assert tour == module.render_tour(bench).strip()
+
+
+def test_the_tour_renders_each_command_with_its_time_and_what_it_printed():
+    module = _bench_table()
+    bench = {"tour": {"code_version": "abc1234", "machine": {"cores": 2}, "commands": [
+        {"lines": ["workbench scenarios"], "note": "the scenarios", "wall_s": 4.6, "printed": []},
+        {"lines": ["workbench train --data a.parquet \\", "  --out m.pt"], "note": "", "wall_s": 12.2,
+         "printed": ["val_free_run_rmse 4.8 °C"]}]}}
+    lines = module.render_tour(bench).splitlines()
+    assert lines[0].startswith("Each command with its wall time on a 2-core machine") and "abc1234" in lines[0]
+    assert lines[3] == "workbench scenarios".ljust(module.TOUR_COMMENT_COLUMN) + "# 5 s: the scenarios"
+    assert lines[4] == "workbench train --data a.parquet \\"
+    assert lines[5] == "  --out m.pt".ljust(module.TOUR_COMMENT_COLUMN) + "# 12 s"
+    assert lines[6] == " " * module.TOUR_COMMENT_COLUMN + "#   val_free_run_rmse 4.8 °C"
+    assert lines[-1] == "```"
+    assert module.render_tour({}) is None
+
+
 def test_the_readme_names_no_tracker_issue_and_no_path_outside_the_project():
     assert not re.search(r"\bissues? #?\d+", README, re.I)
     assert "../shared" not in README

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 from pathlib import Path
 from typing import Any, Callable
 
@@ -227,9 +228,10 @@ def render_tour(bench: dict) -> str | None:
     commands = _get(bench, "tour", "commands")
     if not commands:
         return None
-    lines = [f"Each command with its wall time on a {_get(bench, 'tour', 'machine', 'cores')}-core machine "
-             f"(process start included; code {bench['tour']['code_version']}) and what it printed; `--help` on "
-             "any of them lists every option with its default.", "", "```sh"]
+    intro = (f"Each command with its wall time on a {_get(bench, 'tour', 'machine', 'cores')}-core machine "
+             f"(process start included; code {bench['tour']['code_version']}, the `tour` benchmark) and what it "
+             "printed; `--help` on any of them lists every option with its default.")
+    lines = [*textwrap.wrap(intro, width=92), "", "```sh"]
     pad = " " * TOUR_COMMENT_COLUMN
     for c in commands:
         *head, last = c["lines"]

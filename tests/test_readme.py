@@ -47,6 +47,7 @@ def test_the_tour_renders_each_command_with_its_time_and_what_it_printed():
          "printed": ["val_free_run_rmse 4.8 °C"]}]}}
     lines = module.render_tour(bench).splitlines()
     assert lines[0].startswith("Each command with its wall time on a 2-core machine") and "abc1234" in lines[0]
+    lines = lines[lines.index("```sh") - 2:]
     assert lines[3] == "workbench scenarios".ljust(module.TOUR_COMMENT_COLUMN) + "# 5 s: the scenarios"
     assert lines[4] == "workbench train --data a.parquet \\"
     assert lines[5] == "  --out m.pt".ljust(module.TOUR_COMMENT_COLUMN) + "# 12 s"

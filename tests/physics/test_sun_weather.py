@@ -110,3 +110,14 @@ def test_real_acurex_profile_loads(shared_data):
     spec = WeatherSpec(logged_profile=str(shared_data / "acurex_disturbances" / "day2.csv"), max_gap_s=600.0)
     with pytest.raises(ValueError, match="gap"):
         make_profile(spec, "2002-07-17", np.arange(41000.0, 56000.0, 15.0), np.random.default_rng(0))
+
+
+@pytest.mark.parametrize("linke_turbidity", [None, 3.0])
+def test_a_given_solar_position_gives_what_each_function_computes_alone(linke_turbidity):
+    """make_profile computes the solar position once for the incidence and the clear sky:
+    both equal, bit for bit, what they compute from the times alone."""
+    t = sun.local_times("2002-07-23", np.arange(11 * 3600, 17 * 3600, 15.0))
+    position = sun.solar_position(t)
+    assert np.array_equal(sun.incidence_rad(t, position=position), sun.incidence_rad(t))
+    assert np.array_equal(sun.clear_sky_dni_w_m2(t, linke_turbidity=linke_turbidity, position=position),
+                          sun.clear_sky_dni_w_m2(t, linke_turbidity=linke_turbidity))

@@ -22,7 +22,7 @@ import pandas as pd
 if TYPE_CHECKING:
     import pvlib
 
-__all__ = ["Site", "PSA", "local_times", "incidence_rad", "clear_sky_dni_w_m2"]
+__all__ = ["Site", "PSA", "local_times", "solar_position", "incidence_rad", "clear_sky_dni_w_m2"]
 
 
 @dataclass(frozen=True)
@@ -65,11 +65,21 @@ def local_times(date: str, seconds_of_day: np.ndarray, site: Site = PSA) -> pd.D
     return midnight + pd.to_timedelta(np.asarray(seconds_of_day, dtype=float), unit="s")
 
 
-def incidence_rad(times: pd.DatetimeIndex, site: Site = PSA) -> np.ndarray:
-    """Incidence angle on a West–East single-axis tracker [rad]; π/2 when the sun is down."""
+def solar_position(times: pd.DatetimeIndex, site: Site = PSA) -> pd.DataFrame:
+    """pvlib's solar position at ``times`` (apparent zenith and elevation, azimuth [°], …),
+    at the site's standard pressure: what :func:`incidence_rad` and
+    :func:`clear_sky_dni_w_m2` compute it as when not given it."""
+    return site.location().get_solarposition(times)
+
+
+def incidence_rad(times: pd.DatetimeIndex, site: Site = PSA, position: pd.DataFrame | None = None) -> np.ndarray:
+    """Incidence angle on a West–East single-axis tracker [rad]; π/2 when the sun is down.
+
+    ``position`` is :func:`solar_position` at ``times`` when the caller has it already.
+    """
     import pvlib  # on first use, as in Site.location
 
-    sp = site.location().get_solarposition(times)
+    sp = solar_position(times, site) if position is None else position
     trk = pvlib.tracking.singleaxis(
         sp["apparent_zenith"], sp["azimuth"], axis_tilt=0.0, axis_azimuth=site.axis_azimuth_deg,
         max_angle=90.0, backtrack=False,
@@ -79,14 +89,15 @@ def incidence_rad(times: pd.DatetimeIndex, site: Site = PSA) -> np.ndarray:
     return np.where(up & np.isfinite(aoi), aoi, np.pi / 2)
 
 
-def clear_sky_dni_w_m2(times: pd.DatetimeIndex, site: Site = PSA, linke_turbidity: float | None = None) -> np.ndarray:
+def clear_sky_dni_w_m2(times: pd.DatetimeIndex, site: Site = PSA, linke_turbidity: float | None = None,
+                       position: pd.DataFrame | None = None) -> np.ndarray:
     """Clear-sky direct normal irradiance [W/m²] by the Ineichen–Perez model.
 
-    ``linke_turbidity`` None takes pvlib's monthly climatology for the site.
+    ``linke_turbidity`` None takes pvlib's monthly climatology for the site; ``position`` is
+    :func:`solar_position` at ``times`` when the caller has it already (pvlib computes the
+    same one otherwise).
     """
     loc = site.location()
-    if linke_turbidity is None:
-        cs = loc.get_clearsky(times, model="ineichen")
-    else:
-        cs = loc.get_clearsky(times, model="ineichen", linke_turbidity=linke_turbidity)
+    extra = {} if linke_turbidity is None else {"linke_turbidity": linke_turbidity}
+    cs = loc.get_clearsky(times, model="ineichen", solar_position=position, **extra)
     return np.maximum(np.asarray(cs["dni"], dtype=float), 0.0)

@@ -189,8 +189,10 @@ def make_profile(
     """Disturbances of ``date`` at the sample times ``time_s`` (seconds of the local day)."""
     time_s = np.asarray(time_s, dtype=float)
     times = sun.local_times(date, time_s, site)
-    cos_inc = np.cos(sun.incidence_rad(times, site))
-    dni = sun.clear_sky_dni_w_m2(times, site, spec.linke_turbidity) * clear_sky_index(time_s, spec.cloudiness, rng)
+    position = sun.solar_position(times, site)  # once, for both the incidence and the clear sky
+    cos_inc = np.cos(sun.incidence_rad(times, site, position))
+    dni = sun.clear_sky_dni_w_m2(times, site, spec.linke_turbidity, position) * clear_sky_index(
+        time_s, spec.cloudiness, rng)
     irradiance = dni * cos_inc
     hours = (time_s - time_s[0]) / 3600.0
     t_in = spec.t_in_start_c + spec.t_in_rate_c_per_h * hours

@@ -131,7 +131,7 @@ def plot_prediction(frame: pd.DataFrame, path: str | Path, horizon: int, quantit
     prediction ``horizon`` samples ahead (each at the time it predicts), and both errors
     below; ``frame`` has ``time_s``, ``segment``, ``y``, ``free_run`` and ``pred_h``."""
     fig, axes = subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True,
-                             gridspec_kw={"height_ratios": [2, 1]})
+                         gridspec_kw={"height_ratios": [2, 1]})
     hours = frame["time_s"].to_numpy() / 3600.0
     breaks = np.flatnonzero(np.diff(frame["segment"].to_numpy()) != 0) + 1  # no line across segments
 

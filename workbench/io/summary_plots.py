@@ -29,7 +29,7 @@ def plot_comparison(runs: Mapping[str, pd.DataFrame], path: str | Path, title: s
     above, the delivered flow per loop below; ``runs`` maps a controller's label to its
     signals (the runner's table)."""
     fig, axes = subplots(2, 1, figsize=(10, 7), sharex=True, constrained_layout=True,
-                             gridspec_kw={"height_ratios": [3, 2]})
+                         gridspec_kw={"height_ratios": [3, 2]})
     first = next(iter(runs.values()))
     hours = first["time_s"].to_numpy() / 3600.0
     axes[0].plot(hours, first["reference_c"], "k--", lw=1.2, label="reference")
@@ -55,7 +55,7 @@ def plot_comparison_metrics(rows: Sequence[Mapping], keys: Sequence[str], path: 
     cols = min(3, len(keys)) or 1
     n_rows = max(1, -(-len(keys) // cols))
     fig, axes = subplots(n_rows, cols, figsize=(4.2 * cols, 2.8 * n_rows), constrained_layout=True,
-                             squeeze=False)
+                         squeeze=False)
     labels = [str(r["controller"]) for r in rows]
     for ax, key in zip(axes.flat, keys):
         values = [float(r[k]) if r.get(k) is not None else np.nan for r in rows for k in [key]]
@@ -80,7 +80,7 @@ def plot_confusion(matrix: Sequence[Sequence[int]], classes: Sequence[str], path
         fig, ax = subplots(figsize=(8, 7), constrained_layout=True)
     else:
         fig, (ax, bar) = subplots(1, 2, figsize=(11, 7), constrained_layout=True,
-                                      gridspec_kw={"width_ratios": [4, 1.3]})
+                                  gridspec_kw={"width_ratios": [4, 1.3]})
     im = ax.imshow(norm, cmap="Blues", vmin=0, vmax=1)
     ax.set_xticks(range(len(classes)), classes, rotation=60, ha="right", fontsize=7)
     ax.set_yticks(range(len(classes)), classes, fontsize=7)
@@ -114,7 +114,7 @@ def plot_campaign(report: dict, path: str | Path,
     kinds = list(dict.fromkeys(r["fault_kind"] for r in rows))
     labels = list(dict.fromkeys(r["controller"] for r in rows))
     fig, axes = subplots(len(metrics), 1, figsize=(max(8, 0.7 * len(kinds) + 3), 2.6 * len(metrics) + 0.3 * len(labels)),
-                             sharex=True, constrained_layout=True, squeeze=False)
+                         sharex=True, constrained_layout=True, squeeze=False)
     width = 0.8 / max(len(labels), 1)
     for ax, metric in zip(axes[:, 0], metrics):
         for j, label in enumerate(labels):

@@ -14,6 +14,7 @@ Examples
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -83,9 +84,11 @@ def quantity_label(column: str) -> str:
     return stem.replace("_", " ")
 
 
+@functools.cache
 def _pyplot() -> Any:
-    """``matplotlib.pyplot`` on the file-only Agg backend, imported on the first figure: a
-    command that draws nothing does not pay matplotlib's import (about half a second)."""
+    """``matplotlib.pyplot`` on the file-only Agg backend, imported (and the backend chosen)
+    once, on the first figure: a command that draws nothing does not pay matplotlib's import
+    (about half a second)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -95,7 +98,14 @@ def _pyplot() -> Any:
 
 
 def subplots(*args: Any, **kwargs: Any) -> tuple[Figure, Any]:
-    """A new figure and its axes, as :func:`matplotlib.pyplot.subplots` (same arguments)."""
+    """A new figure and its axes, as :func:`matplotlib.pyplot.subplots` (same arguments).
+
+    Examples
+    --------
+    >>> fig, axes = subplots(2, 1, sharex=True)
+    >>> len(axes), type(fig).__name__
+    (2, 'Figure')
+    """
     return _pyplot().subplots(*args, **kwargs)
 
 

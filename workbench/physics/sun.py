@@ -68,7 +68,14 @@ def local_times(date: str, seconds_of_day: np.ndarray, site: Site = PSA) -> pd.D
 def solar_position(times: pd.DatetimeIndex, site: Site = PSA) -> pd.DataFrame:
     """pvlib's solar position at ``times`` (apparent zenith and elevation, azimuth [°], …),
     at the site's standard pressure: what :func:`incidence_rad` and
-    :func:`clear_sky_dni_w_m2` compute it as when not given it."""
+    :func:`clear_sky_dni_w_m2` compute it as when not given it.
+
+    Examples
+    --------
+    >>> t = local_times("2002-07-17", np.array([13.5 * 3600]))
+    >>> bool(solar_position(t)["apparent_elevation"].iloc[0] > 60.0)  # a July midday at 37° N
+    True
+    """
     return site.location().get_solarposition(times)
 
 

@@ -313,7 +313,7 @@ def test_the_documented_example_and_the_shipped_specs_expand():
     # 2 scenarios x 2 fault entries, each run by 3 pi-ff gains and the diagnosing nmpc-oc
     assert len(jobs) == 2 * 2 * 4
     C.build_controller(next(j for j in jobs if j["controller"]["label"] == "nmpc-oc+diag")["controller"], DAY, 0)
-    for name in ("mc-robustness", "diagnosis-tuning", "actuator-accommodation", "parameter-faults"):
+    for name in ("mc-robustness", "diagnosis-tuning", "actuator-accommodation", "parameter-faults", "mpc-settings"):
         spec, _ = S.load_spec(name)
         assert len(S.expand(spec)) > 0
 

@@ -255,7 +255,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("bench", type=Path, nargs="?", default=Path("bench.json"), help="results of make bench")
-    parser.add_argument("--update", type=Path, metavar="README", help="replace the table between the markers")
+    parser.add_argument("--update", type=Path, metavar="README", help="replace the table and the tour between their markers")
     args = parser.parse_args()
     bench = json.loads(args.bench.read_text())
     table, tour = render(bench), render_tour(bench)

@@ -128,11 +128,12 @@ class MPCConfig:
 #: MPC settings by name. ``paper``: the field tests' (P = 10, M = 1, r(k) held over the
 #: horizon, the model's flow response as it is). ``tuned``: the neural controllers' default —
 #: a horizon of 15 samples (3.75 min), the known set-point schedule over it (which the
-#: exact-model bound has too) and the cooling-flow clip (docs/control.md has the measurements
-#: behind each).
+#: exact-model bound has too), the cooling-flow clip and a largest move of 0.30 l/s per loop,
+#: the most the pump slews in one sample (0.2 l/s² × 15 s over 10 loops); docs/control.md has
+#: the measurements behind each.
 MPC_PRESETS: dict[str, MPCConfig] = {
     "paper": MPCConfig(),
-    "tuned": MPCConfig(horizon_p=15, control_m=1, reference_preview=True, cooling_flow=True),
+    "tuned": MPCConfig(horizon_p=15, control_m=1, reference_preview=True, cooling_flow=True, du_max_l_s=0.30),
 }
 #: The preset the neural MPC controllers start from.
 DEFAULT_MPC_PRESET = "tuned"

@@ -192,10 +192,12 @@ def _nmpc_options(p: argparse.ArgumentParser) -> None:
                    "(default the shipped acurex-physics-warm.pt)")
     p.add_argument("--pww", type=float, help=f"initial weight covariance of the adaptive NMPC (default {DEFAULT_P_WW0:g})")
     p.add_argument("--mu", type=float, help="forgetting factor of the adaptive NMPC (default: the paper's)")
+    paper, tuned = MPC_PRESETS["paper"], MPC_PRESETS["tuned"]
     p.add_argument("--mpc", choices=sorted(MPC_PRESETS), default=DEFAULT_MPC_PRESET,
-                   help=f"NMPC settings: 'paper' (P = 10, M = 1, r(k) held over the horizon) or 'tuned' "
-                        f"(P = {MPC_PRESETS['tuned'].horizon_p}, M = {MPC_PRESETS['tuned'].control_m}, the known "
-                        "set-point schedule over the horizon; docs/control.md)")
+                   help=f"NMPC settings: 'paper' (P = 10, M = 1, r(k) held over the horizon, largest move "
+                        f"{paper.du_max_l_s:g} l/s per loop) or 'tuned' (P = {tuned.horizon_p}, M = {tuned.control_m}, "
+                        "the known set-point schedule over the horizon, the cooling-flow clip, largest move "
+                        f"{tuned.du_max_l_s:g} l/s; docs/control.md)")
     p.add_argument("--horizon-p", type=int, help="NMPC prediction horizon P [samples] (default: the --mpc preset's)")
     p.add_argument("--control-m", type=int, help="NMPC control horizon M [samples] (default: the --mpc preset's)")
     p.add_argument("--preview", action=argparse.BooleanOptionalAction, default=None,

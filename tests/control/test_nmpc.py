@@ -42,12 +42,12 @@ def test_controller_rejects_a_checkpoint_it_cannot_serve(tmp_path):
         NeuralMPC.from_checkpoint(path)
 
 
-def test_a_non_physical_adapted_model_is_reset_to_the_offline_weights():
-    """If adaptation turns the flow gain the wrong way (more flow, hotter outlet), the MPC
-    would drive the field the wrong way: the controller restarts from the offline weights."""
+def _flip_flow_gain_and_step(settings):
+    """A controller whose adapted W_B has been negated (more flow, hotter outlet), stepped once:
+    (controller, offline weights, the flipped weights, the action)."""
     from workbench.loop import Observation
 
-    ctrl = make_controller("nmpc")
+    ctrl = make_controller("nmpc", settings)
     offline = ctrl.model.flat_weights()
     obs = Observation(time_s=45000.0, t_out_c=250.0, t_in_c=170.0, irradiance_w_m2=850.0, t_amb_c=25.0, flow_l_s=6.0)
     ctrl.step(obs, 255.0)
@@ -59,10 +59,24 @@ def test_a_non_physical_adapted_model_is_reset_to_the_offline_weights():
     ctrl.filter.reset_weights(flipped)
     lin = ctrl._linearize(ctrl._signals(obs), ctrl.inputs.values(ctrl._signals(obs), ctrl._u_prev))
     assert not ctrl._physical(ctrl._predictions(lin)[1])
-    action = ctrl.step(obs, 255.0)
+    return ctrl, offline, flipped, ctrl.step(obs, 255.0)
+
+
+@pytest.mark.parametrize("keep", [0.0, 0.5, 0.8])
+def test_a_non_physical_adapted_model_is_reset_part_of_the_way_to_the_offline_weights(keep):
+    """If adaptation turns the flow gain the wrong way (more flow, hotter outlet), the MPC
+    would drive the field the wrong way: the weights restart from
+    θ_offline + reset_keep·(θ − θ_offline) (0: the offline weights themselves)."""
+    ctrl, offline, flipped, action = _flip_flow_gain_and_step({"reset_keep": keep})
     assert ctrl.model_resets == 1 and action.info["model_resets"] == 1.0
-    # the reset weights are the offline ones, moved by at most this sample's adaptation step
-    assert torch.allclose(ctrl.model.flat_weights(), offline, atol=1e-2)
+    # up to this sample's own adaptation step, taken before the reset
+    assert torch.allclose(ctrl.model.flat_weights(), offline + keep * (flipped - offline), atol=1e-2)
+
+
+def test_reset_keep_is_checked():
+    with pytest.raises(ConfigError, match=r"reset_keep must be a number in \[0, 1\), got 1.0"):
+        make_controller("nmpc", {"reset_keep": 1.0})
+    assert make_controller("nmpc-oc").config.reset_keep == 0.5
 
 
 def test_healthy_runs_need_no_model_reset():

@@ -31,7 +31,7 @@ import torch
 from workbench.control.linearize import LinearModel, linearize
 from workbench.control.mpc import MPC, MPCConfig, prediction_matrices
 from workbench.control.offset import OffsetCompensator, OffsetConfig
-from workbench.errors import DataError
+from workbench.errors import ConfigError, DataError
 from workbench.estimation.dual_ukf import DualUKF, DualUKFConfig
 from workbench.loop import ControlAction, Observation, Reference, reference_ahead, reference_now
 from workbench.model.checkpoint import Checkpoint, load_checkpoint
@@ -58,6 +58,13 @@ class NeuralMPCConfig:
     mpc : MPCConfig
     filter : DualUKFConfig
     offset_config : OffsetConfig
+    reset_keep : float
+        Share [-] of the adapted weights' change from the offline weights that a model reset
+        keeps, in [0, 1): when adaptation has turned the model's flow gain non-physical, the
+        weights restart from θ_offline + reset_keep·(θ − θ_offline). 0 restarts from the
+        offline weights and forgets all the adaptation has learnt (of a drifted plant, say);
+        the default 0.5 halves the change, and a sample that is still non-physical after
+        the next update halves it again (docs/control.md has the measurements).
     """
 
     adapt: bool = True
@@ -65,6 +72,12 @@ class NeuralMPCConfig:
     mpc: MPCConfig = MPCConfig()
     filter: DualUKFConfig = DualUKFConfig()
     offset_config: OffsetConfig = OffsetConfig()
+    reset_keep: float = 0.5
+
+    def __post_init__(self) -> None:
+        keep = self.reset_keep
+        if isinstance(keep, bool) or not isinstance(keep, (int, float)) or not 0.0 <= keep < 1.0:
+            raise ConfigError(f"NeuralMPCConfig.reset_keep must be a number in [0, 1), got {keep!r}")
 
 
 class NeuralMPC:
@@ -161,8 +174,10 @@ class NeuralMPC:
         F, G = self._predictions(lin)
         if self.config.adapt and not self._physical(G):
             # adaptation has turned the model's flow gain non-physical (more flow, hotter
-            # outlet): an MPC on it drives the field the wrong way. Restart from the offline weights.
-            self.filter.reset_weights(self._theta_offline)
+            # outlet): an MPC on it drives the field the wrong way. Restart the weights part of
+            # the way back to the offline ones, keeping reset_keep of what was learnt.
+            learnt = self.model.flat_weights().detach() - self._theta_offline
+            self.filter.reset_weights(self._theta_offline + self.config.reset_keep * learnt)
             self.model_resets += 1
             lin = self._linearize(signals, u0)
             F, G = self._predictions(lin)

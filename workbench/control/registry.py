@@ -11,7 +11,8 @@ A factory takes flat settings (as options and campaign specs give them) and the
   (experiment 5.2); settings: ``checkpoint`` (a file; default the shipped control model),
   ``mpc`` (a preset of :data:`~workbench.control.mpc.MPC_PRESETS`: ``tuned``, the default,
   or ``paper``), ``mpc.<field>`` (:class:`~workbench.control.mpc.MPCConfig`, over the
-  preset) and the dual-UKF fields (``p_ww0``, ``mu``, ...);
+  preset), ``reset_keep`` (:class:`~workbench.control.nmpc.NeuralMPCConfig`) and the
+  dual-UKF fields (``p_ww0``, ``mu``, ...);
 * ``oracle``, ``oracle-no-forecast`` — the exact-model bound with and without the day's
   disturbance forecast; settings: fields of
   :class:`~workbench.control.exact_model_bound.ExactModelBoundConfig`; it needs the
@@ -106,6 +107,7 @@ def _neural_mpc(name: str) -> ControllerFactory:
     def factory(settings: Mapping[str, Any], context: ControllerContext, where: str) -> Controller:
         rest = dict(settings)
         checkpoint = rest.pop("checkpoint", None)
+        reset_keep = rest.pop("reset_keep", NeuralMPCConfig.reset_keep)
         preset_name = rest.pop("mpc", DEFAULT_MPC_PRESET)
         if not isinstance(preset_name, str):
             raise ConfigError(f"{where}: mpc must be a preset name ('tuned', 'paper'); the settings go as "
@@ -120,12 +122,16 @@ def _neural_mpc(name: str) -> ControllerFactory:
         offset = config_from_settings(OffsetConfig, offset_settings, f"{where} (offset compensator settings offset.*)")
         base = preset("paper-5.2" if name == "nmpc-oc" else "paper-5.1", p_ww0=DEFAULT_P_WW0)
         if set(rest) - set(DualUKFConfig.__dataclass_fields__):
-            known = ["checkpoint", "mpc", "mpc.<field>", "offset.<field>", *sorted(DualUKFConfig.__dataclass_fields__)]
+            known = ["checkpoint", "mpc", "mpc.<field>", "offset.<field>", "reset_keep",
+                     *sorted(DualUKFConfig.__dataclass_fields__)]
             raise ConfigError(f"{where}: unknown setting(s) {sorted(set(rest) - set(DualUKFConfig.__dataclass_fields__))}; "
                               f"known: {known}")
         filter_config = config_from_settings(DualUKFConfig, rest, where, base=base)
-        config = NeuralMPCConfig(adapt=name != "nmpc-fixed", offset=name == "nmpc-oc", filter=filter_config, mpc=mpc,
-                                 offset_config=offset)
+        try:
+            config = NeuralMPCConfig(adapt=name != "nmpc-fixed", offset=name == "nmpc-oc", filter=filter_config,
+                                     mpc=mpc, offset_config=offset, reset_keep=reset_keep)
+        except ConfigError as exc:
+            raise ConfigError(f"{where}: {exc}") from None
         path = checkpoint if checkpoint is not None else shipped_checkpoint(DEFAULT_CONTROL_MODEL)
         label = name if preset_name == DEFAULT_MPC_PRESET else f"{name}+{preset_name}"
         return NeuralMPC.from_checkpoint(path, config, name=label)

@@ -11,6 +11,8 @@ from workbench.control.linearize import LinearModel, jacobians, linearize
 from workbench.control.mpc import DEFAULT_MPC_PRESET, MPC, MPCConfig, move_expansion, mpc_preset, prediction_matrices
 from workbench.control.offset import OffsetCompensator, OffsetConfig
 from workbench.model.nssnn import NSSNN, NSSNNConfig, step_flat
+from workbench.physics.field import N_LOOPS
+from workbench.physics.pump import ACUREX_PUMP
 
 
 def model(tanh_u: bool | str) -> NSSNN:
@@ -127,6 +129,8 @@ def test_mpc_presets():
     assert mpc_preset("paper") == MPCConfig()  # the paper's field tests are MPCConfig's defaults
     tuned = mpc_preset(DEFAULT_MPC_PRESET)
     assert tuned.horizon_p == 15 and tuned.control_m == 1 and tuned.reference_preview and tuned.cooling_flow
+    # the largest move is the pump's slew over one 15-s sample, shared by the ten loops
+    assert tuned.du_max_l_s == pytest.approx(ACUREX_PUMP.max_rate_l_s2 * 15.0 / N_LOOPS, rel=1e-12)
     with pytest.raises(ValueError, match="cooling_flow"):
         MPCConfig(cooling_flow=1)
 

@@ -6,6 +6,11 @@ The output ``u`` is the flow per loop as if all loops were open [l/s]; the pump 
 ``N_LOOPS · u`` in total (:data:`workbench.physics.field.N_LOOPS`), so a disconnected loop
 raises the flow in the others.
 
+Where a runner steps many components at once (one per field of a batched plant), it calls
+:func:`step_all`: a component class that defines ``step_batch(components, observations,
+references) -> list[ControlAction]`` (a classmethod) takes all its members of the batch in
+one call, which must return what each member's own ``step`` would; the others step one by one.
+
 ``reference_c`` is the set point now, r(k) [°C]. A controller that plans ahead may ask for
 the known future set points with an attribute ``preview_samples = n`` > 0; the runner then
 passes the array [r(k), r(k+1), …, r(k+n)] instead (the scenario's schedule, which an
@@ -26,7 +31,7 @@ from workbench.errors import ConfigError, DivergenceError
 from workbench.signals import SIGNALS
 
 __all__ = ["Reference", "Observation", "ControlAction", "Controller", "reference_now", "reference_ahead",
-           "describe_controller"]
+           "describe_controller", "step_all"]
 
 #: r(k) [°C], or [r(k), r(k+1), …, r(k+n)] for a controller with ``preview_samples = n``.
 Reference = Union[float, Sequence[float], np.ndarray]
@@ -143,6 +148,47 @@ class Controller(Protocol):
     def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
         """u(k) for the readings of sample k and the set point r(k) (or its preview) [°C]."""
         ...
+
+
+def step_all(components: Sequence[Controller], observations: Sequence[Observation],
+             references: Sequence[Reference]) -> list[ControlAction]:
+    """Each component's ``step`` of its observation and reference, in order, with the
+    members of a class that has ``step_batch`` stepped together in one call per class.
+
+    Examples
+    --------
+    >>> class Hold:
+    ...     name = "hold"
+    ...     def step(self, observation, reference_c):
+    ...         return ControlAction(0.5)
+    >>> class Batched(Hold):
+    ...     calls = 0
+    ...     @classmethod
+    ...     def step_batch(cls, components, observations, references):
+    ...         cls.calls += 1
+    ...         return [ControlAction(0.7) for _ in components]
+    >>> obs = Observation(0.0, 250.0, 180.0, 900.0, 28.0, 6.0)
+    >>> [a.flow_per_loop_l_s for a in step_all([Batched(), Hold(), Batched()], [obs] * 3, [250.0] * 3)], Batched.calls
+    ([0.7, 0.5, 0.7], 1)
+    """
+    if not (len(components) == len(observations) == len(references)):
+        raise ValueError(f"step_all: {len(components)} components, {len(observations)} observations and "
+                         f"{len(references)} references")
+    actions: list[ControlAction | None] = [None] * len(components)
+    groups: dict[type, list[int]] = {}
+    for i, component in enumerate(components):
+        if callable(getattr(type(component), "step_batch", None)):
+            groups.setdefault(type(component), []).append(i)
+        else:
+            actions[i] = component.step(observations[i], references[i])
+    for cls, members in groups.items():
+        got = cls.step_batch([components[i] for i in members], [observations[i] for i in members],
+                             [references[i] for i in members])
+        if len(got) != len(members):  # pragma: no cover - a broken step_batch is a bug
+            raise RuntimeError(f"{cls.__name__}.step_batch returned {len(got)} actions for {len(members)} components")
+        for i, action in zip(members, got):
+            actions[i] = action
+    return [a for a in actions if a is not None]
 
 
 def describe_controller(controller: Controller) -> dict[str, Any]:

@@ -12,7 +12,7 @@ from workbench.control.exact_model_bound import ExactModelBound, ExactModelBound
 from workbench.experiments.closed_loop import build_controller, run_experiment
 from workbench.physics import ACUREX_PUMP, NOMINAL_FIELD
 from workbench.sim.field import AcurexField
-from workbench.sim.runner import scenario_profile
+from workbench.sim.run_world import scenario_profile
 from workbench.sim.scenarios import SCENARIOS
 
 OracleConfig = ExactModelBoundConfig

@@ -13,7 +13,7 @@ from workbench.control.mpc import mpc_preset
 from workbench.errors import ConfigError
 from workbench.experiments.closed_loop import build_controller, run_experiment
 from workbench.physics import ACUREX_PUMP, NOMINAL_FIELD
-from workbench.sim.runner import scenario_profile
+from workbench.sim.run_world import scenario_profile
 from workbench.sim.scenarios import SCENARIOS
 
 #: 12:00–12:16 of the paper-5.2 day, with a 250 → 262 °C step at 12:02 under scattered clouds

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 import torch
 
-from workbench.control.linearize import LinearModel, jacobians, linearize
-from workbench.control.mpc import DEFAULT_MPC_PRESET, MPC, MPCConfig, move_expansion, mpc_preset, prediction_matrices
+from workbench.control.linearize import LinearModel, jacobians, linearize, linearize_many
+from workbench.control.mpc import (DEFAULT_MPC_PRESET, MPC, MPCConfig, move_expansion, mpc_preset, prediction_matrices,
+                                  prediction_matrices_many)
 from workbench.control.offset import OffsetCompensator, OffsetConfig
 from workbench.model.nssnn import NSSNN, NSSNNConfig, step_flat
 from workbench.physics.field import N_LOOPS
@@ -74,6 +75,37 @@ def test_prediction_matrices_match_simulation():
         x = lin.A @ x + lin.B * U[min(i, 2)] + lin.c
         ys.append(lin.C @ x + lin.e)
     assert np.allclose(F + G @ U, ys, atol=1e-10)
+
+
+@pytest.mark.parametrize("config", [NSSNNConfig(n_inputs=3), NSSNNConfig(n_inputs=3, input_in_tanh=True),
+                                    NSSNNConfig(n_inputs=3, volume_input=0, volume_scale=(0.5, 0.4))],
+                         ids=["eq7", "tanh-input", "volume-step"])
+def test_batched_linearisation_and_predictions_equal_one_by_one(config):
+    """linearize_many and prediction_matrices_many against linearize and prediction_matrices,
+    case by case: models with their own weights, states and operating points, the volume
+    step's fraction inside and outside its clamp."""
+    rng = np.random.default_rng(3)
+    models = [NSSNN(config, dtype=torch.float64, seed=s) for s in range(4)]
+    for mdl in models:
+        mdl.set_scaling(torch.tensor([0.6, 800.0, 170.0]), torch.tensor([0.2, 150.0, 20.0]),
+                        torch.tensor([250.0]), torch.tensor([20.0]))
+        with torch.no_grad():
+            mdl.theta.add_(torch.as_tensor(rng.normal(0.0, 0.05, mdl.theta.numel())))
+    # flows 0.3 and 2.5 put the volume fraction at its clamp, 0.6 and 0.7 inside it
+    flow = np.array([0.3, 0.6, 0.7, 2.5])
+    u0 = np.column_stack([flow, rng.uniform(600.0, 950.0, 4), rng.uniform(150.0, 200.0, 4)])
+    grad = np.column_stack([np.ones(4), rng.normal(0.0, 50.0, 4), np.zeros(4)])
+    x0 = torch.as_tensor(rng.normal(0.0, 1.0, (4, 2)))
+    lins = linearize_many(models, x0, u0, grad, flow)
+    F, G = prediction_matrices_many(lins, x0.numpy(), 12, 3)
+    for i, mdl in enumerate(models):
+        one = linearize(mdl, x0[i], torch.as_tensor(u0[i]), flow_gradient=grad[i], flow=float(flow[i]))
+        for name in ("A", "B", "c", "C", "Phi", "Gamma"):
+            np.testing.assert_allclose(getattr(lins[i], name), getattr(one, name), rtol=0, atol=1e-12, err_msg=name)
+        assert lins[i].e == one.e
+        F1, G1 = prediction_matrices(one, x0[i].numpy(), 12, 3)
+        np.testing.assert_allclose(F[i], F1, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(G[i], G1, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("m", [1, 3, 10])

@@ -16,7 +16,8 @@ from workbench.experiments import campaign_spec as S
 from workbench.experiments.report import campaign_report
 from workbench.experiments.closed_loop import run_experiment
 from workbench.control.registry import make_controller
-from workbench.sim.runner import run_batch, wall_time_columns
+from workbench.control.nmpc import NeuralMPC
+from workbench.sim.runner import run_batch, run_scenario, wall_time_columns
 from workbench.errors import ConfigError
 from workbench.sim.plant_spec import PLANT_PRESETS
 from workbench.sim.scenarios import SCENARIOS, Scenario
@@ -138,6 +139,33 @@ def test_batched_closed_loop_jobs_equal_one_by_one():
         alone = run_batch([sc], [C.build_controller(v, sc, seed)], [seed])[0]
         cols = wall_time_columns(alone.signals)
         pd.testing.assert_frame_equal(b.signals.drop(columns=cols), alone.signals.drop(columns=cols), check_exact=True)
+
+
+def test_batched_adaptive_controllers_step_together_and_equal_one_by_one(monkeypatch):
+    """Adaptive MPCs of one checkpoint and configuration, batched on one plant, step their dual
+    filters together (one step_batch call per sample) and give each run what it gets alone:
+    different days, seeds and plants, one of them frozen (nmpc-fixed), the paper's Pww so
+    that the weights and their projection move."""
+    base = dataclasses.replace(SCENARIOS["cloudy-day"], start="12:00", end="12:20")
+    scenarios = [base, dataclasses.replace(base, date="2002-08-02"), dataclasses.replace(base, reference=(("12:00", 270.0),)),
+                 base]
+    variants = [{"name": "nmpc-oc", "options": {"p_ww0": 5e-3}}, {"name": "nmpc-oc", "options": {"p_ww0": 5e-3}},
+                {"name": "nmpc-oc", "options": {"p_ww0": 5e-3}}, {"name": "nmpc-fixed"}]
+    seeds = [4, 5, 6, 7]
+    plants = [PLANT_PRESETS["drifted"], PLANT_PRESETS["nominal"], PLANT_PRESETS["drifted"], PLANT_PRESETS["nominal"]]
+    calls = []
+    original = NeuralMPC.step_batch.__func__
+    monkeypatch.setattr(NeuralMPC, "step_batch",
+                        classmethod(lambda cls, *a: calls.append(len(a[0])) or original(cls, *a)))
+    batch = run_batch(scenarios, [C.build_controller(v, sc, seed) for v, sc, seed in zip(variants, scenarios, seeds)],
+                      seeds, plant=plants)
+    assert calls and set(calls) == {4}
+    for v, sc, seed, plant, b in zip(variants, scenarios, seeds, plants, batch):
+        alone = run_scenario(sc, C.build_controller(v, sc, seed), seed, plant=plant)
+        cols = wall_time_columns(alone.signals)
+        pd.testing.assert_frame_equal(b.signals.drop(columns=cols), alone.signals.drop(columns=cols),
+                                      check_exact=False, rtol=1e-9, atol=1e-9)
+    assert batch[0].signals["ctrl_adapting"].iloc[1:].all()
 
 
 def test_chunks_group_jobs_of_equal_sample_time_and_length(tmp_path):

@@ -65,7 +65,7 @@ def test_realistic_fault_cases_equal_the_shipped_rows_and_record_their_plants():
     description and each case's seed, and the draws are recorded."""
     from workbench.physics.field import NOMINAL_FIELD
     from workbench.sim.plant_spec import PlantSpec
-    from workbench.sim.runner import draw_for_run
+    from workbench.sim.run_world import draw_for_run
 
     shipped = DATASETS / "faultset-realistic"
     manifest = json.loads((shipped / "manifest.json").read_text())

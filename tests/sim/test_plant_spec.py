@@ -13,7 +13,8 @@ from workbench.loop import ControlAction
 from workbench.physics.field import NOMINAL_FIELD
 from workbench.sim.inlet import real_inlet_c
 from workbench.sim.plant_spec import PLANT_PARAMETERS, PLANT_PRESETS, PlantSpec, load_plant
-from workbench.sim.runner import draw_for_run, run_scenario
+from workbench.sim.run_world import draw_for_run
+from workbench.sim.runner import run_scenario
 from workbench.sim.scenarios import get_scenario
 
 SHORT = replace(get_scenario("paper-5.1"), start="12:00", end="12:30")

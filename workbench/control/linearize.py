@@ -32,9 +32,9 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from workbench.model.nssnn import NSSNN, volume_fraction, weight_matrix
+from workbench.model.nssnn import NSSNN, NSSNNConfig, volume_fraction, weight_matrix
 
-__all__ = ["LinearModel", "jacobians", "linearize"]
+__all__ = ["LinearModel", "jacobians", "linearize", "linearize_many"]
 
 
 @dataclass(frozen=True)
@@ -141,3 +141,73 @@ def linearize(
         A=phi.numpy().copy(), B=B.numpy().copy(), c=c.numpy().copy(), C=C.numpy().copy(),
         e=float(model.y_mean[0]), Phi=phi.numpy().copy(), Gamma=gamma.numpy().copy(),
     )
+
+
+@torch.inference_mode()
+def linearize_many(models: list[NSSNN], x0: torch.Tensor, u0_phys: np.ndarray, flow_gradient: np.ndarray,
+                   flow: np.ndarray) -> list[LinearModel]:
+    """:func:`linearize` of B models of one layout and scaling (each with its own weights) at
+    once, with the flow entering through ``flow_gradient``: every operation acts on all B.
+
+    Parameters
+    ----------
+    models : list of NSSNN
+        One output each; one checkpoint's layout and scaling (their weights may differ).
+    x0 : (B, n) scaled hyperstates.
+    u0_phys : (B, Nu) physical inputs.
+    flow_gradient : (B, Nu) ∂inputs/∂flow at ``flow`` (see :func:`linearize`).
+    flow : (B,) current flows.
+
+    Examples
+    --------
+    >>> from workbench.model.nssnn import NSSNN, NSSNNConfig
+    >>> ms = [NSSNN(NSSNNConfig(n_inputs=2), dtype=torch.float64, seed=s) for s in (0, 1)]
+    >>> x0, u0, grad = torch.zeros(2, 2, dtype=torch.float64), np.full((2, 2), 0.5), np.array([[1.0, 0.0]] * 2)
+    >>> both = linearize_many(ms, x0, u0, grad, np.full(2, 0.5))
+    >>> one = linearize(ms[1], x0[1], torch.as_tensor(u0[1]), flow_gradient=grad[1], flow=0.5)
+    >>> bool(np.allclose(both[1].B, one.B, rtol=0, atol=1e-12))
+    True
+    """
+    m0 = models[0]
+    if m0.config.n_outputs != 1:
+        raise ValueError(f"the MPC needs a single-output model, got {m0.config.n_outputs} outputs")
+    theta = torch.stack([m.theta.detach() for m in models])
+    u_std = m0.u_std.detach()
+    u0_s = (torch.as_tensor(u0_phys, dtype=torch.float64) - m0.u_mean.detach()) / u_std
+    x0 = torch.as_tensor(x0, dtype=torch.float64)
+    phi, gamma, f0 = _jacobians_and_step_many(theta, x0, u0_s, m0.config)
+    B = (gamma @ (torch.as_tensor(flow_gradient, dtype=torch.float64) / u_std).unsqueeze(-1)).squeeze(-1)
+    c = f0 - (phi @ x0.unsqueeze(-1)).squeeze(-1) - B * torch.as_tensor(flow, dtype=torch.float64).unsqueeze(-1)
+    C = float(m0.y_std[0]) * weight_matrix(theta, m0.config, "W_C")[:, 0]
+    e = float(m0.y_mean[0])
+    phi_np, gamma_np, B_np, c_np, C_np = (t.numpy() for t in (phi, gamma, B, c, C))
+    return [LinearModel(A=phi_np[i].copy(), B=B_np[i].copy(), c=c_np[i].copy(), C=C_np[i].copy(), e=e,
+                        Phi=phi_np[i].copy(), Gamma=gamma_np[i].copy()) for i in range(len(models))]
+
+
+def _jacobians_and_step_many(theta: torch.Tensor, x0: torch.Tensor, u0_s: torch.Tensor,
+                             config: NSSNNConfig) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`_jacobians_and_step` of B cases: weights (B, n_weights), states (B, n), scaled
+    inputs (B, Nu); Φ (B, n, n), Γ (B, n, Nu), f (B, n)."""
+    w = {name: weight_matrix(theta, config, name) for name in config.shapes()}
+    z = (w["W_E"] @ x0.unsqueeze(-1)).squeeze(-1)
+    if config.input_in_tanh:
+        z = z + (w["W_F"] @ u0_s.unsqueeze(-1)).squeeze(-1)
+    h = torch.tanh(z)
+    wd_slope = w["W_D"] * (1.0 - h**2).unsqueeze(-2)
+    phi = w["W_A"] + wd_slope @ w["W_E"]
+    gamma = w["W_B"].clone()
+    if config.input_in_tanh:
+        gamma = gamma + wd_slope @ w["W_F"]
+    f0 = ((w["W_D"] @ h.unsqueeze(-1)) + (w["W_A"] @ x0.unsqueeze(-1)) + (w["W_B"] @ u0_s.unsqueeze(-1))).squeeze(-1)
+    j = config.volume_input
+    if j is None:
+        return phi, gamma, f0
+    s = volume_fraction(u0_s, config)  # (B, 1)
+    step = x0 + s * (f0 - x0)
+    n = x0.shape[-1]
+    phi = (1.0 - s).unsqueeze(-1) * torch.eye(n, dtype=phi.dtype) + s.unsqueeze(-1) * phi
+    gamma = s.unsqueeze(-1) * gamma
+    inside = ((s > 0.0) & (s < 1.0)).to(gamma.dtype)  # ∂s/∂u_j = c1 inside the clamp, 0 outside
+    gamma[..., j] += inside * config.volume_scale[1] * (f0 - x0)
+    return phi, gamma, step

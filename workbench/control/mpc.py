@@ -41,7 +41,7 @@ from workbench.validation import require_finite, require_positive
 
 __all__ = [
     "OK_STATUSES", "RESOLVE_MODES", "MPCConfig", "MPC_PRESETS", "DEFAULT_MPC_PRESET", "mpc_preset", "MPCResult",
-    "move_expansion", "prediction_matrices", "MPC"
+    "move_expansion", "prediction_matrices", "prediction_matrices_many", "MPC"
 ]
 
 #: CVXPY's statuses with a usable solution (``cp.OPTIMAL``, ``cp.OPTIMAL_INACCURATE``).
@@ -207,6 +207,33 @@ def prediction_matrices(lin: LinearModel, x0: np.ndarray, p: int, m: int) -> tup
     F = y[1:, 0] + np.cumsum(y[:-1, 1]) + lin.e
     lag = np.arange(p)[:, None] - np.arange(p)[None, :]
     toeplitz = np.where(lag >= 0, y[np.maximum(lag, 0), 2], 0.0)
+    return F, toeplitz @ move_expansion(p, m)
+
+
+def prediction_matrices_many(lins: list[LinearModel], x0: np.ndarray, p: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`prediction_matrices` of B affine models at once: F (B, P) and G (B, P, M), from
+    the states x0 (B, n); one pass over the powers of all the A's together.
+
+    Examples
+    --------
+    >>> lin = LinearModel(A=np.array([[0.9]]), B=np.array([0.1]), c=np.array([0.0]), C=np.array([1.0]), e=0.0,
+    ...                   Phi=np.array([[0.9]]), Gamma=np.array([[0.1]]))
+    >>> F, G = prediction_matrices_many([lin, lin], np.array([[1.0], [2.0]]), 3, 1)
+    >>> bool(np.allclose(F[1], prediction_matrices(lin, np.array([2.0]), 3, 1)[0]))
+    True
+    """
+    A = np.stack([lin.A for lin in lins])
+    C = np.stack([lin.C for lin in lins])
+    w = np.stack([np.asarray(x0, dtype=float).reshape(len(lins), -1), np.stack([lin.c for lin in lins]),
+                  np.stack([np.asarray(lin.B).reshape(-1) for lin in lins])], axis=-1)  # (B, n, 3)
+    y = np.empty((len(lins), p + 1, 3))
+    for k in range(p + 1):
+        y[:, k] = np.einsum("bn,bnj->bj", C, w)
+        w = A @ w
+    e = np.array([lin.e for lin in lins])[:, None]
+    F = y[:, 1:, 0] + np.cumsum(y[:, :-1, 1], axis=1) + e
+    lag = np.arange(p)[:, None] - np.arange(p)[None, :]
+    toeplitz = np.where(lag >= 0, y[:, np.maximum(lag, 0), 2], 0.0)
     return F, toeplitz @ move_expansion(p, m)
 
 

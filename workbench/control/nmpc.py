@@ -24,15 +24,17 @@ import copy
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple, Sequence
 
 import numpy as np
 import torch
 
-from workbench.control.linearize import LinearModel, linearize
-from workbench.control.mpc import MPC, MPCConfig, prediction_matrices
+from workbench.control.linearize import LinearModel, linearize, linearize_many
+from workbench.control.mpc import MPC, MPCConfig, prediction_matrices, prediction_matrices_many
 from workbench.control.offset import OffsetCompensator, OffsetConfig
 from workbench.errors import ConfigError, DataError
-from workbench.estimation.dual_ukf import DualUKF, DualUKFConfig
+from workbench.estimation.dual_ukf import DualEstimate, DualUKF, DualUKFConfig
+from workbench.estimation.dual_ukf_batch import step_many
 from workbench.loop import ControlAction, Observation, Reference, reference_ahead, reference_now
 from workbench.model.checkpoint import Checkpoint, load_checkpoint
 from workbench.model.features import InputMap
@@ -45,6 +47,17 @@ __all__ = ["FLOW_SIGNAL", "MEASURED_SIGNALS", "NeuralMPCConfig", "NeuralMPC"]
 #: give the model; checkpoint inputs are these names or expressions of them.
 FLOW_SIGNAL = "flow_cmd_l_s"
 MEASURED_SIGNALS = ("irradiance_w_m2", "t_in_c", "t_amb_c")
+
+
+class _LinearPrediction(NamedTuple):
+    """One sample's operating point (measured signals, model inputs u0), the affine model
+    there and the predictions ŷ = F + G·U over the horizon."""
+
+    signals: dict[str, float]
+    u0: np.ndarray
+    lin: LinearModel
+    F: np.ndarray
+    G: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -156,22 +169,91 @@ class NeuralMPC:
 
     def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
         """u(k) [l/s per loop] for the readings of sample k and the set point r(k) [°C]."""
-        r_now = reference_now(reference_c)
-        y = observation.t_out_c
-        c = self.config.mpc
-        if self._inputs_prev is None:
-            if not math.isfinite(y):
-                raise DataError("NeuralMPC: the first outlet reading must be finite")
-            self.filter.initialise(torch.tensor([y], dtype=torch.float64))
-            flow = observation.flow_l_s / N_LOOPS if math.isfinite(observation.flow_l_s) else c.u_min_l_s
-            self._u_prev = min(max(flow, c.u_min_l_s), c.u_max_l_s)
-            est = None
-        else:
-            est = self.filter.step(torch.tensor([y], dtype=torch.float64), torch.as_tensor(self._inputs_prev))
+        reference_now(reference_c)  # a bad set point is refused before the filter moves
+        pending = self._begin(observation)
+        estimate = self.filter.step(*pending) if pending is not None else None
+        return self._decide(observation, reference_c, estimate)
+
+    @classmethod
+    def step_batch(cls, controllers: Sequence["NeuralMPC"], observations: Sequence[Observation],
+                   references: Sequence[Reference]) -> list[ControlAction]:
+        """:meth:`step` of several controllers (one per field of a batched plant): per group
+        of controllers on one checkpoint with one filter configuration and one horizon, the
+        dual filters step together (:func:`~workbench.estimation.dual_ukf_batch.step_many`)
+        and the models are linearised and predicted together (:func:`linearize_many`,
+        :func:`prediction_matrices_many`); each controller then solves its own MPC. The
+        actions are those each controller's own ``step`` returns, to rounding (about 1e-12
+        relative: the batched products sum in another order); a group of one steps alone."""
+        for ref in references:
+            reference_now(ref)
+        pending = [ctrl._begin(obs) for ctrl, obs in zip(controllers, observations)]
+        estimates: list[DualEstimate | None] = [None] * len(controllers)
+        linear: list[_LinearPrediction | None] = [None] * len(controllers)
+        groups: dict[tuple, list[int]] = {}
+        for i, (ctrl, p) in enumerate(zip(controllers, pending)):
+            if p is not None:
+                groups.setdefault((ctrl.filter.batch_key, ctrl.config.mpc.horizon_p, ctrl.config.mpc.control_m),
+                                  []).append(i)
+        for members in groups.values():
+            if len(members) == 1:  # one filter: its own step (faster than a batch of one, same numbers)
+                (i,) = members
+                estimates[i] = controllers[i].filter.step(*pending[i])
+                continue
+            group = [controllers[i] for i in members]
+            ys = torch.stack([pending[i][0] for i in members])
+            us = torch.stack([pending[i][1] for i in members])
+            for i, est in zip(members, step_many([ctrl.filter for ctrl in group], ys, us)):
+                estimates[i] = est
+            for i, lp in zip(members, cls._linear_predictions(group, [observations[i] for i in members])):
+                linear[i] = lp
+        return [ctrl._decide(obs, ref, est, lp)
+                for ctrl, obs, ref, est, lp in zip(controllers, observations, references, estimates, linear)]
+
+    @staticmethod
+    def _linear_predictions(controllers: list["NeuralMPC"], observations: list[Observation]) -> list[_LinearPrediction]:
+        """:meth:`_linear_prediction` of controllers of one checkpoint, filter settings and
+        horizons, linearised and predicted together (:func:`linearize_many`,
+        :func:`prediction_matrices_many`)."""
+        signals = [ctrl._signals(obs) for ctrl, obs in zip(controllers, observations)]
+        flow = np.array([ctrl._u_prev for ctrl in controllers])
+        u0 = np.stack([ctrl.inputs.values(s, f) for ctrl, s, f in zip(controllers, signals, flow)])
+        grad = np.stack([ctrl.inputs.flow_gradient(s, f) for ctrl, s, f in zip(controllers, signals, flow)])
+        x0 = torch.stack([ctrl.filter.xf.x for ctrl in controllers])
+        lins = linearize_many([ctrl.model for ctrl in controllers], x0, u0, grad, flow)
+        c = controllers[0].config.mpc
+        F, G = prediction_matrices_many(lins, x0.numpy(), c.horizon_p, c.control_m)
+        return [_LinearPrediction(signals[i], u0[i], lins[i], F[i], G[i]) for i in range(len(controllers))]
+
+    def _linear_prediction(self, observation: Observation) -> _LinearPrediction:
+        """The sample's operating point, the affine model there and its predictions F, G."""
         signals = self._signals(observation)
         u0 = self.inputs.values(signals, self._u_prev)
         lin = self._linearize(signals, u0)
         F, G = self._predictions(lin)
+        return _LinearPrediction(signals, u0, lin, F, G)
+
+    def _begin(self, observation: Observation) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """The first sample initialises the filter (None); after it, the measurement y(k) and
+        the inputs u(k−1) the dual filter steps with."""
+        y = observation.t_out_c
+        if self._inputs_prev is not None:
+            return torch.tensor([y], dtype=torch.float64), torch.as_tensor(self._inputs_prev)
+        c = self.config.mpc
+        if not math.isfinite(y):
+            raise DataError("NeuralMPC: the first outlet reading must be finite")
+        self.filter.initialise(torch.tensor([y], dtype=torch.float64))
+        flow = observation.flow_l_s / N_LOOPS if math.isfinite(observation.flow_l_s) else c.u_min_l_s
+        self._u_prev = min(max(flow, c.u_min_l_s), c.u_max_l_s)
+        return None
+
+    def _decide(self, observation: Observation, reference_c: Reference, est: DualEstimate | None,
+                linear: _LinearPrediction | None = None) -> ControlAction:
+        """The rest of :meth:`step` after the filter: linearise (unless ``linear`` holds this
+        sample's, formed in a batch), check, shift, optimise."""
+        r_now = reference_now(reference_c)
+        y = observation.t_out_c
+        c = self.config.mpc
+        signals, u0, lin, F, G = linear if linear is not None else self._linear_prediction(observation)
         if self.config.adapt and not self._physical(G):
             # adaptation has turned the model's flow gain non-physical (more flow, hotter
             # outlet): an MPC on it drives the field the wrong way. Restart the weights part of

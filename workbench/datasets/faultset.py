@@ -49,7 +49,8 @@ from workbench.progress import ProgressCallback, report
 from workbench.resources import DEFAULT_RESIDUAL_MODEL, shipped_checkpoint
 from workbench.signals import SIGNALS
 from workbench.sim.plant_spec import PLANT_PRESETS, PlantSpec
-from workbench.sim.runner import draw_for_run, run_batch
+from workbench.sim.run_world import draw_for_run
+from workbench.sim.runner import run_batch
 from workbench.sim.scenarios import Scenario
 
 __all__ = ["CASE_MINUTES", "CASE_DAYS", "EARLIEST_ONSET_S", "FaultSet", "Case", "make_case", "run_cases", "run_case", "load_faultset",

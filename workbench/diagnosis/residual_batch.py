@@ -95,15 +95,6 @@ class _BatchedStateFilter:
         self.P = (c.p_xx0 * eye).expand(b, n, n).clone()
         self.reject = torch.ones(b, dtype=torch.bool)  # reject the next gated reading
 
-    def _sigma_points(self, x: Tensor, P: Tensor) -> Tensor:
-        """(B, 2n + 1, n): x, x + rows of Lᵀ, x − rows of Lᵀ (the one-case point order)."""
-        scaled = (self.points.n + self.points.lam) * P
-        L, info = torch.linalg.cholesky_ex(scaled)
-        for i in torch.nonzero(info).flatten().tolist():  # not numerically positive definite
-            L[i] = self.points.sqrt(scaled[i])
-        cols = L.transpose(-1, -2)
-        return torch.cat([x[:, None], x[:, None] + cols, x[:, None] - cols], dim=1)
-
     def _transform(self, sigmas: Tensor, noise: Tensor) -> tuple[Tensor, Tensor]:
         mean = (self.points.Wm[None, :, None] * sigmas).sum(dim=1)
         d = sigmas - mean[:, None]
@@ -117,9 +108,9 @@ class _BatchedStateFilter:
         if not torch.isfinite(u_s).all():
             bad = int(torch.nonzero(~torch.isfinite(u_s).all(dim=1))[0, 0])
             raise DataError(f"DualUKF.step: input u must be finite, got {u[bad].tolist()} (case {bad} of the batch)")
-        sigmas = self._sigma_points(self.x, self.P)
+        sigmas = self.points.sigma_points_batch(self.x, self.P)
         x_prior, P_prior = self._transform(step_flat(sigmas, u_s[:, None, :], self.theta, self.config), self.Q)
-        sigmas = self._sigma_points(x_prior, P_prior)
+        sigmas = self.points.sigma_points_batch(x_prior, P_prior)
         sigmas_h = output_flat(sigmas, self.theta, self.config)
         zp, S = self._transform(sigmas_h, self.R)
         Pxz = ((sigmas - x_prior[:, None]).transpose(-1, -2) * self.points.Wc) @ (sigmas_h - zp[:, None])

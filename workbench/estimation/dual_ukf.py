@@ -269,6 +269,14 @@ class DualUKF:
         return self.wf.jitter_repairs + self.xf.jitter_repairs
 
     @property
+    def batch_key(self) -> tuple:
+        """What filters stepped together by :func:`~workbench.estimation.dual_ukf_batch.step_many` must share: the settings, the
+        model's layout and its scaling (equal keys: one checkpoint, one DualUKFConfig)."""
+        m = self.model
+        scaling = torch.cat([m.u_mean, m.u_std, m.y_mean, m.y_std]).tolist()
+        return (self.config, m.config, m.theta.dtype, tuple(scaling))
+
+    @property
     def skipped(self) -> int:
         return self.xf.skipped_updates
 

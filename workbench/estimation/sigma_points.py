@@ -104,6 +104,29 @@ class MerweScaledSigmaPoints:
         cols = L.transpose(-1, -2)  # rows = columns of L
         return torch.cat([x.unsqueeze(0), x + cols, x - cols], dim=0)
 
+    def sigma_points_batch(self, x: Tensor, P: Tensor, sqrts: list[CholeskyWithJitter] | None = None) -> Tensor:
+        """Sigma points (B, 2n + 1, n) of B means x (B, n) and covariances P (B, n, n).
+
+        Each case's points are :meth:`sigma_points` of its own (x, P), from one batched
+        factorisation; a covariance that is not numerically positive definite is factored
+        by its case's own jitter fallback, ``sqrts[i]`` (default: this object's), which
+        counts the repair.
+
+        Examples
+        --------
+        >>> pts = MerweScaledSigmaPoints(2, alpha=1.0)
+        >>> x, P = torch.zeros(3, 2, dtype=torch.float64), torch.eye(2, dtype=torch.float64).expand(3, 2, 2)
+        >>> bool(torch.equal(pts.sigma_points_batch(x, P)[1], pts.sigma_points(x[1], P[1])))
+        True
+        """
+        scaled = (self.n + self.lam) * P
+        L, info = torch.linalg.cholesky_ex(scaled)
+        for i in torch.nonzero(info).flatten().tolist():
+            L[i] = (sqrts[i] if sqrts is not None else self.sqrt)(scaled[i])
+        cols = L.transpose(-1, -2)
+        xs = x.unsqueeze(-2)
+        return torch.cat([xs, xs + cols, xs - cols], dim=-2)
+
 
 @dataclass
 class JulierSigmaPoints:
@@ -133,18 +156,19 @@ class JulierSigmaPoints:
 
 
 def unscented_transform(sigmas: Tensor, Wm: Tensor, Wc: Tensor, noise_cov: Tensor | None = None) -> tuple[Tensor, Tensor]:
-    """Mean and covariance of transformed sigma points (N, m), plus optional additive noise."""
+    """Mean and covariance of transformed sigma points (..., N, m), plus optional additive
+    noise: mean (..., m), covariance (..., m, m), batched over the leading dimensions."""
     mean = Wm @ sigmas
-    d = sigmas - mean
-    cov = (d.transpose(0, 1) * Wc) @ d
+    d = sigmas - mean.unsqueeze(-2)
+    cov = (d.transpose(-1, -2) * Wc) @ d
     if noise_cov is not None:
         cov = cov + noise_cov
     return mean, symmetrize(cov)
 
 
 def cross_covariance(sx: Tensor, x: Tensor, sz: Tensor, z: Tensor, Wc: Tensor) -> Tensor:
-    """Σ Wcᵢ (sxᵢ − x)(szᵢ − z)ᵀ."""
-    return ((sx - x).transpose(0, 1) * Wc) @ (sz - z)
+    """Σ Wcᵢ (sxᵢ − x)(szᵢ − z)ᵀ, batched over the leading dimensions."""
+    return ((sx - x.unsqueeze(-2)).transpose(-1, -2) * Wc) @ (sz - z.unsqueeze(-2))
 
 
 __all__ = [

@@ -28,7 +28,8 @@ from workbench.physics.field import NOMINAL_FIELD, FieldParameters
 from workbench.physics.pump import ACUREX_PUMP, PumpConfig
 from workbench.progress import ProgressCallback
 from workbench.resources import DEFAULT_RESIDUAL_MODEL, shipped_checkpoint
-from workbench.sim.runner import RunResult, run_scenario, scenario_profile
+from workbench.sim.run_world import scenario_profile
+from workbench.sim.runner import RunResult, run_scenario
 from workbench.sim.scenarios import Scenario
 from workbench.sim.plant_spec import PlantSpec
 from workbench.validation import config_from_settings

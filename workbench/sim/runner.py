@@ -11,11 +11,13 @@ Each sample k at time t_k:
 5. ``plant.step(...)`` integrates the field PDE over [t_k, t_k + Ts].
 
 The controller is any object with the step signature of :mod:`workbench.loop`; the runner
-knows no controller by name (:mod:`workbench.experiments.closed_loop` builds them).
+knows no controller by name (:mod:`workbench.experiments.closed_loop` builds them). In a
+batch (:func:`run_batch`), step 3 is :func:`workbench.loop.step_all`: the controllers of a
+class with ``step_batch`` (the adaptive MPC's dual filters) step together.
 
 Row k of the result holds what was true and measured at t_k and what was decided then;
 ``sample_wall_ms`` is the wall time of the whole sample (steps 1–5; in a batch, the run's
-own work plus its share of the batched plant step).
+own work plus its even shares of the batched controller and plant steps).
 
 Examples
 --------
@@ -35,7 +37,7 @@ Examples
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
@@ -43,26 +45,23 @@ import pandas as pd
 
 from workbench._version import __version__
 from workbench.errors import ConfigError, DivergenceError
-from workbench.loop import Controller, Observation, describe_controller
+from workbench.loop import ControlAction, Controller, Observation, Reference, describe_controller, step_all
 from workbench.parallel import torch_threads
 from workbench.physics.field import NOMINAL_FIELD, FieldParameters
 from workbench.physics.pump import ACUREX_PUMP, PumpConfig
 from workbench.physics.steady_state import steady_flow_in_pump_range
 from workbench.progress import ProgressCallback, report
-from workbench.signals import DisturbanceProfile
 from workbench.sim.fault_schedule import FaultSchedule
 from workbench.sim.faults import ProcessInputs
 from workbench.sim.field import AcurexField
 from workbench.sim.metrics import compute_metrics
 from workbench.sim.pump import Pump
 from workbench.sim.scenarios import Scenario
-from workbench.sim.inlet import real_inlet_c
-from workbench.sim.plant_spec import PLANT_PRESETS, PlantDraw, PlantSpec
-from workbench.sim.sensors import SensorSuite, SensorSuiteConfig
-from workbench.sim.weather import make_profile
+from workbench.sim.plant_spec import PLANT_PRESETS, PlantSpec
+from workbench.sim.run_world import plant_world
+from workbench.sim.sensors import SensorSuite
 
-__all__ = ["TRUE_COLUMNS", "RunResult", "wall_time_columns", "draw_for_run", "scenario_profile", "run_scenario",
-           "run_batch"]
+__all__ = ["TRUE_COLUMNS", "RunResult", "wall_time_columns", "run_scenario", "run_batch"]
 
 
 #: Column of the true (unfaulted, noise-free) value of each measured signal.
@@ -103,39 +102,6 @@ class RunResult:
     config: dict[str, Any] = field(default_factory=dict)
 
 
-def _run_rngs(seed: int) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
-    """The weather's, the instruments' and the plant draw's random generators of a run with
-    ``seed`` (three independent streams: a plant drawn differently leaves clouds and noise)."""
-    rng = np.random.default_rng(seed)
-    weather_rng, sensor_rng, plant_rng = (np.random.default_rng(s) for s in rng.integers(0, 2**63 - 1, size=3))
-    return weather_rng, sensor_rng, plant_rng
-
-
-def _plant_world(scenario: Scenario, seed: int, plant: PlantSpec,
-                 n_loops: int) -> tuple[DisturbanceProfile, PlantDraw, SensorSuiteConfig, np.random.Generator]:
-    """The disturbances, the drawn plant, its instruments and the instruments' generator of
-    a run of ``scenario`` with ``seed`` on ``plant``."""
-    weather_rng, sensor_rng, plant_rng = _run_rngs(seed)
-    profile = make_profile(scenario.weather, scenario.date, scenario.times_s(), weather_rng)
-    draw = plant.draw(plant_rng, n_loops)
-    if draw.inlet == "real" and scenario.weather.logged_profile is None:  # a logged inlet is real already
-        profile = replace(profile, t_in_c=real_inlet_c(profile.t_in_c, profile.time_s, plant_rng))
-    return profile, draw, SensorSuiteConfig.for_plant(draw), sensor_rng
-
-
-def draw_for_run(plant: PlantSpec, seed: int, n_loops: int) -> PlantDraw:
-    """The plant a run with ``seed`` draws from ``plant`` (the draw :func:`run_batch` makes)."""
-    return plant.draw(_run_rngs(seed)[2], n_loops)
-
-
-def scenario_profile(scenario: Scenario, seed: int, plant: PlantSpec | None = None) -> DisturbanceProfile:
-    """The true disturbances at the samples of a run of ``scenario`` with ``seed`` on ``plant``
-    (default nominal): the same clouds, inlet and ambient temperatures as :func:`run_scenario`
-    gives the plant (before any process fault)."""
-    plant = plant or PLANT_PRESETS["nominal"]
-    return _plant_world(scenario, seed, plant, NOMINAL_FIELD.n_loops)[0]
-
-
 def run_scenario(
     scenario: Scenario,
     controller: Controller,
@@ -169,9 +135,12 @@ def run_batch(
     """Run several scenarios at once, each on its own field of one batched plant.
 
     Every run keeps its own weather, instruments, faults, controller and pump; only the
-    PDE integration is vectorised over the fields. A field's trajectory does not depend on
-    the batch (see :func:`workbench.physics.distributed.advance`), so each result equals
-    :func:`run_scenario` of the same scenario, controller and seed. The scenarios must share
+    PDE integration is vectorised over the fields, and controllers of a class with
+    ``step_batch`` step together (:func:`workbench.loop.step_all`). A field's trajectory does
+    not depend on the batch (see :func:`workbench.physics.distributed.advance`), so each
+    result equals :func:`run_scenario` of the same scenario, controller and seed: exactly,
+    and to rounding (about 1e-12 relative) for controllers stepped together, whose batched
+    products sum in another order. The scenarios must share
     the sample time and the number of samples. ``plant`` is one description for every run,
     or one per run; each run draws its plant from its own seed.
 
@@ -231,7 +200,11 @@ def _run_batch(
     loop_out = field_plant.t_fluid_c[:, :, -1].copy()
     power = np.zeros(n)
     for k in range(n_samples):
-        inputs = [r.decide(k, float(t_out[i]), loop_out[i], float(power[i])) for i, r in enumerate(runs)]
+        seen = [r.observe(k, float(t_out[i]), loop_out[i], float(power[i])) for i, r in enumerate(runs)]
+        started = time.perf_counter()
+        actions = step_all([r.ctrl for r in runs], [o for o, _ in seen], [ref for _, ref in seen])
+        control_share_ms = (time.perf_counter() - started) * 1e3 / n  # the controllers' step, shared evenly
+        inputs = [r.act(k, action, control_share_ms) for r, action in zip(runs, actions)]
         started = time.perf_counter()
         out = field_plant.step(
             [u.flow_total_l_s for u in inputs], [u.irradiance_w_m2 for u in inputs], [u.t_in_c for u in inputs],
@@ -298,7 +271,7 @@ class _FieldRun:
         self.times = scenario.times_s()
         if len(self.times) < 2:
             raise ConfigError(f"scenario {scenario.name!r} has fewer than two samples")
-        self.profile, self.draw, sensors, sensor_rng = _plant_world(scenario, seed, plant, params.n_loops)
+        self.profile, self.draw, sensors, sensor_rng = plant_world(scenario, seed, plant, params.n_loops)
         self.optical = np.asarray(self.draw.optical_efficiency_factor, dtype=float)
         # a controller that plans ahead gets the schedule's next set points, past the end too
         self.preview_samples = int(getattr(ctrl, "preview_samples", 0) or 0)
@@ -316,8 +289,9 @@ class _FieldRun:
         self.actuator = Pump(self.pump_config, initial_l_s=self.q_start)
         self.flow_delivered = self.q_start
 
-    def decide(self, k: int, t_out_true: float, loop_out: np.ndarray, power_w: float) -> _PlantInputs:
-        """Sample k: read the plant (after the previous step), decide, return the plant's inputs."""
+    def observe(self, k: int, t_out_true: float, loop_out: np.ndarray, power_w: float) -> tuple[Observation, Reference]:
+        """Sample k: read the plant (after the previous step); the controller's observation
+        and reference. :meth:`act` completes the sample with the controller's action."""
         n_loops = self.params.n_loops
         t = float(self.times[k])
         started = time.perf_counter()
@@ -336,7 +310,16 @@ class _FieldRun:
         readings = schedule.apply_measurement(t, self.instruments.measure(true))
         n = self.preview_samples
         reference = float(self.reference[k]) if n == 0 else self.reference_ext[k : k + n + 1].copy()
-        action = self.ctrl.step(Observation.from_readings(t, readings, loops_open=int(process.loop_open.sum())), reference)
+        self._sample = (t, process, true, readings, loop_out, power_w, time.perf_counter() - started)
+        return Observation.from_readings(t, readings, loops_open=int(process.loop_open.sum())), reference
+
+    def act(self, k: int, action: ControlAction, control_ms: float) -> _PlantInputs:
+        """Sample k after :meth:`observe`: the pump and the actuator faults on the controller's
+        action (whose step took ``control_ms`` [ms]), the row logged; the plant's inputs."""
+        started = time.perf_counter()
+        t, process, true, readings, loop_out, power_w, observe_s = self._sample
+        n_loops = self.params.n_loops
+        schedule = self.schedule
         command_total = n_loops * action.flow_per_loop_l_s
         pump_out = self.actuator.step(command_total, self.ts)
         # actuator faults act on the flow the pump delivers, after its limits (a worn pump
@@ -358,7 +341,7 @@ class _FieldRun:
             "faults": "|".join(schedule.active_labels(t)),
             **{f"ctrl_{key}": float(v) for key, v in action.info.items()},
             **{f"loop{i + 1}_t_out_c": float(loop_out[i]) for i in range(n_loops)},
-            "sample_wall_ms": (time.perf_counter() - started) * 1e3,
+            "sample_wall_ms": (observe_s + time.perf_counter() - started) * 1e3 + control_ms,
         })
         self.flow_delivered = flow_total
         return _PlantInputs(flow_total, true["irradiance_w_m2"], process.t_in_c, true["t_amb_c"],

@@ -1,0 +1,223 @@
+"""The dual UKF of many runs at once: :meth:`DualUKF.step <workbench.estimation.dual_ukf.DualUKF.step>` batched over filters.
+
+A campaign steps one adaptive controller per field of a batched plant. One filter's sample
+is a few dozen tensor operations on a hyperstate of two and a few dozen weights, and the
+interpreter's overhead is nearly all its cost; :func:`step_many` stacks the states,
+covariances and weight sigma points of B filters and runs each operation once for all of
+them, then hands every filter back its own state. It is the same arithmetic as the filter's
+own ``step`` (paper eqs. 8–11, in the order that method documents), case by case: the
+batched products and factorisations give each case what they give it alone (on the
+workbench's CPU build, bit for bit; the tests hold them to 1e-9), so a filter's estimates
+do not depend on the batch it is stepped in.
+
+It reads and writes the filters' own state (their private attributes): it is the batched
+form of their ``step``, kept beside it in this package.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from workbench.errors import ConfigError, DataError
+from workbench.estimation.dual_ukf import DualEstimate, DualUKF
+from workbench.estimation.sigma_points import cross_covariance, symmetrize, unscented_transform
+from workbench.model.nssnn import output_flat, step_flat
+from workbench.model.stability import project_flat
+
+__all__ = ["step_many"]
+
+
+def _stack(tensors: list[Tensor]) -> Tensor:
+    return torch.stack(tensors) if len(tensors) > 1 else tensors[0].unsqueeze(0)
+
+
+def _require_alike(filters: list[DualUKF]) -> None:
+    """The filters of one batched step share their settings, model layout and scaling."""
+    key = filters[0].batch_key
+    for i, f in enumerate(filters[1:], start=1):
+        if f.batch_key != key:
+            raise ConfigError(f"step_many: filter {i} differs from filter 0 in its settings, model layout or "
+                              "scaling; only filters of one checkpoint and one DualUKFConfig step together")
+
+
+@torch.inference_mode()
+def step_many(filters: list[DualUKF], y: Tensor, u: Tensor) -> list[DualEstimate]:
+    """:meth:`DualUKF.step` of B filters at once: the same estimates, one batched sample.
+
+    Every tensor operation of the sample acts on all B filters (their states, covariances
+    and weight sigma points stacked), so its cost is paid once per sample instead of once
+    per filter; each filter's state afterwards is the one its own ``step`` would leave,
+    and does not depend on the others. Each filter keeps its own freezing, settling, counters and jitter repairs. The
+    filters must share their :class:`DualUKFConfig`, model layout and scaling (one
+    checkpoint).
+
+    Parameters
+    ----------
+    filters : list of DualUKF
+        Initialised filters (:meth:`DualUKF.initialise`).
+    y : (B, Ny) measurements y(k), physical units (NaN: missing, no update).
+    u : (B, Nu) inputs u(k−1), physical units.
+
+    Examples
+    --------
+    >>> from workbench.model.nssnn import NSSNN, NSSNNConfig
+    >>> from workbench.estimation.dual_ukf import preset
+    >>> fs = [DualUKF(NSSNN(NSSNNConfig(n_inputs=1), dtype=torch.float64, seed=0), preset("paper-5.1")) for _ in range(2)]
+    >>> for f in fs:
+    ...     f.initialise(torch.tensor([250.0]))
+    >>> est = step_many(fs, torch.tensor([[250.5], [float("nan")]]), torch.tensor([[0.6], [0.6]]))
+    >>> [e.skipped for e in est], [e.adapting for e in est]
+    ([False, True], [True, False])
+    """
+    if not filters:
+        raise ValueError("step_many needs at least one filter")
+    _require_alike(filters)
+    first = filters[0]
+    m, c = first.model, first.config
+    mc = m.config
+    dtype = m.theta.dtype
+    b = len(filters)
+    u_s = _scaled_inputs(first, u, b)
+    y_phys = torch.as_tensor(y, dtype=dtype).reshape(b, -1)
+    y_s = m.scale_y(y_phys)
+    missing = torch.isnan(y_s).any(dim=1)
+    theta_prev = _stack([f._theta for f in filters])
+    x_prev = _stack([f.xf.x for f in filters])
+
+    # state filter, time update (UnscentedKalmanFilter.predict of each)
+    xpts = first.xf.points
+    sigmas = xpts.sigma_points_batch(x_prev, _stack([f.xf.P for f in filters]), [f.xf.points.sqrt for f in filters])
+    sigmas_f = step_flat(sigmas, u_s.unsqueeze(-2), theta_prev.unsqueeze(-2), mc)
+    x_prior, P_prior = unscented_transform(sigmas_f, xpts.Wm, xpts.Wc, _stack([f.xf.Q for f in filters]))
+    sigmas_f = xpts.sigma_points_batch(x_prior, P_prior, [f.xf.points.sqrt for f in filters])
+    y_pred_s = output_flat(x_prior, theta_prev, mc)
+
+    settling = torch.tensor([f._since_initialise < c.settle_samples for f in filters])
+    frozen = torch.tensor([f.frozen for f in filters])
+    adapting = ~frozen & ~missing & ~settling
+    for f in filters:
+        f._since_initialise += 1
+    theta_new = theta_prev
+    if bool(adapting.any()):
+        theta_new = _update_weights_many(filters, adapting, y_s, x_prev, u_s, theta_prev)
+
+    # state filter, measurement update with the weights of k−1 (UnscentedKalmanFilter.update)
+    sigmas_h = output_flat(sigmas_f, theta_prev.unsqueeze(-2), mc)
+    zp, S = unscented_transform(sigmas_h, xpts.Wm, xpts.Wc, _stack([f.xf.R for f in filters]))
+    Pxz = cross_covariance(sigmas_f, x_prior, sigmas_h, zp, xpts.Wc)
+    innov = y_s - zp
+    K, nis = _gain(Pxz, S, innov)
+    gated = ~missing & (nis > c.gate)
+    rejected = gated & c.reject_gated
+    use = ~missing & ~rejected
+    x_post = torch.where(use[:, None], x_prior + (K @ innov.unsqueeze(-1)).squeeze(-1), x_prior)
+    P_post = torch.where(use[:, None, None], symmetrize(P_prior - K @ S @ K.transpose(-1, -2)), P_prior)
+    y_filt = m.unscale_y(output_flat(x_post, theta_new, mc))
+    y_pred = m.unscale_y(y_pred_s)
+    innovation = m.y_std * innov
+
+    return [_hand_back(f, i, sigmas_f, x_prior, P_prior, x_post, P_post, S, K, innov, nis, gated, missing,
+                       y_pred, y_filt, innovation, bool(adapting[i])) for i, f in enumerate(filters)]
+
+
+def _scaled_inputs(f: DualUKF, u: Tensor, b: int) -> Tensor:
+    """The inputs (B, Nu) in the model's scaled units; a clear error if one is not finite."""
+    u_s = f.model.scale_u(torch.as_tensor(u, dtype=f.model.theta.dtype).reshape(b, -1))
+    finite = torch.isfinite(u_s).all(dim=1)
+    if not bool(finite.all()):
+        bad = int(torch.nonzero(~finite)[0, 0])
+        raise DataError(f"DualUKF.step: input u must be finite, got {torch.as_tensor(u)[bad].tolist()} "
+                        f"(filter {bad} of the batch)")
+    return u_s
+
+
+def _gain(Pxz: Tensor, S: Tensor, innov: Tensor) -> tuple[Tensor, Tensor]:
+    """Kalman gains Pxz S⁻¹ (B, n, Ny) and normalised innovations squared (B,), as
+    :meth:`UnscentedKalmanFilter.update <workbench.estimation.ukf.UnscentedKalmanFilter.update>`
+    forms them (a division for a scalar output)."""
+    if S.shape[-1] == 1:
+        return Pxz / S, innov[:, 0] * innov[:, 0] / S[:, 0, 0]
+    K = torch.linalg.solve(S, Pxz.transpose(-1, -2)).transpose(-1, -2)
+    return K, (innov * torch.linalg.solve(S, innov.unsqueeze(-1)).squeeze(-1)).sum(-1)
+
+
+def _hand_back(f: DualUKF, i: int, sigmas_f: Tensor, x_prior: Tensor, P_prior: Tensor, x_post: Tensor,
+               P_post: Tensor, S: Tensor, K: Tensor, innov: Tensor, nis: Tensor, gated: Tensor, missing: Tensor,
+               y_pred: Tensor, y_filt: Tensor, innovation: Tensor, adapting: bool) -> DualEstimate:
+    """Case i of the batch back into its filter's state filter, as its own ``step`` leaves it,
+    and its estimate."""
+    xf = f.xf
+    xf.sigmas_f = sigmas_f[i]
+    xf.x_prior, xf.P_prior = x_prior[i].clone(), P_prior[i].clone()
+    xf.last_skipped = bool(missing[i])
+    if xf.last_skipped:
+        xf.skipped_updates += 1
+    else:
+        xf.S, xf.K, xf.y = S[i], K[i], innov[i]
+        xf.nis = float(nis[i])
+        xf.last_gated = bool(gated[i])
+        xf.gated += int(xf.last_gated)
+    xf.x, xf.P = x_post[i], P_post[i]
+    xf.x_post, xf.P_post = xf.x.clone(), xf.P.clone()
+    f.steps += 1
+    filtered = not xf.last_skipped
+    return DualEstimate(
+        x=xf.x.clone(), y_pred=y_pred[i], y_filt=y_filt[i],
+        innovation=innovation[i] if filtered else torch.full_like(y_pred[i], float("nan")),
+        nis=xf.nis if filtered else float("nan"), gated=bool(filtered and xf.last_gated),
+        skipped=xf.last_skipped, adapting=adapting,
+    )
+
+
+def _update_weights_many(filters: list[DualUKF], adapting: Tensor, y_s: Tensor, x_prev: Tensor, u_s: Tensor,
+                         theta_prev: Tensor) -> Tensor:
+    """The weight filters' forgetting, measurement update and projection of
+    :meth:`DualUKF.step`, for the filters where ``adapting``; the new weights (B, n_weights)."""
+    first = filters[0]
+    c, mc = first.config, first.model.config
+    wpts = first.wf.points
+    P = _stack([f.wf.P for f in filters]) / c.mu  # DualUKF._forget, batched
+    cap = c.p_ww0 if c.p_ww_max is None else c.p_ww_max
+    evals, evecs = torch.linalg.eigh(P)
+    over = evals.amax(dim=-1) > cap
+    if bool(over.any()):
+        P = torch.where(over[:, None, None], (evecs * evals.clamp(max=cap).unsqueeze(-2)) @ evecs.transpose(-1, -2), P)
+    wx = _stack([f.wf.x for f in filters])
+    sig = wpts.sigma_points_batch(wx, P, [f.wf.points.sqrt for f in filters])
+    full = first._full(sig) if first._adapts_all else _full_many(theta_prev, first._idx, sig)
+    sigmas_h = output_flat(step_flat(x_prev.unsqueeze(-2), u_s.unsqueeze(-2), full, mc), full, mc)
+    zp, S = unscented_transform(sigmas_h, wpts.Wm, wpts.Wc, _stack([f.wf.R for f in filters]))
+    Pxz = cross_covariance(sig, wx, sigmas_h, zp, wpts.Wc)
+    innov = y_s - zp
+    K, nis = _gain(Pxz, S, innov)
+    wx_post = wx + (K @ innov.unsqueeze(-1)).squeeze(-1)
+    P_post = symmetrize(P - K @ S @ K.transpose(-1, -2))
+    theta = wx_post if first._adapts_all else _full_many(theta_prev, first._idx, wx_post.unsqueeze(-2)).squeeze(-2)
+    projected = project_flat(theta, mc, c.bound, c.margin)
+    changed = (projected != theta).any(dim=-1)
+    theta_new = torch.where(adapting[:, None], projected, theta_prev)
+    for i in torch.nonzero(adapting).flatten().tolist():
+        f, wf = filters[i], filters[i].wf
+        wf.sigmas_f = sig[i]
+        wf.S, wf.K, wf.y = S[i], K[i], innov[i]
+        wf.nis = float(nis[i])
+        wf.last_skipped = False
+        wf.last_gated = wf.nis > wf.gate
+        wf.gated += int(wf.last_gated)
+        wf.P = P_post[i]
+        wf.x_post, wf.P_post = wx_post[i].clone(), P_post[i].clone()
+        f.projections += int(changed[i])
+        f._theta = theta_new[i].clone()
+        wf.x = f._theta[f._idx].clone()
+        f.model.theta.data.copy_(f._theta)
+    return theta_new
+
+
+def _full_many(theta: Tensor, idx: Tensor, adapted: Tensor) -> Tensor:
+    """All weights (B, N, n_weights): each case's ``theta`` (B, n_weights) with its adapted
+    ones (B, N, n_adapted) in place (:meth:`DualUKF._full`, batched)."""
+    full = theta.unsqueeze(-2).expand(-1, adapted.shape[-2], -1).clone()
+    full[..., idx] = adapted
+    return full
+

@@ -29,8 +29,10 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -237,42 +239,67 @@ def prediction_matrices_many(lins: list[LinearModel], x0: np.ndarray, p: int, m:
     return F, toeplitz @ move_expansion(p, m)
 
 
+class _BuiltProblem(NamedTuple):
+    """The CVXPY problem of one :class:`MPCConfig`, its variables and parameters (U, slack,
+    F, G, reference, u_prev) and its compiled re-solver."""
+
+    E: np.ndarray
+    problem: Any
+    variables: tuple
+    compiled: CompiledClarabel | None
+
+
+@functools.lru_cache(maxsize=32)
+def _built_problem(c: MPCConfig) -> _BuiltProblem:
+    """The problem of the settings ``c``, built and compiled once per process: MPCs of equal
+    settings (one per job of a campaign) share it. It keeps nothing from one solve to the
+    next (every solve sets every parameter), so sharing changes no result."""
+    # CVXPY is imported here, with the first MPC: a command that builds none (train, say)
+    # does not pay its import (about a second with scipy.sparse)
+    import cvxpy as cp
+
+    p, m = c.horizon_p, c.control_m
+    E = move_expansion(p, m)
+    U = cp.Variable(m, name="U")
+    slack = cp.Variable(p, nonneg=True, name="slack")
+    F = cp.Parameter(p, name="F")
+    G = cp.Parameter((p, m), name="G")
+    r = cp.Parameter(p, name="reference")
+    u_prev = cp.Parameter(name="u_prev")
+    y = F + G @ U
+    du = cp.hstack([U[:1] - u_prev, cp.diff(U)]) if m > 1 else U - u_prev
+    cost = c.q * cp.sum_squares(y - r) + c.s * cp.sum_squares(du)
+    if c.r > 0:
+        cost = cost + c.r * cp.sum_squares(E @ U)
+    cost = cost + c.slack_linear * cp.sum(slack) + c.slack_quadratic * cp.sum_squares(slack)
+    constraints = [
+        U >= c.u_min_l_s, U <= c.u_max_l_s,
+        du <= c.du_max_l_s, du >= -c.du_max_l_s,
+        y <= c.y_max_c + slack, y >= c.y_min_c - slack,
+    ]
+    problem = cp.Problem(cp.Minimize(cost), constraints)
+    if not problem.is_dpp():  # pragma: no cover - structural guarantee
+        raise RuntimeError("the MPC problem is not DPP")
+    compiled = None
+    if c.resolve == "compiled":
+        F.value, G.value, r.value, u_prev.value = np.zeros(p), np.zeros((p, m)), np.zeros(p), 0.0
+        compiled = CompiledClarabel(problem, [F, G, r, u_prev], [U])
+    return _BuiltProblem(E, problem, (U, slack, F, G, r, u_prev), compiled)
+
+
 class MPC:
-    """The DPP-compliant CVXPY problem of the module docstring, re-solved with Clarabel."""
+    """The DPP-compliant CVXPY problem of the module docstring, re-solved with Clarabel.
+
+    MPCs of equal settings share one built problem (:func:`_built_problem`); each keeps its
+    own count of failed solves.
+    """
 
     def __init__(self, config: MPCConfig | None = None) -> None:
-        # CVXPY is imported here, with the first MPC: a command that builds none (train, say)
-        # does not pay its import (about a second with scipy.sparse)
-        import cvxpy as cp
-
         self.config = c = config or MPCConfig()
-        p, m = c.horizon_p, c.control_m
-        self.E = move_expansion(p, m)
-        self.U = cp.Variable(m, name="U")
-        self.slack = cp.Variable(p, nonneg=True, name="slack")
-        self.F = cp.Parameter(p, name="F")
-        self.G = cp.Parameter((p, m), name="G")
-        self.r = cp.Parameter(p, name="reference")
-        self.u_prev = cp.Parameter(name="u_prev")
-        y = self.F + self.G @ self.U
-        du = cp.hstack([self.U[:1] - self.u_prev, cp.diff(self.U)]) if m > 1 else self.U - self.u_prev
-        cost = c.q * cp.sum_squares(y - self.r) + c.s * cp.sum_squares(du)
-        if c.r > 0:
-            cost = cost + c.r * cp.sum_squares(self.E @ self.U)
-        cost = cost + c.slack_linear * cp.sum(self.slack) + c.slack_quadratic * cp.sum_squares(self.slack)
-        constraints = [
-            self.U >= c.u_min_l_s, self.U <= c.u_max_l_s,
-            du <= c.du_max_l_s, du >= -c.du_max_l_s,
-            y <= c.y_max_c + self.slack, y >= c.y_min_c - self.slack,
-        ]
-        self.problem = cp.Problem(cp.Minimize(cost), constraints)
-        if not self.problem.is_dpp():  # pragma: no cover - structural guarantee
-            raise RuntimeError("the MPC problem is not DPP")
+        built = _built_problem(c)
+        self.E, self.problem, self.compiled = built.E, built.problem, built.compiled
+        self.U, self.slack, self.F, self.G, self.r, self.u_prev = built.variables
         self.failures = 0
-        self.compiled: CompiledClarabel | None = None
-        if c.resolve == "compiled":
-            self.F.value, self.G.value, self.r.value, self.u_prev.value = np.zeros(p), np.zeros((p, m)), np.zeros(p), 0.0
-            self.compiled = CompiledClarabel(self.problem, [self.F, self.G, self.r, self.u_prev], [self.U])
 
     def solve(self, lin: LinearModel, x0: np.ndarray, reference_c: np.ndarray | float, u_prev_l_s: float) -> MPCResult:
         """Optimal input for state ``x0``, reference (scalar or (P,)) and the previous input."""

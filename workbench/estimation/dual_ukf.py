@@ -194,6 +194,8 @@ class DualUKF:
         self.steps = 0
         self.projections = 0
         self._since_initialise = 1  # samples seen since initialise(), the initialising one included
+        scaling = torch.cat([model.u_mean, model.u_std, model.y_mean, model.y_std]).tolist()
+        self._batch_key = (c, mc, dtype, tuple(scaling))
         y_var = (model.y_std.detach() ** 2)
         R = torch.diag(torch.full((mc.n_outputs,), c.r_output, dtype=dtype) / y_var)
 
@@ -270,11 +272,11 @@ class DualUKF:
 
     @property
     def batch_key(self) -> tuple:
-        """What filters stepped together by :func:`~workbench.estimation.dual_ukf_batch.step_many` must share: the settings, the
-        model's layout and its scaling (equal keys: one checkpoint, one DualUKFConfig)."""
-        m = self.model
-        scaling = torch.cat([m.u_mean, m.u_std, m.y_mean, m.y_std]).tolist()
-        return (self.config, m.config, m.theta.dtype, tuple(scaling))
+        """What filters stepped together by :func:`~workbench.estimation.dual_ukf_batch.step_many`
+        must share: the settings, the model's layout, dtype and scaling (equal keys: one
+        checkpoint, one DualUKFConfig). The scaling is read once, at construction: the filter
+        works in the units of the model it was given."""
+        return self._batch_key
 
     @property
     def skipped(self) -> int:

@@ -178,7 +178,12 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
 
     def ukf(b: dict) -> str:
         u = b["ukf"]
-        return f"{_f(u['ours_dual_step_median_ms'])} ms per dual step"
+        text = f"{_f(u['ours_dual_step_median_ms'])} ms per dual step"
+        if "batch" in u:
+            bt = u["batch"]
+            text += (f"; {bt['filters']} filters stepped together (`step_many`): "
+                     f"{_f(bt['step_many_ms_per_filter_median'])} ms per filter, {_f(bt['speedup'])}× one by one")
+        return text
 
     return [
         ("batched plant, 256 fields (`plant`)", plant, "≥ 10× per field"),

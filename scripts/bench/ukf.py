@@ -5,6 +5,8 @@ Paper configuration (1 input, 2 states, 1 output: 16 weights). Ours: a full
 filterpy: its ``UnscentedKalmanFilter`` on the same weight-estimation problem (random walk
 θ, measurement W_C f(x̂, u, θ) evaluated in NumPy one sigma point at a time, as filterpy
 calls it), predict + update. Same data, same run; medians of per-sample times.
+Batched: ``step_many`` of 16 such filters (each its own data), what a campaign batch of
+16 adaptive MPCs runs each sample, per filter, beside the same 16 stepped one by one.
 Prints one JSON object.
 """
 
@@ -18,10 +20,12 @@ import numpy as np
 import torch
 
 from workbench.estimation.dual_ukf import DualUKF, DualUKFConfig
+from workbench.estimation.dual_ukf_batch import step_many
 from workbench.model.nssnn import NSSNN, NSSNNConfig, unflatten
 from _common import emit  # noqa: E402
 
 SAMPLES = 600
+BATCH = 16
 
 
 def data(model: NSSNN) -> tuple[np.ndarray, np.ndarray]:
@@ -45,6 +49,29 @@ def ours(model: NSSNN, u: np.ndarray, y: np.ndarray) -> list[float]:
         f.step(yt[k], ut[k - 1])
         times.append(time.perf_counter() - t0)
     return times
+
+
+def batched(model: NSSNN, u: np.ndarray, y: np.ndarray) -> tuple[list[float], list[float]]:
+    """Per-filter times of a sample of BATCH filters: stepped one by one, and by step_many."""
+    rng = np.random.default_rng(1)
+    ys = torch.tensor(y[None, :, :] + rng.normal(0.0, 0.01, (BATCH, *y.shape)))
+    ut = torch.tensor(u)
+    config = DualUKFConfig(p_ww0=1e-4, r_output=1e-2, q_x=1e-4)
+    out = []
+    for together in (False, True):
+        fs = [DualUKF(NSSNN(model.config, seed=9), config) for _ in range(BATCH)]
+        us = ut[:, None, :].expand(-1, BATCH, -1)
+        times = []
+        for k in range(1, SAMPLES):
+            t0 = time.perf_counter()
+            if together:
+                step_many(fs, ys[:, k], us[k - 1])
+            else:
+                for i, f in enumerate(fs):
+                    f.step(ys[i, k], us[k - 1, i])
+            times.append((time.perf_counter() - t0) / BATCH)
+        out.append(times)
+    return out[0], out[1]
 
 
 def filterpy_weights(model: NSSNN, u: np.ndarray, y: np.ndarray) -> list[float] | None:
@@ -83,6 +110,7 @@ def main() -> None:
     u, y = data(teacher)
     ours_t = ours(teacher, u, y)
     fp_t = filterpy_weights(teacher, u, y)
+    alone_t, many_t = batched(teacher, u, y)
     result = {
         "weights": teacher.config.n_weights,
         "torch_threads": 1,
@@ -90,6 +118,13 @@ def main() -> None:
         "ours_dual_step_median_ms": statistics.median(ours_t) * 1e3,
         "filterpy_weight_step_median_ms": statistics.median(fp_t) * 1e3 if fp_t else None,
     }
+    result["batch"] = {
+        "filters": BATCH,
+        "one_by_one_ms_per_filter_median": statistics.median(alone_t) * 1e3,
+        "step_many_ms_per_filter_median": statistics.median(many_t) * 1e3,
+    }
+    result["batch"]["speedup"] = (result["batch"]["one_by_one_ms_per_filter_median"]
+                                  / result["batch"]["step_many_ms_per_filter_median"])
     if fp_t:
         result["ratio_ours_over_filterpy"] = result["ours_dual_step_median_ms"] / result["filterpy_weight_step_median_ms"]
     emit("ukf", result)

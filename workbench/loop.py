@@ -9,7 +9,8 @@ raises the flow in the others.
 Where a runner steps many components at once (one per field of a batched plant), it calls
 :func:`step_all`: a component class that defines ``step_batch(components, observations,
 references) -> list[ControlAction]`` (a classmethod) takes all its members of the batch in
-one call, which must return what each member's own ``step`` would; the others step one by one.
+one call, which must return what each member's own ``step`` would; the others, and a lone
+member of such a class, step one by one.
 
 ``reference_c`` is the set point now, r(k) [°C]. A controller that plans ahead may ask for
 the known future set points with an attribute ``preview_samples = n`` > 0; the runner then
@@ -153,7 +154,8 @@ class Controller(Protocol):
 def step_all(components: Sequence[Controller], observations: Sequence[Observation],
              references: Sequence[Reference]) -> list[ControlAction]:
     """Each component's ``step`` of its observation and reference, in order, with the
-    members of a class that has ``step_batch`` stepped together in one call per class.
+    members of a class that has ``step_batch`` stepped together in one call per class (a
+    class with one member in the batch: its ``step``).
 
     Examples
     --------
@@ -182,6 +184,10 @@ def step_all(components: Sequence[Controller], observations: Sequence[Observatio
         else:
             actions[i] = component.step(observations[i], references[i])
     for cls, members in groups.items():
+        if len(members) == 1:  # a lone member steps by its own step
+            (i,) = members
+            actions[i] = components[i].step(observations[i], references[i])
+            continue
         got = cls.step_batch([components[i] for i in members], [observations[i] for i in members],
                              [references[i] for i in members])
         if len(got) != len(members):  # pragma: no cover - a broken step_batch is a bug

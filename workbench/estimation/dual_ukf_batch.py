@@ -100,7 +100,10 @@ def step_many(filters: list[DualUKF], y: Tensor, u: Tensor) -> list[DualEstimate
         f._since_initialise += 1
     theta_new = theta_prev
     if bool(adapting.any()):
-        theta_new = _update_weights_many(filters, adapting, y_s, x_prev, u_s, theta_prev)
+        rows = torch.nonzero(adapting).flatten()
+        theta_new = theta_prev.clone()
+        theta_new[rows] = _update_weights_many([filters[i] for i in rows.tolist()], y_s[rows], x_prev[rows],
+                                               u_s[rows], theta_prev[rows])
 
     # state filter, measurement update with the weights of k−1 (UnscentedKalmanFilter.update)
     sigmas_h = output_flat(sigmas_f, theta_prev.unsqueeze(-2), mc)
@@ -170,10 +173,11 @@ def _hand_back(f: DualUKF, i: int, sigmas_f: Tensor, x_prior: Tensor, P_prior: T
     )
 
 
-def _update_weights_many(filters: list[DualUKF], adapting: Tensor, y_s: Tensor, x_prev: Tensor, u_s: Tensor,
+def _update_weights_many(filters: list[DualUKF], y_s: Tensor, x_prev: Tensor, u_s: Tensor,
                          theta_prev: Tensor) -> Tensor:
     """The weight filters' forgetting, measurement update and projection of
-    :meth:`DualUKF.step`, for the filters where ``adapting``; the new weights (B, n_weights)."""
+    :meth:`DualUKF.step`, for the A filters that adapt this sample (their measurements,
+    states, inputs and weights (A, ·)); their new weights (A, n_weights), written back."""
     first = filters[0]
     c, mc = first.config, first.model.config
     wpts = first.wf.points
@@ -196,9 +200,8 @@ def _update_weights_many(filters: list[DualUKF], adapting: Tensor, y_s: Tensor, 
     theta = wx_post if first._adapts_all else _full_many(theta_prev, first._idx, wx_post.unsqueeze(-2)).squeeze(-2)
     projected = project_flat(theta, mc, c.bound, c.margin)
     changed = (projected != theta).any(dim=-1)
-    theta_new = torch.where(adapting[:, None], projected, theta_prev)
-    for i in torch.nonzero(adapting).flatten().tolist():
-        f, wf = filters[i], filters[i].wf
+    for i, f in enumerate(filters):
+        wf = f.wf
         wf.sigmas_f = sig[i]
         wf.S, wf.K, wf.y = S[i], K[i], innov[i]
         wf.nis = float(nis[i])
@@ -208,10 +211,10 @@ def _update_weights_many(filters: list[DualUKF], adapting: Tensor, y_s: Tensor, 
         wf.P = P_post[i]
         wf.x_post, wf.P_post = wx_post[i].clone(), P_post[i].clone()
         f.projections += int(changed[i])
-        f._theta = theta_new[i].clone()
+        f._theta = projected[i].clone()
         wf.x = f._theta[f._idx].clone()
         f.model.theta.data.copy_(f._theta)
-    return theta_new
+    return projected
 
 
 def _full_many(theta: Tensor, idx: Tensor, adapted: Tensor) -> Tensor:

@@ -145,21 +145,26 @@ def test_batched_adaptive_controllers_step_together_and_equal_one_by_one(monkeyp
     """Adaptive MPCs of one checkpoint and configuration, batched on one plant, step their dual
     filters together (one step_batch call per sample) and give each run what it gets alone:
     different days, seeds and plants, one of them frozen (nmpc-fixed), the paper's Pww so
-    that the weights and their projection move."""
+    that the weights and their projection move; two more inside diagnosing supervisors (one
+    with a sensor fault), which step their controllers together too."""
     base = dataclasses.replace(SCENARIOS["cloudy-day"], start="12:00", end="12:20")
+    faulted = dataclasses.replace(base, faults=(SensorOffset(signal="t_out_c", offset=8.0,
+                                                             start_s=12 * 3600 + 300, duration_s=300),))
     scenarios = [base, dataclasses.replace(base, date="2002-08-02"), dataclasses.replace(base, reference=(("12:00", 270.0),)),
-                 base]
+                 base, faulted, base]
     variants = [{"name": "nmpc-oc", "options": {"p_ww0": 5e-3}}, {"name": "nmpc-oc", "options": {"p_ww0": 5e-3}},
-                {"name": "nmpc-oc", "options": {"p_ww0": 5e-3}}, {"name": "nmpc-fixed"}]
-    seeds = [4, 5, 6, 7]
-    plants = [PLANT_PRESETS["drifted"], PLANT_PRESETS["nominal"], PLANT_PRESETS["drifted"], PLANT_PRESETS["nominal"]]
+                {"name": "nmpc-oc", "options": {"p_ww0": 5e-3}}, {"name": "nmpc-fixed"},
+                {"name": "nmpc-oc", "diagnosis": True}, {"name": "nmpc-oc", "diagnosis": True}]  # the supervisors' batch
+    seeds = [4, 5, 6, 7, 8, 9]
+    plants = [PLANT_PRESETS["drifted"], PLANT_PRESETS["nominal"], PLANT_PRESETS["drifted"], PLANT_PRESETS["nominal"],
+              PLANT_PRESETS["nominal"], PLANT_PRESETS["drifted"]]
     calls = []
     original = NeuralMPC.step_batch.__func__
     monkeypatch.setattr(NeuralMPC, "step_batch",
                         classmethod(lambda cls, *a: calls.append(len(a[0])) or original(cls, *a)))
     batch = run_batch(scenarios, [C.build_controller(v, sc, seed) for v, sc, seed in zip(variants, scenarios, seeds)],
                       seeds, plant=plants)
-    assert calls and set(calls) == {4}
+    assert calls and set(calls) == {4, 2}  # the bare MPCs, and the two inside the supervisors
     for v, sc, seed, plant, b in zip(variants, scenarios, seeds, plants, batch):
         alone = run_scenario(sc, C.build_controller(v, sc, seed), seed, plant=plant)
         cols = wall_time_columns(alone.signals)

@@ -68,15 +68,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Sequence
 
 from workbench.diagnosis.detectors import Cusum
 from workbench.diagnosis.events import CLASSES, Diagnosis, Event
 from workbench.diagnosis.inlet_check import InletCheck
 from workbench.diagnosis.open_loops import OpenLoops
-from workbench.diagnosis.residuals import RESIDUALS, ResidualGenerator
+from workbench.diagnosis.residuals import ResidualGenerator
 from workbench.diagnosis.self_calibration import FlowCalibration, RepeatRate
 from workbench.diagnosis.supervisor_config import SupervisorConfig
-from workbench.loop import ControlAction, Controller, Observation, Reference
+from workbench.diagnosis.supervisor_log import supervisor_columns
+from workbench.loop import ControlAction, Controller, Observation, Reference, step_all
 from workbench.physics.field import N_LOOPS
 
 __all__ = ["CLASSES", "Event", "Diagnosis", "SupervisorConfig", "Supervisor"]
@@ -324,6 +326,21 @@ class Supervisor:
 
     def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
         """u(k) of the wrapped controller on the corrected readings, accommodated."""
+        to_controller, context = self._before_controller(observation)
+        return self._after_controller(self.controller.step(to_controller, reference_c), *context)
+
+    @classmethod
+    def step_batch(cls, supervisors: Sequence["Supervisor"], observations: Sequence[Observation],
+                   references: Sequence[Reference]) -> list[ControlAction]:
+        """:meth:`step` of several supervisors (one per field of a batched plant): each
+        diagnoses its own readings, the wrapped controllers step together
+        (:func:`workbench.loop.step_all`), each accommodates its controller's action."""
+        before = [sup._before_controller(obs) for sup, obs in zip(supervisors, observations)]
+        actions = step_all([sup.controller for sup in supervisors], [b[0] for b in before], list(references))
+        return [sup._after_controller(action, *b[1]) for sup, action, b in zip(supervisors, actions, before)]
+
+    def _before_controller(self, observation: Observation) -> tuple[Observation, tuple]:
+        """The diagnosis (items 1–6 above), the controller's readings, the sample's context."""
         d = self.diagnosis
         d.events = []
         loops_event = self.loops.observe(observation.loops_open)
@@ -367,33 +384,17 @@ class Supervisor:
             # a controller with its own model of the outlet (the neural MPC) runs on without the
             # lost reading: it controls on its own estimate rather than on the residual model's
             to_controller = replace(to_controller, t_out_c=float("nan"))
-        action = self.controller.step(to_controller, reference_c)
+        return to_controller, (corrected, res, raw, open_share, own_estimate)
+
+    def _after_controller(self, action: ControlAction, corrected: Observation, res: dict[str, float], raw: float,
+                          open_share: float, own_estimate: bool) -> ControlAction:
+        """The controller's action per open loop (8), accommodated (5, 7) and logged."""
         action.flow_per_loop_l_s *= open_share  # n·u in total: u in each open loop
         self._accommodate_pump(action, res)
         self._cmd_total_prev = N_LOOPS * action.flow_per_loop_l_s
         self._interlock(corrected, action)
-        action.info.update(self._info(action, corrected, res, own_estimate))
+        action.info.update(supervisor_columns(
+            self.diagnosis, action, corrected, res, own_estimate, pump_error_l_s=self.pump_error_l_s, loops=self.loops,
+            out_of_range=self.out_of_range, flow_calibration=self.flow_calibration, cusum=self.cusum))
         self.loops.end_flush(raw, self.generator.y_pred_c)
         return action
-
-    def _info(self, action: ControlAction, corrected: Observation, res: dict[str, float],
-              own_estimate: bool) -> dict[str, float]:
-        d = self.diagnosis
-        return {
-            "diag_alarm": float(d.alarm),
-            "diag_class": float(CLASSES.index(d.fault_class)),
-            "diag_bias_t_out_c": d.bias_t_out_c,
-            "diag_bias_t_in_c": d.bias_t_in_c,
-            "diag_t_out_used_c": action.info.get("y_filt_c", float("nan")) if own_estimate else corrected.t_out_c,
-            "diag_t_in_used_c": corrected.t_in_c,
-            "diag_pump_error_l_s": self.pump_error_l_s,
-            "diag_focus": action.focus,
-            "diag_loops_open": float(self.loops.loops_open),
-            "diag_flushing": float(self.loops.flushing),
-            "diag_out_of_range": float(self.out_of_range),
-            "diag_flow_meter_gain": self.flow_calibration.gain,
-            "diag_flow_meter_offset_l_s": self.flow_calibration.offset_l_s,
-            "res_flow_calibrated_l_s": res.get("flow_calibrated_l_s", 0.0),
-            **{f"res_{k}": res[k] for k in RESIDUALS},
-            **{f"cusum_{k}": v.statistic for k, v in self.cusum.items()},
-        }

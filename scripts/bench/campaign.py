@@ -14,8 +14,9 @@ imports included), in a subprocess, with 2 worker processes:
    and without diagnosis: each job has its own controller, and the jobs of a batch share one
    batched plant (without diagnosis also one by one, for the ratio).
 
-Medians of ``REPEATS`` repeats for 1 and 2; 3 runs once (its jobs are long). The CPU time
-of the command and its workers is reported beside the wall time.
+Medians of ``REPEATS`` repeats each (the host's speed wanders by tens of per cent within
+minutes). The CPU time of the fault-set command and its workers is reported beside the
+wall time.
 """
 
 from __future__ import annotations
@@ -104,11 +105,11 @@ def main() -> None:
     s = campaign(days_spec(16, "pi-ff", batch_size=1), REPEATS, 4)
     out["pi_ff_campaign"] = {"batched": b, "one_by_one": s,
                              "speedup": b["median_field_days_per_wall_min"] / s["median_field_days_per_wall_min"]}
-    b = campaign(days_spec(16, "nmpc-oc"), 1, 4)
-    s = campaign(days_spec(16, "nmpc-oc", batch_size=1), 1, 4)
+    b = campaign(days_spec(16, "nmpc-oc"), REPEATS, 4)
+    s = campaign(days_spec(16, "nmpc-oc", batch_size=1), REPEATS, 4)
     out["nmpc_oc_campaign"] = {**b, "one_by_one": s,
                                "speedup": b["median_field_days_per_wall_min"] / s["median_field_days_per_wall_min"]}
-    out["nmpc_oc_diagnosis_campaign"] = campaign(days_spec(16, "nmpc-oc", diagnosis=True), 1, 4)
+    out["nmpc_oc_diagnosis_campaign"] = campaign(days_spec(16, "nmpc-oc", diagnosis=True), REPEATS, 4)
     emit("campaign", out)
 
 

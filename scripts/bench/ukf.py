@@ -12,7 +12,6 @@ Prints one JSON object.
 
 from __future__ import annotations
 
-import json
 import statistics
 import time
 

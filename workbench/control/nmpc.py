@@ -171,10 +171,10 @@ class NeuralMPC:
 
     def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
         """u(k) [l/s per loop] for the readings of sample k and the set point r(k) [°C]."""
-        reference_now(reference_c)  # a bad set point is refused before the filter moves
+        r_now = reference_now(reference_c)  # a bad set point is refused before the filter moves
         pending = self._begin(observation)
         estimate = self.filter.step(*pending) if pending is not None else None
-        return self._decide(observation, reference_c, estimate)
+        return self._decide(observation, reference_c, r_now, estimate)
 
     @classmethod
     def step_batch(cls, controllers: Sequence["NeuralMPC"], observations: Sequence[Observation],
@@ -186,8 +186,7 @@ class NeuralMPC:
         :func:`prediction_matrices_many`); each controller then solves its own MPC. The
         actions are those each controller's own ``step`` returns, to rounding (about 1e-12
         relative: the batched products sum in another order); a group of one steps alone."""
-        for ref in references:
-            reference_now(ref)
+        r_now = [reference_now(ref) for ref in references]  # refused before any filter moves
         pending = [ctrl._begin(obs) for ctrl, obs in zip(controllers, observations)]
         estimates: list[DualEstimate | None] = [None] * len(controllers)
         linear: list[_LinearPrediction | None] = [None] * len(controllers)
@@ -208,8 +207,8 @@ class NeuralMPC:
                 estimates[i] = est
             for i, lp in zip(members, cls._linear_predictions(group, [observations[i] for i in members])):
                 linear[i] = lp
-        return [ctrl._decide(obs, ref, est, lp)
-                for ctrl, obs, ref, est, lp in zip(controllers, observations, references, estimates, linear)]
+        return [ctrl._decide(obs, ref, r, est, lp)
+                for ctrl, obs, ref, r, est, lp in zip(controllers, observations, references, r_now, estimates, linear)]
 
     @staticmethod
     def _linear_predictions(controllers: list["NeuralMPC"], observations: list[Observation]) -> list[_LinearPrediction]:
@@ -248,11 +247,10 @@ class NeuralMPC:
         self._u_prev = min(max(flow, c.u_min_l_s), c.u_max_l_s)
         return None
 
-    def _decide(self, observation: Observation, reference_c: Reference, est: DualEstimate | None,
+    def _decide(self, observation: Observation, reference_c: Reference, r_now: float, est: DualEstimate | None,
                 linear: _LinearPrediction | None = None) -> ControlAction:
         """The rest of :meth:`step` after the filter: linearise (unless ``linear`` holds this
-        sample's, formed in a batch), check, shift, optimise."""
-        r_now = reference_now(reference_c)
+        sample's, formed in a batch), check, shift, optimise; ``r_now`` is r(k) of ``reference_c``."""
         y = observation.t_out_c
         c = self.config.mpc
         signals, u0, lin, F, G = linear if linear is not None else self._linear_prediction(observation)

@@ -28,10 +28,6 @@ from workbench.model.stability import project_flat
 __all__ = ["step_many"]
 
 
-def _stack(tensors: list[Tensor]) -> Tensor:
-    return torch.stack(tensors) if len(tensors) > 1 else tensors[0].unsqueeze(0)
-
-
 def _require_alike(filters: list[DualUKF]) -> None:
     """The filters of one batched step share their settings, model layout and scaling."""
     key = filters[0].batch_key
@@ -82,14 +78,14 @@ def step_many(filters: list[DualUKF], y: Tensor, u: Tensor) -> list[DualEstimate
     y_phys = torch.as_tensor(y, dtype=dtype).reshape(b, -1)
     y_s = m.scale_y(y_phys)
     missing = torch.isnan(y_s).any(dim=1)
-    theta_prev = _stack([f._theta for f in filters])
-    x_prev = _stack([f.xf.x for f in filters])
+    theta_prev = torch.stack([f._theta for f in filters])
+    x_prev = torch.stack([f.xf.x for f in filters])
 
     # state filter, time update (UnscentedKalmanFilter.predict of each)
     xpts = first.xf.points
-    sigmas = xpts.sigma_points_batch(x_prev, _stack([f.xf.P for f in filters]), [f.xf.points.sqrt for f in filters])
+    sigmas = xpts.sigma_points_batch(x_prev, torch.stack([f.xf.P for f in filters]), [f.xf.points.sqrt for f in filters])
     sigmas_f = step_flat(sigmas, u_s.unsqueeze(-2), theta_prev.unsqueeze(-2), mc)
-    x_prior, P_prior = unscented_transform(sigmas_f, xpts.Wm, xpts.Wc, _stack([f.xf.Q for f in filters]))
+    x_prior, P_prior = unscented_transform(sigmas_f, xpts.Wm, xpts.Wc, torch.stack([f.xf.Q for f in filters]))
     sigmas_f = xpts.sigma_points_batch(x_prior, P_prior, [f.xf.points.sqrt for f in filters])
     y_pred_s = output_flat(x_prior, theta_prev, mc)
 
@@ -107,7 +103,7 @@ def step_many(filters: list[DualUKF], y: Tensor, u: Tensor) -> list[DualEstimate
 
     # state filter, measurement update with the weights of k−1 (UnscentedKalmanFilter.update)
     sigmas_h = output_flat(sigmas_f, theta_prev.unsqueeze(-2), mc)
-    zp, S = unscented_transform(sigmas_h, xpts.Wm, xpts.Wc, _stack([f.xf.R for f in filters]))
+    zp, S = unscented_transform(sigmas_h, xpts.Wm, xpts.Wc, torch.stack([f.xf.R for f in filters]))
     Pxz = cross_covariance(sigmas_f, x_prior, sigmas_h, zp, xpts.Wc)
     innov = y_s - zp
     K, nis = _gain(Pxz, S, innov)
@@ -181,17 +177,17 @@ def _update_weights_many(filters: list[DualUKF], y_s: Tensor, x_prev: Tensor, u_
     first = filters[0]
     c, mc = first.config, first.model.config
     wpts = first.wf.points
-    P = _stack([f.wf.P for f in filters]) / c.mu  # DualUKF._forget, batched
+    P = torch.stack([f.wf.P for f in filters]) / c.mu  # DualUKF._forget, batched
     cap = c.p_ww0 if c.p_ww_max is None else c.p_ww_max
     evals, evecs = torch.linalg.eigh(P)
     over = evals.amax(dim=-1) > cap
     if bool(over.any()):
         P = torch.where(over[:, None, None], (evecs * evals.clamp(max=cap).unsqueeze(-2)) @ evecs.transpose(-1, -2), P)
-    wx = _stack([f.wf.x for f in filters])
+    wx = torch.stack([f.wf.x for f in filters])
     sig = wpts.sigma_points_batch(wx, P, [f.wf.points.sqrt for f in filters])
     full = first._full(sig) if first._adapts_all else _full_many(theta_prev, first._idx, sig)
     sigmas_h = output_flat(step_flat(x_prev.unsqueeze(-2), u_s.unsqueeze(-2), full, mc), full, mc)
-    zp, S = unscented_transform(sigmas_h, wpts.Wm, wpts.Wc, _stack([f.wf.R for f in filters]))
+    zp, S = unscented_transform(sigmas_h, wpts.Wm, wpts.Wc, torch.stack([f.wf.R for f in filters]))
     Pxz = cross_covariance(sig, wx, sigmas_h, zp, wpts.Wc)
     innov = y_s - zp
     K, nis = _gain(Pxz, S, innov)

@@ -16,6 +16,7 @@ import ctypes.util
 import os
 import signal
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from typing import Iterator
 
@@ -23,11 +24,14 @@ import torch
 
 from workbench.errors import ConfigError
 
-__all__ = ["one_torch_thread", "torch_threads", "array_threads", "set_array_threads", "die_with_parent", "worker_init"]
+__all__ = ["one_torch_thread", "torch_threads", "array_threads", "set_array_threads", "array_pool", "die_with_parent",
+           "worker_init"]
 
 #: Threads an array program (the batched plant) may share its work among: the machine's
 #: cores; a pool worker, whose pool already fills the cores, uses one.
 _array_threads = os.cpu_count() or 1
+
+_pool: ThreadPoolExecutor | None = None
 
 #: prctl(2) option: the signal a process gets when its parent dies (Linux).
 _PR_SET_PDEATHSIG = 1
@@ -61,6 +65,25 @@ def set_array_threads(n: int) -> None:
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ConfigError(f"array threads must be an integer >= 1, got {n!r}")
     _array_threads = n
+
+
+def array_pool(threads: int) -> ThreadPoolExecutor:
+    """A pool of at least ``threads`` threads that array programs share their blocks among
+    (numpy and the compiled field kernel release the GIL while they compute); made once per
+    process."""
+    global _pool
+    if _pool is None or _pool._max_workers < threads:
+        _pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="array")
+    return _pool
+
+
+def _forget_pool_after_fork() -> None:
+    """A forked child has none of its parent's threads: it makes its own pool if it needs one."""
+    global _pool
+    _pool = None
+
+
+os.register_at_fork(after_in_child=_forget_pool_after_fork)
 
 
 @contextmanager

@@ -158,7 +158,7 @@ def test_array_program_matches_the_plain_reference_scheme(monkeypatch):
     formulation of the same scheme computes (tests/physics/reference_substeps.py), to 1e-9 °C
     over 200 samples of varying flow, sun, inlet, closed loops and soiled optics."""
     import reference_substeps
-    from workbench.physics import distributed, field_substeps
+    from workbench.physics import field_kernel, field_substeps
 
     rng = np.random.default_rng(7)
     b, n = 24, 200
@@ -170,13 +170,14 @@ def test_array_program_matches_the_plain_reference_scheme(monkeypatch):
     optics = rng.uniform(0.8, 1.0, (b, N_LOOPS))
     loss = rng.uniform(0.6, 1.6, (b, N_LOOPS))
     monkeypatch.setattr(field_substeps, "BLOCK_CELLS", 3000)  # several blocks, shared by threads
+    monkeypatch.setenv(field_kernel.KERNEL_ENV, "numpy")
     fast = AcurexField(batch_size=b, t_init_c=160.0)
     plain = AcurexField(batch_size=b, t_init_c=160.0)
     for k in range(n):
         out_fast = fast.step(flow[k], irr[k], t_in[k], 25.0, loop_open=loop_open, optical_factor=optics,
                              heat_loss_factor=loss)
         with monkeypatch.context() as m:
-            m.setattr(distributed, "integrate", reference_substeps.integrate)
+            m.setattr(field_substeps, "integrate", reference_substeps.integrate)
             out_plain = plain.step(flow[k], irr[k], t_in[k], 25.0, loop_open=loop_open, optical_factor=optics,
                                    heat_loss_factor=loss)
     np.testing.assert_allclose(out_fast.t_out_c, out_plain.t_out_c, rtol=0, atol=1e-9)

@@ -47,37 +47,26 @@ True
 from __future__ import annotations
 
 import math
-import os
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from workbench.parallel import array_threads
+from workbench.parallel import array_pool, array_threads
 from workbench.physics.field import FieldParameters
+from workbench.physics.oil import CORRELATION_RANGE_C
 
-__all__ = ["BLOCK_CELLS", "integrate"]
+__all__ = ["BLOCK_CELLS", "RHO_C_COEFFS", "HV_COEFFS", "integrate"]
 
 #: Cells (loop cells × loops × fields) per block taken through a sample at once: its work
 #: arrays (sixteen of them) stay within a core's cache.
 BLOCK_CELLS = 65536
 
-# ρf·Cf = (903 − 0.672 T)(1820 + 3.478 T) = RC0 + RC1 T + RC2 T² [J/(m³·K)] and the
-# metal–fluid factor Hv(T) = HV0 + HV1 T + … + HV4 T⁴ (:mod:`workbench.physics.oil`).
-_RC = (903.0 * 1820.0, 903.0 * 3.478 - 0.672 * 1820.0, -0.672 * 3.478)
-_HV = (2.17e6, -5.01e4, 4.53e2, -1.64, 2.1e-3)
-_T_RANGE_C = (0.0, 350.0)
-
-_pool: ThreadPoolExecutor | None = None
-
-
-def _forget_pool_after_fork() -> None:
-    """A forked child has none of its parent's threads: it makes its own pool if it needs one."""
-    global _pool
-    _pool = None
-
-
-os.register_at_fork(after_in_child=_forget_pool_after_fork)
-
+#: ρf·Cf = (903 − 0.672 T)(1820 + 3.478 T) = RC0 + RC1 T + RC2 T² [J/(m³·K)], T in °C
+#: (:func:`workbench.physics.oil.volumetric_heat_capacity_j_m3_k`).
+RHO_C_COEFFS = (903.0 * 1820.0, 903.0 * 3.478 - 0.672 * 1820.0, -0.672 * 3.478)
+#: The metal–fluid factor Hv(T) = HV0 + HV1 T + … + HV4 T⁴ (:func:`workbench.physics.oil.hv`).
+HV_COEFFS = (2.17e6, -5.01e4, 4.53e2, -1.64, 2.1e-3)
+_RC, _HV = RHO_C_COEFFS, HV_COEFFS
+_T_RANGE_C = CORRELATION_RANGE_C
 
 class _Work:
     """Preallocated work arrays of one block, cell-major."""
@@ -253,15 +242,9 @@ def integrate(p: FieldParameters, t_fluid_c: np.ndarray, t_metal_c: np.ndarray, 
 
     threads = min(threads, len(blocks))
     if threads > 1:
-        list(_thread_pool(threads).map(run, blocks))
+        list(array_pool(threads).map(run, blocks))
     else:
         for block in blocks:
             run(block)
     return np.ascontiguousarray(np.moveaxis(tf, 0, -1)), np.ascontiguousarray(np.moveaxis(tm, 0, -1))
 
-
-def _thread_pool(threads: int) -> ThreadPoolExecutor:
-    global _pool
-    if _pool is None or _pool._max_workers < threads:
-        _pool = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="field")
-    return _pool

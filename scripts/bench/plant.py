@@ -1,14 +1,17 @@
 """Benchmark: simulated seconds per wall second of the ACUREX field PDE.
 
-One field, and a batch of 256 independent fields (the batched plant: one array program,
-its blocks shared among the machine's cores), each stepped through 15 s samples at a
-mid-day operating point with a flow drawn per field and sample (so the fields of a batch
-need different sub-step counts); median of several repeats measured in one run. The
-batch's figure per field over the one field's is the speed-up of batching.
+One field, and a batch of 256 independent fields (the batched plant, its work shared among
+the machine's cores), each stepped through 15 s samples at a mid-day operating point with a
+flow drawn per field and sample (so the fields of a batch need different sub-step counts);
+median of several repeats measured in one run. Both integrators of the sub-steps are timed:
+the compiled kernel the plant uses where a C compiler is found, and the numpy array
+program (``WORKBENCH_FIELD_KERNEL=numpy``). The batch's figure per field over the one
+field's is the speed-up of batching.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 
@@ -16,6 +19,7 @@ import numpy as np
 from _common import emit
 
 from workbench.parallel import array_threads
+from workbench.physics import field_kernel
 from workbench.sim.field import AcurexField
 
 
@@ -41,15 +45,23 @@ def sim_rate(batch: int, samples: int, repeats: int) -> dict[str, float]:
     }
 
 
-def main() -> None:
+def both_sizes() -> dict:
     one = sim_rate(1, 400, 9)
     many = sim_rate(256, 40, 7)
-    emit("plant", {
-        "array_threads": array_threads(),
-        "one_field": one,
-        "batch_256": many,
-        "batch_speedup_per_field": many["median_sim_s_per_wall_s_all_fields"] / one["median_sim_s_per_wall_s_per_field"],
-    })
+    return {"one_field": one, "batch_256": many,
+            "batch_speedup_per_field": many["median_sim_s_per_wall_s_all_fields"]
+            / one["median_sim_s_per_wall_s_per_field"]}
+
+
+def main() -> None:
+    out = {"array_threads": array_threads(), "kernel": field_kernel.selected()}
+    out.update(both_sizes())
+    os.environ[field_kernel.KERNEL_ENV] = "numpy"
+    out["numpy_array_program"] = both_sizes()
+    out["kernel_over_numpy"] = {
+        size: out[size]["median_sim_s_per_wall_s_per_field"]
+        / out["numpy_array_program"][size]["median_sim_s_per_wall_s_per_field"] for size in ("one_field", "batch_256")}
+    emit("plant", out)
 
 
 if __name__ == "__main__":

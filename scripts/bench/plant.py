@@ -4,8 +4,9 @@ One field, and a batch of 256 independent fields (the batched plant, its work sh
 the machine's cores), each stepped through 15 s samples at a mid-day operating point with a
 flow drawn per field and sample (so the fields of a batch need different sub-step counts);
 median of several repeats measured in one run. Both integrators of the sub-steps are timed:
-the compiled kernel the plant uses where a C compiler is found, and the numpy array
-program (``WORKBENCH_FIELD_KERNEL=numpy``). The batch's figure per field over the one
+the compiled kernel the plant uses where a C compiler is found, the numpy array program
+(``WORKBENCH_FIELD_KERNEL=numpy``) and, fewer samples, the torch integrator on the CPU
+(``WORKBENCH_FIELD_KERNEL=torch``, made for a GPU). The batch's figure per field over the one
 field's is the speed-up of batching.
 """
 
@@ -19,7 +20,7 @@ import numpy as np
 from _common import emit
 
 from workbench.parallel import array_threads
-from workbench.physics import field_kernel
+from workbench.physics import field_kernel, field_torch
 from workbench.sim.field import AcurexField
 
 
@@ -45,9 +46,9 @@ def sim_rate(batch: int, samples: int, repeats: int) -> dict[str, float]:
     }
 
 
-def both_sizes() -> dict:
-    one = sim_rate(1, 400, 9)
-    many = sim_rate(256, 40, 7)
+def both_sizes(samples: int = 400, repeats: int = 9) -> dict:
+    one = sim_rate(1, samples, repeats)
+    many = sim_rate(256, samples // 10, max(3, repeats - 2))
     return {"one_field": one, "batch_256": many,
             "batch_speedup_per_field": many["median_sim_s_per_wall_s_all_fields"]
             / one["median_sim_s_per_wall_s_per_field"]}
@@ -58,6 +59,9 @@ def main() -> None:
     out.update(both_sizes())
     os.environ[field_kernel.KERNEL_ENV] = "numpy"
     out["numpy_array_program"] = both_sizes()
+    os.environ[field_kernel.KERNEL_ENV] = "torch"
+    os.environ[field_torch.DEVICE_ENV] = "cpu"
+    out["torch_on_cpu"] = both_sizes(100, 5)
     out["kernel_over_numpy"] = {
         size: out[size]["median_sim_s_per_wall_s_per_field"]
         / out["numpy_array_program"][size]["median_sim_s_per_wall_s_per_field"] for size in ("one_field", "batch_256")}

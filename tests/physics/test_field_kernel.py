@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from workbench.errors import ConfigError
-from workbench.physics import field_kernel, field_substeps
+from workbench.physics import field_kernel, field_substeps, field_torch
 from workbench.physics.field import NOMINAL_FIELD, N_LOOPS, FieldParameters
 from workbench.sim.field import AcurexField
 
@@ -121,3 +121,30 @@ def test_the_kernel_is_built_once_into_the_cache(fresh_kernel):
     stamp = (fresh_kernel / built[0]).stat().st_mtime_ns
     assert field_kernel.available()
     assert (fresh_kernel / built[0]).stat().st_mtime_ns == stamp  # loaded, not rebuilt
+
+
+@pytest.mark.parametrize("loss", [True, False])
+def test_torch_integrator_equals_the_array_program(loss):
+    """The torch path (on the CPU here: float64, the same operations) against the array
+    program on a batch of mixed sub-step counts, to 1e-12 °C."""
+    rng = np.random.default_rng(8)
+    tf, tm, args = _random_sample(rng, 7, loss=loss)
+    on_torch = field_torch.integrate(NOMINAL_FIELD, tf, tm, **args, device="cpu")
+    ref = field_substeps.integrate(NOMINAL_FIELD, tf, tm, **args)
+    for got, want in zip(on_torch, ref):
+        assert got.shape == want.shape and got.dtype == np.float64
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+def test_the_plant_on_the_torch_integrator(monkeypatch):
+    """``WORKBENCH_FIELD_KERNEL=torch`` steps the plant on ``WORKBENCH_FIELD_DEVICE``; a device
+    the machine lacks is refused with the variable named."""
+    monkeypatch.setenv(field_kernel.KERNEL_ENV, "torch")
+    monkeypatch.setenv(field_torch.DEVICE_ENV, "cpu")
+    out_torch = AcurexField(batch_size=2, t_init_c=170.0).step([6.0, 9.0], 900.0, 180.0, 25.0).t_out_c
+    monkeypatch.setenv(field_kernel.KERNEL_ENV, "numpy")
+    out_numpy = AcurexField(batch_size=2, t_init_c=170.0).step([6.0, 9.0], 900.0, 180.0, 25.0).t_out_c
+    np.testing.assert_allclose(out_torch, out_numpy, rtol=0, atol=1e-12)
+    monkeypatch.setenv(field_torch.DEVICE_ENV, "no-such-device")
+    with pytest.raises(ConfigError, match="WORKBENCH_FIELD_DEVICE.*no-such-device"):
+        field_torch.plant_device()

@@ -17,9 +17,10 @@ the CFL limit; the advection is a flux-limited (van Leer) Lax–Wendroff scheme 
 where smooth, total-variation diminishing, so a temperature front stays sharp without
 oscillation; the metal–fluid exchange and losses are integrated per cell by the
 Crank–Nicolson rule in closed form (a 2×2 linear solve), with coefficients frozen over the
-sub-step. Two integrators compute the same operations: a fused loop compiled from C
-(:mod:`workbench.physics.field_kernel`, used where a C compiler is found) and an array
-program over all fields (:mod:`workbench.physics.field_substeps`). All arrays are shaped
+sub-step. Three integrators compute the same operations: a fused loop compiled from C
+(:mod:`workbench.physics.field_kernel`, used where a C compiler is found), an array
+program over all fields (:mod:`workbench.physics.field_substeps`) and tensor operations on
+a torch device (:mod:`workbench.physics.field_torch`, for a GPU). All arrays are shaped
 ``(batch, loop, cell)``: many independent fields at once.
 
 These are pure functions of a state ``(t_fluid_c, t_metal_c)``: the simulator
@@ -45,7 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from workbench.errors import ConfigError, DataError
-from workbench.physics import field_kernel, field_substeps, oil
+from workbench.physics import field_kernel, field_substeps, field_torch, oil
 from workbench.physics.field import L_S_PER_M3_S, FieldParameters
 from workbench.physics.steady_state import steady_state_nodes
 
@@ -266,7 +267,8 @@ def advance(
     ).astype(int)
     absorbed_w_m = p.optical_efficiency * p.aperture_width_m * irr[:, None] * opt * is_open
     q_ht = np.maximum(q_loop, p.ht_min_flow_m3_s)
-    integrate = field_kernel.integrate if field_kernel.selected() == "c" else field_substeps.integrate
+    integrate = {"c": field_kernel.integrate, "numpy": field_substeps.integrate,
+                 "torch": field_torch.integrate}[field_kernel.selected()]
     t_fluid, t_metal = integrate(p, t_fluid_c, t_metal_c, velocity, n_sub, absorbed_w_m, q_ht, tin, tam, dt_s, loss)
     output = _outputs(t_fluid[..., -1], is_open, q_tot, q_loop_l_s, tin)
     return FieldStep(t_fluid, t_metal, output, int(n_sub.max()))

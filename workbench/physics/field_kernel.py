@@ -14,8 +14,9 @@ per-user cache (``$WORKBENCH_CACHE_DIR``, else ``$XDG_CACHE_HOME/workbench``, el
 ``~/.cache/workbench``), named by a hash of the source, the flags and the compiler, and
 written atomically, so that concurrent processes share one build. Which integrator the
 plant uses is set by ``WORKBENCH_FIELD_KERNEL``: ``auto`` (default: the compiled kernel,
-else the array program with a warning), ``c`` (the compiled kernel or an error) or
-``numpy`` (the array program).
+else the array program with a warning), ``c`` (the compiled kernel or an error), ``numpy``
+(the array program) or ``torch`` (tensor operations on a torch device, a GPU where there
+is one: :mod:`workbench.physics.field_torch`).
 
 Examples
 --------
@@ -131,18 +132,19 @@ def available() -> bool:
 
 
 def selected() -> str:
-    """The integrator the plant uses, ``"c"`` or ``"numpy"``, by ``WORKBENCH_FIELD_KERNEL``.
+    """The integrator the plant uses, ``"c"``, ``"numpy"`` or ``"torch"``, by
+    ``WORKBENCH_FIELD_KERNEL``.
 
     Examples
     --------
-    >>> selected() in ("c", "numpy")
+    >>> selected() in ("c", "numpy", "torch")
     True
     """
     choice = os.environ.get(KERNEL_ENV, "auto").strip().lower()
-    if choice not in ("auto", "c", "numpy"):
-        raise ConfigError(f"{KERNEL_ENV} must be auto, c or numpy, got {choice!r}")
-    if choice == "numpy":
-        return "numpy"
+    if choice not in ("auto", "c", "numpy", "torch"):
+        raise ConfigError(f"{KERNEL_ENV} must be auto, c, numpy or torch, got {choice!r}")
+    if choice in ("numpy", "torch"):
+        return choice
     if available():
         return "c"
     failure = getattr(_library, "failure", "")

@@ -41,9 +41,21 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
     """(what, figure of the benchmarks, target) per row."""
     def plant(b: dict) -> str:
         p = b["plant"]
-        return (f"{_f(p['batch_256']['median_sim_s_per_wall_s_all_fields'])} field-s per s aggregate; "
+        text = (f"{p.get('kernel', 'numpy')} integrator: "
+                f"{_f(p['batch_256']['median_sim_s_per_wall_s_all_fields'])} field-s per s aggregate; "
                 f"{_f(p['batch_speedup_per_field'])}× per field over one field alone "
                 f"({_f(p['one_field']['median_sim_s_per_wall_s_per_field'])} sim-s per s)")
+        if "numpy_array_program" in p:
+            n = p["numpy_array_program"]
+            text += (f"; numpy array program: {_f(n['batch_256']['median_sim_s_per_wall_s_all_fields'])} aggregate, "
+                     f"{_f(n['batch_speedup_per_field'])}×, one field {_f(n['one_field']['median_sim_s_per_wall_s_per_field'])}"
+                     f"; the batch per field over the numpy one field: "
+                     f"{_f(p['batch_256']['median_sim_s_per_wall_s_all_fields'] / n['one_field']['median_sim_s_per_wall_s_per_field'])}×")
+        if "torch_on_cpu" in p:
+            t = p["torch_on_cpu"]
+            text += (f"; torch on the CPU: {_f(t['batch_256']['median_sim_s_per_wall_s_all_fields'])} aggregate, "
+                     f"one field {_f(t['one_field']['median_sim_s_per_wall_s_per_field'])}")
+        return text
 
     def recipe(b: dict) -> str:
         r = b["train"]["readme_recipe"]

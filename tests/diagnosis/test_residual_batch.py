@@ -10,6 +10,7 @@ from workbench.datasets.faultset import make_case
 from workbench.diagnosis.residual_batch import replay_residuals_batch
 from workbench.diagnosis.residuals import ResidualGenerator, replay_residuals
 from workbench.errors import DataError
+from workbench.loop import Observation
 from workbench.model.checkpoint import load_checkpoint
 from workbench.model.features import InputMap
 from workbench.physics.lumped import LUMPED_ACUREX
@@ -49,6 +50,37 @@ def test_each_case_equals_the_one_run_generator_on_its_readings(runs):
         for name, values in alone.items():
             np.testing.assert_allclose(batched[name][i], values, rtol=0, atol=1e-9, err_msg=name)
     assert np.abs(batched["innovation"][2, 100]) > 10  # the outlier shows
+
+
+def test_generators_stepped_together_equal_their_own_steps(runs):
+    """``ResidualGenerator.step_batch`` (the supervisors of a campaign batch) against each
+    generator's own ``step`` on the same readings: dropouts, an outlier gated then followed
+    (each filter's rejection flag switched on its own), a missing outlet for one generator
+    (``outlet_valid=False``) and a raw reading beside the corrected one."""
+    readings, cmd = runs
+    ckpt = load_checkpoint(shipped_checkpoint(DEFAULT_RESIDUAL_MODEL))
+    n_cases, n_samples = cmd.shape
+    together = [ResidualGenerator(ckpt, LUMPED_ACUREX, ACUREX_PUMP) for _ in range(n_cases)]
+    alone = [ResidualGenerator(ckpt, LUMPED_ACUREX, ACUREX_PUMP) for _ in range(n_cases)]
+    gated = 0
+    for k in range(n_samples):
+        calls = []
+        for i in range(n_cases):
+            obs = Observation(k * 15.0, **{n: float(readings[n][i, k]) for n in SIGNALS})
+            prev = float(cmd[i, k - 1]) if k > 0 and np.isfinite(cmd[i, k - 1]) else 6.0
+            calls.append(dict(obs=obs, flow_total_cmd_prev_l_s=prev,
+                              outlet_valid=bool(np.isfinite(obs.t_out_c)) and not (i == 5 and 60 <= k < 70),
+                              raw_t_out_c=obs.t_out_c + (0.5 if i == 0 else 0.0), raw_t_in_c=obs.t_in_c - 1.0))
+        batched = ResidualGenerator.step_batch(together, calls)
+        for i, (gen, call) in enumerate(zip(alone, calls)):
+            want = gen.step(**call)
+            assert batched[i].keys() == want.keys()
+            for name, value in want.items():
+                assert batched[i][name] == pytest.approx(value, rel=0, abs=1e-9), (k, i, name)
+            assert together[i].y_pred_c == pytest.approx(gen.y_pred_c, rel=0, abs=1e-9)
+            assert together[i].filter.xf.reject_gated == gen.filter.xf.reject_gated
+        gated += sum(not g.filter.xf.reject_gated for g in together)
+    assert gated > 0  # a filter followed a second outlier in a row
 
 
 def test_a_case_does_not_depend_on_its_batch(runs):

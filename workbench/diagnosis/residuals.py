@@ -47,12 +47,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import torch
 
 from workbench.errors import DataError
-from workbench.estimation.dual_ukf import DualUKF, DualUKFConfig
+from workbench.estimation.dual_ukf import DualEstimate, DualUKF, DualUKFConfig
+from workbench.estimation.dual_ukf_batch import step_many
 from workbench.loop import Observation
 from workbench.model.checkpoint import Checkpoint, load_checkpoint
 from workbench.model.features import InputMap
@@ -171,27 +173,65 @@ class ResidualGenerator:
         (when the supervisor knows it is faulty); the prediction is then the model's own.
         ``raw_t_out_c`` and ``raw_t_in_c`` are the outlet and inlet readings before any
         correction (default: those of ``obs``)."""
-        c = self.config
+        signals, measured = self._begin(obs, outlet_valid, raw_t_out_c)
+        est = None if measured is None else self.filter.step(*measured)
+        return self._end(est, obs, signals, flow_total_cmd_prev_l_s, outlet_valid, raw_t_out_c, raw_t_in_c)
+
+    @classmethod
+    def step_batch(cls, generators: Sequence["ResidualGenerator"], calls: Sequence[dict]) -> list[dict[str, float]]:
+        """:meth:`step` of several generators (``calls``: each one's keyword arguments): the
+        frozen filters of one checkpoint step together
+        (:func:`workbench.estimation.dual_ukf_batch.step_many`), the same estimates as one by one."""
+        begun = [g._begin(c["obs"], c.get("outlet_valid", True), c.get("raw_t_out_c")) for g, c in zip(generators, calls)]
+        estimates: list[DualEstimate | None] = [None] * len(generators)
+        groups: dict[tuple, list[int]] = {}
+        for i, (g, (_, measured)) in enumerate(zip(generators, begun)):
+            if measured is not None:
+                groups.setdefault(g.filter.batch_key, []).append(i)
+        for members in groups.values():
+            if len(members) == 1:
+                estimates[members[0]] = generators[members[0]].filter.step(*begun[members[0]][1])
+                continue
+            y = torch.stack([begun[i][1][0] for i in members])
+            u = torch.stack([begun[i][1][1] for i in members])
+            for i, est in zip(members, step_many([generators[i].filter for i in members], y, u)):
+                estimates[i] = est
+        return [g._end(est, c["obs"], signals, c["flow_total_cmd_prev_l_s"], c.get("outlet_valid", True),
+                       c.get("raw_t_out_c"), c.get("raw_t_in_c"))
+                for g, c, est, (signals, _) in zip(generators, calls, estimates, begun)]
+
+    def _begin(self, obs: Observation, outlet_valid: bool,
+               raw_t_out_c: float | None) -> tuple[dict[str, float], tuple | None]:
+        """The held readings of sample k and the filter's (y(k), u(k−1)); on the first sample
+        the generator is initialised and there is nothing to filter (None)."""
         signals = self._readings(obs)
-        y = obs.t_out_c if outlet_valid else float("nan")
+        if self._inputs_prev is not None:
+            self.y_prev_c = self.y_filt_c
+            y = obs.t_out_c if outlet_valid else float("nan")
+            return signals, (torch.tensor([y], dtype=torch.float64), torch.as_tensor(self._inputs_prev))
+        if not math.isfinite(obs.t_out_c):
+            raise DataError("ResidualGenerator: the first outlet reading must be finite")
+        self.filter.initialise(torch.tensor([obs.t_out_c], dtype=torch.float64))
+        # the pump model starts at the flow read, or at its minimum without a reading
+        self._pump_flow_l_s = (self.pump_config.clip(obs.flow_l_s) if math.isfinite(obs.flow_l_s)
+                               else self.pump_config.min_total_l_s)
+        self._t_lumped = self._t_lumped_cmd = obs.t_out_c
+        raw = obs.t_out_c if raw_t_out_c is None else raw_t_out_c
+        self._t_lumped_raw = raw if math.isfinite(raw) else obs.t_out_c
+        self._t_lumped_raw_inlet = obs.t_out_c
+        self.delivered_l_s = obs.flow_l_s
+        self.y_pred_c = self.y_filt_c = self.y_prev_c = obs.t_out_c
+        return signals, None
+
+    def _end(self, est: DualEstimate | None, obs: Observation, signals: dict[str, float],
+             flow_total_cmd_prev_l_s: float, outlet_valid: bool, raw_t_out_c: float | None,
+             raw_t_in_c: float | None) -> dict[str, float]:
+        """The residuals of sample k from the filter's estimate (None on the first sample)."""
+        c = self.config
         q_cmd = flow_total_cmd_prev_l_s / N_LOOPS
         raw = obs.t_out_c if raw_t_out_c is None else raw_t_out_c
         res = {name: 0.0 for name in (*RESIDUALS, *EXTRA_RESIDUALS)}
-        if self._inputs_prev is None:
-            if not math.isfinite(obs.t_out_c):
-                raise DataError("ResidualGenerator: the first outlet reading must be finite")
-            self.filter.initialise(torch.tensor([obs.t_out_c], dtype=torch.float64))
-            # the pump model starts at the flow read, or at its minimum without a reading
-            self._pump_flow_l_s = (self.pump_config.clip(obs.flow_l_s) if math.isfinite(obs.flow_l_s)
-                                   else self.pump_config.min_total_l_s)
-            self._t_lumped = self._t_lumped_cmd = obs.t_out_c
-            self._t_lumped_raw = raw if math.isfinite(raw) else obs.t_out_c
-            self._t_lumped_raw_inlet = obs.t_out_c
-            self.delivered_l_s = obs.flow_l_s
-            self.y_pred_c = self.y_filt_c = self.y_prev_c = obs.t_out_c
-        else:
-            self.y_prev_c = self.y_filt_c
-            est = self.filter.step(torch.tensor([y], dtype=torch.float64), torch.as_tensor(self._inputs_prev))
+        if est is not None:
             # an outlier is rejected once; a second one in a row is a real change to follow
             self.filter.xf.reject_gated = not (est.gated and not est.skipped and self.filter.xf.reject_gated)
             self.y_pred_c = float(est.y_pred[0])

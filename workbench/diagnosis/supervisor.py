@@ -66,13 +66,14 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 from workbench.diagnosis.detectors import Cusum
 from workbench.diagnosis.events import CLASSES, Diagnosis, Event
 from workbench.diagnosis.inlet_check import InletCheck
+from workbench.diagnosis.interlock import OverheatInterlock
 from workbench.diagnosis.open_loops import OpenLoops
 from workbench.diagnosis.residuals import ResidualGenerator
 from workbench.diagnosis.self_calibration import FlowCalibration, RepeatRate
@@ -83,8 +84,7 @@ from workbench.physics.field import N_LOOPS
 
 __all__ = ["CLASSES", "Event", "Diagnosis", "SupervisorConfig", "Supervisor"]
 
-@dataclass
-class _SlowAlarms:
+class _SlowAlarms(NamedTuple):
     energy: bool
     innovation: bool
     flow: bool
@@ -126,20 +126,24 @@ class Supervisor:
         self._flow_class: str | None = None
         self.pump_error_l_s = 0.0  # estimate of measured − modelled delivered flow (actuator faults)
         self._pump_stuck = False
-        self.focus = 1.0  # share of the collectors focused (the overheating interlock)
+        self.interlock = OverheatInterlock(self.config)
         self.loops = OpenLoops(N_LOOPS, self.config.flush_samples, self.config.outlet_jump_min_c)
 
     @classmethod
     def from_checkpoint(cls, controller: Controller, path: str | Path,
                         config: SupervisorConfig | None = None) -> "Supervisor":
-        """The supervisor with the residual generator of a checkpoint file (nominal lumped model
-        and pump)."""
+        """The supervisor with the residual generator of a checkpoint file (nominal models)."""
         return cls(controller, ResidualGenerator.from_checkpoint(path), config)
 
     @property
     def preview_samples(self) -> int:
         """The wrapped controller's reference preview (the reference is passed through)."""
         return int(getattr(self.controller, "preview_samples", 0) or 0)
+
+    @property
+    def focus(self) -> float:
+        """Share of the collectors the overheating interlock keeps focused (7.) [-]."""
+        return self.interlock.focus
 
     def _freeze(self, on: bool) -> None:
         hook = getattr(self.controller, "freeze" if on else "unfreeze", None)
@@ -312,35 +316,24 @@ class Supervisor:
                 d.events.append(Event.PUMP_NOT_RESPONDING)
             action.flow_per_loop_l_s -= self.pump_error_l_s / N_LOOPS
 
-    # 7. overheating ---------------------------------------------------------------------------
-    def _interlock(self, corrected: Observation, action: ControlAction) -> None:
-        """Defocus above the limit, refocus below the lower one."""
-        c = self.config
-        t_hot = corrected.t_out_c
-        if math.isfinite(t_hot) and c.defocus_step > 0:
-            if t_hot > c.defocus_above_c:
-                self.focus = max(0.0, self.focus - c.defocus_step)
-            elif t_hot < c.refocus_below_c:
-                self.focus = min(1.0, self.focus + c.defocus_step)
-        action.focus = min(action.focus, self.focus)
-
     def step(self, observation: Observation, reference_c: Reference) -> ControlAction:
-        """u(k) of the wrapped controller on the corrected readings, accommodated."""
-        to_controller, context = self._before_controller(observation)
-        return self._after_controller(self.controller.step(to_controller, reference_c), *context)
+        """u(k) of the wrapped controller on the corrected readings, accommodated (a batch of one)."""
+        return self.step_batch([self], [observation], [reference_c])[0]
 
     @classmethod
     def step_batch(cls, supervisors: Sequence["Supervisor"], observations: Sequence[Observation],
                    references: Sequence[Reference]) -> list[ControlAction]:
-        """:meth:`step` of several supervisors (one per field of a batched plant): each
-        diagnoses its own readings, the wrapped controllers step together
-        (:func:`workbench.loop.step_all`), each accommodates its controller's action."""
-        before = [sup._before_controller(obs) for sup, obs in zip(supervisors, observations)]
+        """:meth:`step` of several supervisors (one per field of a batched plant): each diagnoses
+        its own readings, their residual filters step together (:meth:`ResidualGenerator.step_batch`),
+        and so do the controllers (:func:`workbench.loop.step_all`); each accommodates its own."""
+        pre = [sup._before_residuals(obs) for sup, obs in zip(supervisors, observations)]
+        residuals = ResidualGenerator.step_batch([sup.generator for sup in supervisors], [p[-1] for p in pre])
+        before = [sup._after_residuals(o, r, *p[:-1]) for sup, o, r, p in zip(supervisors, observations, residuals, pre)]
         actions = step_all([sup.controller for sup in supervisors], [b[0] for b in before], list(references))
         return [sup._after_controller(action, *b[1]) for sup, action, b in zip(supervisors, actions, before)]
 
-    def _before_controller(self, observation: Observation) -> tuple[Observation, tuple]:
-        """The diagnosis (items 1–6 above), the controller's readings, the sample's context."""
+    def _before_residuals(self, observation: Observation) -> tuple:
+        """Items 1, 7, 8 up to the residuals: corrected readings, context, the generator's arguments."""
         d = self.diagnosis
         d.events = []
         loops_event = self.loops.observe(observation.loops_open)
@@ -354,8 +347,14 @@ class Supervisor:
         raw = observation.t_out_c
         outlet_lost = self._outlet_lost(raw)
         cmd_prev = self._cmd_total_prev if math.isfinite(self._cmd_total_prev) else observation.flow_l_s
-        res = self.generator.step(corrected, cmd_prev, outlet_valid=outlet_lost is None and not flushing, raw_t_out_c=raw,
-                                  raw_t_in_c=observation.t_in_c)
+        call = dict(obs=corrected, flow_total_cmd_prev_l_s=cmd_prev, outlet_valid=outlet_lost is None and not flushing,
+                    raw_t_out_c=raw, raw_t_in_c=observation.t_in_c)
+        return corrected, raw, outlet_lost, open_share, flushing, call
+
+    def _after_residuals(self, observation: Observation, res: dict[str, float], corrected: Observation, raw: float,
+                         outlet_lost: str | None, open_share: float, flushing: bool) -> tuple[Observation, tuple]:
+        """Items 1–8 from the residuals on: the controller's readings and the sample's context."""
+        d = self.diagnosis
         d.residuals = res
         if self.inlet.verify(res, d):  # a real change of the inlet: the reading is right
             for name in ("energy", "innovation"):
@@ -392,7 +391,7 @@ class Supervisor:
         action.flow_per_loop_l_s *= open_share  # n·u in total: u in each open loop
         self._accommodate_pump(action, res)
         self._cmd_total_prev = N_LOOPS * action.flow_per_loop_l_s
-        self._interlock(corrected, action)
+        action.focus = min(action.focus, self.interlock.update(corrected.t_out_c))  # 7. overheating
         action.info.update(supervisor_columns(
             self.diagnosis, action, corrected, res, own_estimate, pump_error_l_s=self.pump_error_l_s, loops=self.loops,
             out_of_range=self.out_of_range, flow_calibration=self.flow_calibration, cusum=self.cusum))

@@ -108,7 +108,7 @@ def step_many(filters: list[DualUKF], y: Tensor, u: Tensor) -> list[DualEstimate
     innov = y_s - zp
     K, nis = _gain(Pxz, S, innov)
     gated = ~missing & (nis > c.gate)
-    rejected = gated & c.reject_gated
+    rejected = gated & torch.tensor([f.xf.reject_gated for f in filters])  # each state filter's own flag
     use = ~missing & ~rejected
     x_post = torch.where(use[:, None], x_prior + (K @ innov.unsqueeze(-1)).squeeze(-1), x_prior)
     P_post = torch.where(use[:, None, None], symmetrize(P_prior - K @ S @ K.transpose(-1, -2)), P_prior)

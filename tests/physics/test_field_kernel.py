@@ -1,6 +1,8 @@
 """The compiled field kernel against the numpy array program of the same scheme, and how the
 plant chooses between them."""
 
+import tempfile
+
 import numpy as np
 import pytest
 
@@ -148,3 +150,18 @@ def test_the_plant_on_the_torch_integrator(monkeypatch):
     monkeypatch.setenv(field_torch.DEVICE_ENV, "no-such-device")
     with pytest.raises(ConfigError, match="WORKBENCH_FIELD_DEVICE.*no-such-device"):
         field_torch.plant_device()
+
+
+@needs_kernel
+def test_an_unwritable_cache_falls_back_to_the_users_temporary_directory(fresh_kernel, monkeypatch):
+    """A cache path that cannot be a directory (here a file) leaves the build to a directory
+    of this user's own in the temporary directory."""
+    blocked = fresh_kernel / "not-a-directory"
+    blocked.write_text("")
+    monkeypatch.setenv("WORKBENCH_CACHE_DIR", str(blocked))
+    monkeypatch.setattr(tempfile, "tempdir", str(fresh_kernel / "tmp"))
+    (fresh_kernel / "tmp").mkdir()
+    assert field_kernel.available()
+    built = list((fresh_kernel / "tmp").glob("workbench-cache-*/field_kernel-*.so"))
+    assert len(built) == 1
+    assert oct(built[0].parent.stat().st_mode & 0o777) == "0o700"

@@ -11,7 +11,8 @@ field's own count of sub-steps.
 
 The library is built with the system C compiler (``$CC``, else ``cc`` or ``gcc``) into a
 per-user cache (``$WORKBENCH_CACHE_DIR``, else ``$XDG_CACHE_HOME/workbench``, else
-``~/.cache/workbench``), named by a hash of the source, the flags and the compiler, and
+``~/.cache/workbench``; a directory of the user's own in the temporary directory if that
+cannot be written to), named by a hash of the source, the flags and the compiler, and
 written atomically, so that concurrent processes share one build. Which integrator the
 plant uses is set by ``WORKBENCH_FIELD_KERNEL``: ``auto`` (default: the compiled kernel,
 else the array program with a warning), ``c`` (the compiled kernel or an error), ``numpy``
@@ -65,6 +66,8 @@ _FLAGS = ("-O3", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast
 #: Fields per thread below which a batch is not shared among threads (a dispatch costs more).
 _FIELDS_PER_THREAD = 8
 _C_LONG = np.int64 if ctypes.sizeof(ctypes.c_long) == 8 else np.int32
+#: Why the kernel could not be built in this process ("" while it could, or before trying).
+_build_failure = ""
 
 
 class _Constants(ctypes.Structure):
@@ -76,11 +79,29 @@ class _Constants(ctypes.Structure):
                                              "t_min", "t_max")]
 
 
-def _cache_dir() -> Path:
+def _cache_dirs() -> list[Path]:
+    """Where the library may be built, in order: the user's cache, else a directory of this
+    user's own in the temporary directory (a home that cannot be written to)."""
     if os.environ.get("WORKBENCH_CACHE_DIR"):
-        return Path(os.environ["WORKBENCH_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "workbench"
+        first = Path(os.environ["WORKBENCH_CACHE_DIR"])
+    else:
+        first = Path(os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")) / "workbench"
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    return [first, Path(tempfile.gettempdir()) / f"workbench-cache-{uid}"]
+
+
+def _writable_dir(candidates: list[Path]) -> Path:
+    """The first candidate that exists or can be made, is a directory of this user's and can
+    be written to (a library is only ever loaded from such a directory)."""
+    for path in candidates:
+        try:
+            path.mkdir(mode=0o700, parents=True, exist_ok=True)
+        except OSError:
+            continue
+        owned = not hasattr(os, "getuid") or path.stat().st_uid == os.getuid()
+        if path.is_dir() and owned and os.access(path, os.W_OK | os.X_OK):
+            return path
+    raise OSError(f"no writable cache directory among {', '.join(map(str, candidates))}")
 
 
 def _compiler() -> str | None:
@@ -97,8 +118,7 @@ def _build() -> Path:
     source = _SOURCE.read_bytes()
     key = hashlib.sha256(b"\0".join([source, " ".join(_FLAGS).encode(), version.encode(),
                                      f"{sys.platform} {platform.machine()}".encode()])).hexdigest()[:16]
-    cache = _cache_dir()
-    cache.mkdir(parents=True, exist_ok=True)
+    cache = _writable_dir(_cache_dirs())
     lib = cache / f"field_kernel-{key}.so"
     if not lib.exists():
         fd, tmp = tempfile.mkstemp(dir=cache, prefix=lib.stem, suffix=".so.tmp")
@@ -114,13 +134,15 @@ def _build() -> Path:
 
 @functools.lru_cache(maxsize=1)
 def _library() -> ctypes.CDLL | None:
-    """The loaded kernel, or None when it cannot be built (the reason is warned once)."""
+    """The loaded kernel, or None when it cannot be built (the reason in ``_build_failure``)."""
+    global _build_failure
     try:
         lib = ctypes.CDLL(str(_build()))
     except (OSError, subprocess.CalledProcessError) as err:
         detail = getattr(err, "stderr", "") or str(err)
-        _library.failure = f"the compiled field kernel could not be built: {detail.strip()}"  # type: ignore[attr-defined]
+        _build_failure = f"the compiled field kernel could not be built: {detail.strip()}"
         return None
+    _build_failure = ""
     lib.field_sample.restype = None
     lib.field_sample.argtypes = [ctypes.POINTER(_Constants), ctypes.c_long, ctypes.c_long] + [ctypes.c_void_p] * 11
     return lib
@@ -147,10 +169,9 @@ def selected() -> str:
         return choice
     if available():
         return "c"
-    failure = getattr(_library, "failure", "")
     if choice == "c":
-        raise ConfigError(f"{KERNEL_ENV}=c: {failure}")
-    _warn_fallback(failure)
+        raise ConfigError(f"{KERNEL_ENV}=c: {_build_failure}")
+    _warn_fallback(_build_failure)
     return "numpy"
 
 
@@ -178,7 +199,7 @@ def integrate(p: FieldParameters, t_fluid_c: np.ndarray, t_metal_c: np.ndarray, 
     state is not changed)."""
     lib = _library()
     if lib is None:
-        raise ConfigError(getattr(_library, "failure", "the compiled field kernel is not available"))
+        raise ConfigError(_build_failure or "the compiled field kernel is not available")
     b, loops = t_fluid_c.shape[:2]
     tf = np.array(t_fluid_c, dtype=float, order="C")  # copies: the caller's state is not changed
     tm = np.array(t_metal_c, dtype=float, order="C")

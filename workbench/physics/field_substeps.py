@@ -68,6 +68,7 @@ HV_COEFFS = (2.17e6, -5.01e4, 4.53e2, -1.64, 2.1e-3)
 _RC, _HV = RHO_C_COEFFS, HV_COEFFS
 _T_RANGE_C = CORRELATION_RANGE_C
 
+
 class _Work:
     """Preallocated work arrays of one block, cell-major."""
 

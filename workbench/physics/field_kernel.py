@@ -41,6 +41,7 @@ import functools
 import hashlib
 import os
 import platform
+import shlex
 import shutil
 import subprocess
 import sys
@@ -58,7 +59,7 @@ from workbench.physics.oil import CORRELATION_RANGE_C
 
 __all__ = ["KERNEL_ENV", "available", "selected", "integrate"]
 
-#: Environment variable choosing the plant's integrator: auto, c or numpy.
+#: Environment variable choosing the plant's integrator: auto, c, numpy or torch.
 KERNEL_ENV = "WORKBENCH_FIELD_KERNEL"
 
 _SOURCE = Path(__file__).with_name("field_kernel.c")
@@ -104,8 +105,12 @@ def _writable_dir(candidates: list[Path]) -> Path:
     raise OSError(f"no writable cache directory among {', '.join(map(str, candidates))}")
 
 
-def _compiler() -> str | None:
-    return os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+def _compiler() -> list[str] | None:
+    """The C compiler's command (``$CC`` may hold options too), or None without one."""
+    if os.environ.get("CC"):
+        return shlex.split(os.environ["CC"])
+    found = shutil.which("cc") or shutil.which("gcc")
+    return [found] if found else None
 
 
 def _build() -> Path:
@@ -114,9 +119,9 @@ def _build() -> Path:
     cc = _compiler()
     if cc is None:
         raise OSError("no C compiler found ($CC, cc or gcc)")
-    version = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True).stdout
+    version = subprocess.run([*cc, "--version"], capture_output=True, text=True, check=True).stdout
     source = _SOURCE.read_bytes()
-    key = hashlib.sha256(b"\0".join([source, " ".join(_FLAGS).encode(), version.encode(),
+    key = hashlib.sha256(b"\0".join([source, " ".join([*cc, *_FLAGS]).encode(), version.encode(),
                                      f"{sys.platform} {platform.machine()}".encode()])).hexdigest()[:16]
     cache = _writable_dir(_cache_dirs())
     lib = cache / f"field_kernel-{key}.so"
@@ -124,7 +129,7 @@ def _build() -> Path:
         fd, tmp = tempfile.mkstemp(dir=cache, prefix=lib.stem, suffix=".so.tmp")
         os.close(fd)
         try:
-            subprocess.run([cc, *_FLAGS, "-o", tmp, str(_SOURCE), "-lm"], capture_output=True, text=True, check=True)
+            subprocess.run([*cc, *_FLAGS, "-o", tmp, str(_SOURCE), "-lm"], capture_output=True, text=True, check=True)
             os.replace(tmp, lib)  # atomic: a concurrent process sees no half-written library
         finally:
             if os.path.exists(tmp):

@@ -45,6 +45,63 @@ def test_kernel_equals_the_array_program_field_by_field(loss):
         np.testing.assert_allclose(fused_tm[i:i + 1], ref_tm, rtol=0, atol=1e-12)
 
 
+def test_the_decay_series_is_expm1_to_rounding():
+    """exp(x) − 1 from the Taylor series against numpy's expm1 over |x| < 1e-2, the range the
+    integrators take it on (a few ulp at most), and exact at zero."""
+    x = np.concatenate([np.linspace(-1e-2, 1e-2, 20001), -np.geomspace(1e-12, 1e-2, 2000)])
+    series = field_substeps.expm1_series(x.copy())
+    np.testing.assert_allclose(series, np.expm1(x), rtol=4.5e-16, atol=0)
+    assert field_substeps.expm1_series(np.array([0.0]))[0] == 0.0
+
+
+def test_the_series_limit_bounds_every_cells_decay_exponent():
+    """Below the limit, |decay| / ρf·Cf·Af < 1e-2 at every temperature of the fits' range."""
+    from workbench.physics.oil import CORRELATION_RANGE_C, volumetric_heat_capacity_j_m3_k
+    p = NOMINAL_FIELD
+    t = np.linspace(*CORRELATION_RANGE_C, 2001)
+    rho_c_a = volumetric_heat_capacity_j_m3_k(t) * p.fluid_area_m2
+    limit = field_substeps.series_decay_limit(p)
+    assert np.all(limit / rho_c_a < 1e-2 + 1e-15)
+    assert limit / rho_c_a.min() == pytest.approx(1e-2, rel=1e-9)  # the bound is reached, not loose
+
+
+@pytest.mark.parametrize("integrator", ["c", "torch"])
+def test_losses_beyond_the_series_limit_take_expm1_in_every_integrator(integrator):
+    """Passive losses large enough (factor 20) for expm1 on some loops and not others: the
+    kernel and the torch path take the same branch per loop as the array program."""
+    if integrator == "c" and not field_kernel.available():
+        pytest.skip("no C compiler to build the field kernel")
+    rng = np.random.default_rng(11)
+    tf, tm, args = _random_sample(rng, 4)
+    args["heat_loss_factor"][:, ::2] = 20.0
+    half_step = 0.5 * args["dt_s"] / args["n_sub"]
+    decay = 2.0 * NOMINAL_FIELD.passive_loss_w_m_k * half_step[:, None] * args["heat_loss_factor"]
+    series = decay < field_substeps.series_decay_limit(NOMINAL_FIELD)
+    assert series.any() and not series.all()
+    ref = field_substeps.integrate(NOMINAL_FIELD, tf, tm, **args)
+    run = field_kernel.integrate if integrator == "c" else lambda *a, **k: field_torch.integrate(*a, **k, device="cpu")
+    got = run(NOMINAL_FIELD, tf, tm, **args)
+    np.testing.assert_allclose(got[0], ref[0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got[1], ref[1], rtol=0, atol=1e-12)
+
+
+@needs_kernel
+def test_the_baseline_build_equals_the_multiversioned_one(tmp_path, monkeypatch):
+    """The kernel built without its AVX-512 / AVX2 variants gives the same bits as the one
+    the loader picked (element-wise IEEE operations at any vector width)."""
+    import ctypes
+    monkeypatch.setenv("WORKBENCH_CACHE_DIR", str(tmp_path))
+    baseline = field_kernel._load((field_kernel.NO_CLONES_FLAG,))
+    rng = np.random.default_rng(12)
+    tf, tm, args = _random_sample(rng, 5)
+    picked = field_kernel.integrate(NOMINAL_FIELD, tf, tm, **args)
+    monkeypatch.setattr(field_kernel, "_library", lambda: baseline)
+    plain = field_kernel.integrate(NOMINAL_FIELD, tf, tm, **args)
+    assert isinstance(baseline, ctypes.CDLL)
+    np.testing.assert_array_equal(picked[0], plain[0])
+    np.testing.assert_array_equal(picked[1], plain[1])
+
+
 @needs_kernel
 def test_kernel_on_other_grids_and_without_passive_losses():
     """A one-loop field with 4-m cells and no passive-pipe loss, and a field whose one

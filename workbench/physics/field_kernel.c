@@ -9,10 +9,25 @@
  * program run on that field alone.
  *
  * Layout: the state is (field, loop, cell), C-contiguous; per-loop inputs are (field, loop).
+ *
+ * On x86-64 ELF targets the entry point is compiled three times (AVX-512, AVX2 and the
+ * baseline SSE2) and the loader picks the widest the processor has: the vectoriser then packs
+ * eight, four or two cells per instruction. Element-wise IEEE operations without fused
+ * multiply-adds give the same bits at every width, so the choice changes the speed only.
+ * FIELD_KERNEL_NO_CLONES builds the baseline alone (toolchains without ifunc support).
  */
 
 #include <math.h>
 #include <stddef.h>
+
+#if defined(__GNUC__) && defined(__x86_64__) && defined(__ELF__) && !defined(FIELD_KERNEL_NO_CLONES)
+#define SIMD_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#define INLINE static inline __attribute__((always_inline))
+#else
+#define SIMD_CLONES
+#define INLINE static inline
+#endif
+
 
 /* Constants of the physics, formed in Python from FieldParameters (one source of truth). */
 typedef struct {
@@ -26,6 +41,7 @@ typedef struct {
     double aperture_width;          /* G [m] */
     double passive_decay_rate;      /* -2 Up [W/(m K)] */
     double t_min, t_max;            /* range of the property fits [deg C] */
+    double series_decay_limit;      /* |decay| below which exp(x) - 1 is the Taylor series */
 } field_constants;
 
 static inline double clip(double x, double lo, double hi) {
@@ -36,7 +52,7 @@ static inline double clip(double x, double lo, double hi) {
 /* The Crank-Nicolson exchange step of half length half_tau on one loop (in place); loss
  * multiplies the loop's heat losses (1 exactly for the nominal losses, which leaves every
  * product unchanged). */
-static void exchange(const field_constants *k, double *restrict tf, double *restrict tm, double half_tau,
+INLINE void exchange(const field_constants *k, double *restrict tf, double *restrict tm, double half_tau,
                      double kq, double absorbed, double tam, double loss) {
     const double g_factor = half_tau * kq;
     const double l_slope = half_tau * k->loss_slope;
@@ -81,20 +97,36 @@ static void exchange(const field_constants *k, double *restrict tf, double *rest
     if (k->passive_decay_rate < 0.0) { /* passive pipe: exact decay towards ambient at frozen rho c */
         double decay = k->passive_decay_rate * half_tau;
         decay *= loss;
+        /* exp(x) - 1 by its Taylor series to x^7 where every cell's |x| = |decay| / rho c is
+         * small enough for the remainder to be a fraction of a unit in the last place (as the
+         * array program decides); expm1 otherwise */
+        const int series = fabs(decay) < k->series_decay_limit;
         for (long j = k->n_active; j < k->n_cells; ++j) {
             const double tc = clip(tf[j], k->t_min, k->t_max);
             double cp = tc * k->rc2_af;
             cp += k->rc1_af;
             cp *= tc;
             cp += k->rc0_af;
-            const double share = expm1(decay / cp);
+            const double x = decay / cp;
+            double share;
+            if (series) {
+                share = x * (1.0 / 5040.0);
+                share += 1.0 / 720.0; share *= x;
+                share += 1.0 / 120.0; share *= x;
+                share += 1.0 / 24.0; share *= x;
+                share += 1.0 / 6.0; share *= x;
+                share += 0.5; share *= x;
+                share += 1.0; share *= x;
+            } else {
+                share = expm1(x);
+            }
             tf[j] += (tf[j] - tam) * share;
         }
     }
 }
 
 /* Flux-limited (van Leer) Lax-Wendroff step of one loop, inflow tin (in place); up, face: work. */
-static void advect(long n, double *restrict tf, double courant, double tin, double *restrict up,
+INLINE void advect(long n, double *restrict tf, double courant, double tin, double *restrict up,
                    double *restrict face) {
     up[0] = tf[0] - tin;
     for (long i = 1; i < n; ++i) up[i] = tf[i] - tf[i - 1];
@@ -119,7 +151,7 @@ static void advect(long n, double *restrict tf, double courant, double tin, doub
  * courant, h, kq, absorbed, tin, tam: (B, L); loss: (B, L) or NULL; n_sub: (B,).
  * work: 2 * n_cells doubles.
  */
-void field_sample(const field_constants *k, long first, long last, double *tf, double *tm,
+SIMD_CLONES void field_sample(const field_constants *k, long first, long last, double *tf, double *tm,
                   const double *courant, const long *n_sub, const double *h, const double *kq,
                   const double *absorbed, const double *tin, const double *tam, const double *loss,
                   double *work) {

@@ -7,7 +7,10 @@ each field's result is the array program's on that field alone. What differs is 
 the array program pays the fixed cost of a numpy call for each of the ~65 operations of each
 sub-step, which is nearly all of a single field's time, and streams every intermediate
 through memory; the fused loop keeps a loop's cells in registers and cache and does each
-field's own count of sub-steps.
+field's own count of sub-steps. On x86-64 the loop is compiled for AVX-512, AVX2 and the
+baseline, and the loader takes the widest the processor has (the same bits at every width:
+element-wise IEEE operations); a toolchain that cannot build the variants gets the
+baseline alone (:data:`NO_CLONES_FLAG`).
 
 The library is built with the system C compiler (``$CC``, else ``cc`` or ``gcc``) into a
 per-user cache (``$WORKBENCH_CACHE_DIR``, else ``$XDG_CACHE_HOME/workbench``, else
@@ -54,7 +57,7 @@ import numpy as np
 from workbench.errors import ConfigError
 from workbench.parallel import array_pool, array_threads
 from workbench.physics.field import FieldParameters
-from workbench.physics.field_substeps import HV_COEFFS, RHO_C_COEFFS
+from workbench.physics.field_substeps import HV_COEFFS, RHO_C_COEFFS, series_decay_limit
 from workbench.physics.oil import CORRELATION_RANGE_C
 
 __all__ = ["KERNEL_ENV", "available", "selected", "integrate"]
@@ -64,6 +67,9 @@ KERNEL_ENV = "WORKBENCH_FIELD_KERNEL"
 
 _SOURCE = Path(__file__).with_name("field_kernel.c")
 _FLAGS = ("-O3", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math")
+#: Builds the kernel without its AVX-512 and AVX2 variants (where function multiversioning
+#: is not supported); the results are the same, bit for bit.
+NO_CLONES_FLAG = "-DFIELD_KERNEL_NO_CLONES"
 #: Fields per thread below which a batch is not shared among threads (a dispatch costs more).
 _FIELDS_PER_THREAD = 8
 _C_LONG = np.int64 if ctypes.sizeof(ctypes.c_long) == 8 else np.int32
@@ -77,7 +83,7 @@ class _Constants(ctypes.Structure):
     _fields_ = [("n_active", ctypes.c_long), ("n_cells", ctypes.c_long), ("n_loops", ctypes.c_long)] + [
         (name, ctypes.c_double) for name in ("rc0_af", "rc1_af", "rc2_af", "hv0", "hv1", "hv2", "hv3", "hv4",
                                              "metal_capacity", "loss_slope", "aperture_width", "passive_decay_rate",
-                                             "t_min", "t_max")]
+                                             "t_min", "t_max", "series_decay_limit")]
 
 
 def _cache_dirs() -> list[Path]:
@@ -113,7 +119,7 @@ def _compiler() -> list[str] | None:
     return [found] if found else None
 
 
-def _build() -> Path:
+def _build(extra_flags: tuple[str, ...] = ()) -> Path:
     """The shared library, built into the cache unless a build of the same source, flags and
     compiler is there; raises OSError or CalledProcessError when it cannot be built."""
     cc = _compiler()
@@ -121,7 +127,8 @@ def _build() -> Path:
         raise OSError("no C compiler found ($CC, cc or gcc)")
     version = subprocess.run([*cc, "--version"], capture_output=True, text=True, check=True).stdout
     source = _SOURCE.read_bytes()
-    key = hashlib.sha256(b"\0".join([source, " ".join([*cc, *_FLAGS]).encode(), version.encode(),
+    flags = (*_FLAGS, *extra_flags)
+    key = hashlib.sha256(b"\0".join([source, " ".join([*cc, *flags]).encode(), version.encode(),
                                      f"{sys.platform} {platform.machine()}".encode()])).hexdigest()[:16]
     cache = _writable_dir(_cache_dirs())
     lib = cache / f"field_kernel-{key}.so"
@@ -129,11 +136,19 @@ def _build() -> Path:
         fd, tmp = tempfile.mkstemp(dir=cache, prefix=lib.stem, suffix=".so.tmp")
         os.close(fd)
         try:
-            subprocess.run([*cc, *_FLAGS, "-o", tmp, str(_SOURCE), "-lm"], capture_output=True, text=True, check=True)
+            subprocess.run([*cc, *flags, "-o", tmp, str(_SOURCE), "-lm"], capture_output=True, text=True, check=True)
             os.replace(tmp, lib)  # atomic: a concurrent process sees no half-written library
         finally:
             if os.path.exists(tmp):
                 os.remove(tmp)
+    return lib
+
+
+def _load(extra_flags: tuple[str, ...]) -> ctypes.CDLL:
+    """The kernel built with ``extra_flags``, loaded, its entry point typed."""
+    lib = ctypes.CDLL(str(_build(extra_flags)))
+    lib.field_sample.restype = None
+    lib.field_sample.argtypes = [ctypes.POINTER(_Constants), ctypes.c_long, ctypes.c_long] + [ctypes.c_void_p] * 11
     return lib
 
 
@@ -142,14 +157,15 @@ def _library() -> ctypes.CDLL | None:
     """The loaded kernel, or None when it cannot be built (the reason in ``_build_failure``)."""
     global _build_failure
     try:
-        lib = ctypes.CDLL(str(_build()))
+        lib = _load(())
     except (OSError, subprocess.CalledProcessError) as err:
-        detail = getattr(err, "stderr", "") or str(err)
-        _build_failure = f"the compiled field kernel could not be built: {detail.strip()}"
-        return None
+        try:  # a toolchain or loader without function multiversioning: the baseline build alone
+            lib = _load((NO_CLONES_FLAG,))
+        except (OSError, subprocess.CalledProcessError):
+            detail = getattr(err, "stderr", "") or str(err)
+            _build_failure = f"the compiled field kernel could not be built: {detail.strip()}"
+            return None
     _build_failure = ""
-    lib.field_sample.restype = None
-    lib.field_sample.argtypes = [ctypes.POINTER(_Constants), ctypes.c_long, ctypes.c_long] + [ctypes.c_void_p] * 11
     return lib
 
 
@@ -192,7 +208,7 @@ def _constants(p: FieldParameters) -> _Constants:
     return _Constants(p.n_active_cells, p.n_active_cells + p.n_passive_cells, p.n_loops,
                       RHO_C_COEFFS[0] * af, RHO_C_COEFFS[1] * af, RHO_C_COEFFS[2] * af, *HV_COEFFS,
                       p.metal_capacity_j_m_k, p.aperture_width_m * 0.00249, p.aperture_width_m,
-                      -2.0 * p.passive_loss_w_m_k, *CORRELATION_RANGE_C)
+                      -2.0 * p.passive_loss_w_m_k, *CORRELATION_RANGE_C, series_decay_limit(p))
 
 
 def integrate(p: FieldParameters, t_fluid_c: np.ndarray, t_metal_c: np.ndarray, velocity_m_s: np.ndarray,

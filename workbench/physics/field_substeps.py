@@ -46,6 +46,8 @@ True
 
 from __future__ import annotations
 
+import functools
+
 import math
 
 import numpy as np
@@ -54,7 +56,7 @@ from workbench.parallel import array_pool, array_threads
 from workbench.physics.field import FieldParameters
 from workbench.physics.oil import CORRELATION_RANGE_C
 
-__all__ = ["BLOCK_CELLS", "RHO_C_COEFFS", "HV_COEFFS", "integrate"]
+__all__ = ["BLOCK_CELLS", "RHO_C_COEFFS", "HV_COEFFS", "EXPM1_SERIES", "series_decay_limit", "integrate"]
 
 #: Cells (loop cells × loops × fields) per block taken through a sample at once: its work
 #: arrays (sixteen of them) stay within a core's cache.
@@ -67,6 +69,49 @@ RHO_C_COEFFS = (903.0 * 1820.0, 903.0 * 3.478 - 0.672 * 1820.0, -0.672 * 3.478)
 HV_COEFFS = (2.17e6, -5.01e4, 4.53e2, -1.64, 2.1e-3)
 _RC, _HV = RHO_C_COEFFS, HV_COEFFS
 _T_RANGE_C = CORRELATION_RANGE_C
+#: Coefficients of exp(x) − 1 = x(1 + x(1/2 + x(1/6 + … + x/7!))), highest first, in the
+#: order the series is evaluated (Horner) by every integrator of the sub-steps.
+EXPM1_SERIES = (1.0 / 5040.0, 1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0)
+
+
+@functools.lru_cache(maxsize=8)
+def series_decay_limit(p: FieldParameters, x_max: float = 1e-2) -> float:
+    """|τ/2 · 2Up · loss| [J/(m·K)] below which the passive pipe's decay share exp(x) − 1,
+    x = −Up τ/ρc, is taken from its Taylor series to x⁷ (:data:`EXPM1_SERIES`).
+
+    Below it every cell's |x| is under ``x_max`` (ρf·Cf·Af at its least over the property
+    fits' range), where the series' remainder, under |x|⁷/8!, is a fraction of a unit in the
+    last place: the series is the exact decay to rounding, and vectorises where ``expm1``
+    is a library call per cell. Every integrator decides per loop by this limit, so they
+    take the same branch.
+
+    Examples
+    --------
+    >>> from workbench.physics.field import FieldParameters
+    >>> round(series_decay_limit(FieldParameters()), 3)   # 1 % of the least ρf·Cf·Af [J/(m·K)]
+    6.6
+    """
+    af = p.fluid_area_m2
+    # ρf·Cf is concave in T (RC2 < 0): its least over an interval is at an end
+    return x_max * min((_RC[2] * af * t + _RC[1] * af) * t + _RC[0] * af for t in _T_RANGE_C)
+
+
+def expm1_series(x: np.ndarray) -> np.ndarray:
+    """exp(x) − 1 by the Taylor series to x⁷, in place on ``x`` (for |x| < 1e-2: exact to
+    rounding), in the operations and order of the compiled kernel.
+
+    Examples
+    --------
+    >>> x = np.array([-6e-4, 0.0, 1e-3])
+    >>> bool(np.allclose(expm1_series(x.copy()), np.expm1(x), rtol=2e-16, atol=0))
+    True
+    """
+    share = x * EXPM1_SERIES[0]
+    for c in EXPM1_SERIES[1:]:
+        share += c
+        share *= x
+    x[...] = share
+    return x
 
 
 class _Work:
@@ -92,6 +137,7 @@ class _StepTerms:
         self.absorbed = half_tau * absorbed
         decay = (-2.0 * p.passive_loss_w_m_k) * half_tau
         self.passive_decay = decay if loss is None else decay * loss
+        self.series = np.abs(self.passive_decay) < series_decay_limit(p)  # (fields, loops)
 
 
 def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, terms: _StepTerms, tam: np.ndarray,
@@ -146,8 +192,11 @@ def _exchange(p: FieldParameters, tf: np.ndarray, tm: np.ndarray, terms: _StepTe
         cp += _RC[1] * af
         cp *= tc
         cp += _RC[0] * af
-        share = np.divide(terms.passive_decay, cp, out=cp)
-        np.expm1(share, out=share)  # exp(−Up τ/ρc) − 1
+        x = np.divide(terms.passive_decay, cp, out=cp)  # −Up τ/ρc
+        exact = np.expm1(x) if not terms.series.all() else None
+        share = expm1_series(x)  # exp(x) − 1
+        if exact is not None:
+            np.copyto(share, exact, where=~np.broadcast_to(terms.series, share.shape))
         tc = np.subtract(tp, tam, out=tc)
         tc *= share
         tp += tc

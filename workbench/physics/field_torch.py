@@ -35,7 +35,7 @@ import torch
 
 from workbench.errors import ConfigError
 from workbench.physics.field import FieldParameters
-from workbench.physics.field_substeps import HV_COEFFS, RHO_C_COEFFS
+from workbench.physics.field_substeps import EXPM1_SERIES, HV_COEFFS, RHO_C_COEFFS, series_decay_limit
 from workbench.physics.oil import CORRELATION_RANGE_C
 
 __all__ = ["DEVICE_ENV", "plant_device", "integrate"]
@@ -85,7 +85,12 @@ def _exchange(p: FieldParameters, tf: torch.Tensor, tm: torch.Tensor, half_tau: 
         tc = tp.clamp(*CORRELATION_RANGE_C)
         cp = (tc * (rc[2] * af) + rc[1] * af) * tc + rc[0] * af
         decay = ((-2.0 * p.passive_loss_w_m_k) * half_tau) * loss
-        tp = tp + (tp - tam) * torch.expm1(decay / cp)
+        x = decay / cp
+        share = x * EXPM1_SERIES[0]
+        for c in EXPM1_SERIES[1:]:  # the Taylor series, where the array program takes it
+            share = (share + c) * x
+        series = (decay.abs() < series_decay_limit(p)).expand_as(x)
+        tp = tp + (tp - tam) * torch.where(series, share, torch.expm1(x))
     return torch.cat([tfa, tp]), tm
 
 

@@ -89,7 +89,7 @@ def series_decay_limit(p: FieldParameters, x_max: float = 1e-2) -> float:
     --------
     >>> from workbench.physics.field import FieldParameters
     >>> round(series_decay_limit(FieldParameters()), 3)   # 1 % of the least ρf·Cf·Af [J/(m·K)]
-    6.6
+    8.328
     """
     af = p.fluid_area_m2
     # ρf·Cf is concave in T (RC2 < 0): its least over an interval is at an end

@@ -105,16 +105,28 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
             resets = c["nmpc"]["summary"]["model_resets"]["max"]
             cells.append(f"{day}: nmpc ÷ nmpc-fixed {_f(t['nmpc_over_nmpc_fixed'])}, ÷ pi-ff {_f(t['nmpc_over_pi_ff'])} "
                          f"(at most {_f(resets)} model resets per run); with Pww(0) 1e-5 "
-                         f"{_f(t['nmpc_pww_1e-5_over_nmpc_fixed'])} and {_f(t['nmpc_pww_1e-5_over_pi_ff'])}")
+                         f"{_f(t['nmpc_pww_1e-5_over_nmpc_fixed'])} and {_f(t['nmpc_pww_1e-5_over_pi_ff'])}"
+                         + (f"; nmpc-oc ÷ nmpc-fixed-oc {_f(t['nmpc_oc_over_nmpc_fixed_oc'])}"
+                            if "nmpc_oc_over_nmpc_fixed_oc" in t else ""))
         return "; ".join(cells) + f"; {b['control']['diverged_runs']} of {b['control']['runs']} runs diverged"
 
     def soiling(b: dict) -> str:
         s = b["control"]["soiling_event"]
+        def minutes(values: list) -> str:
+            return ", ".join("never" if r is None else f"{r / 60:.0f} min" for r in values)
+
         cells = []
-        for ctrl in ("nmpc", "nmpc-fixed", "nmpc-oc", "nmpc:pww=1e-5", "pi-ff"):
-            rec = ", ".join("never" if r is None else f"{r / 60:.0f} min" for r in s[ctrl]["recovery_s"])
-            cells.append(f"{ctrl} {rec} (mean error 30–90 min after it {_f(s[ctrl]['mae_30_to_90_min_after_event_c'])} °C)")
-        return "settled under 0.5 °C after the event, seeds 0–2: " + "; ".join(cells)
+        for ctrl in ("nmpc", "nmpc-fixed", "nmpc-oc", "nmpc-fixed-oc", "nmpc:pww=1e-5", "pi-ff"):
+            if ctrl not in s:
+                continue
+            cell = (f"{ctrl} {minutes(s[ctrl]['recovery_s'])} (mean error 30–90 min after it "
+                    f"{_f(s[ctrl]['mae_30_to_90_min_after_event_c'])} °C)")
+            if "recovery_before_preview_s" in s[ctrl]:
+                cell += (f", before the preview {minutes(s[ctrl]['recovery_before_preview_s'])} "
+                         f"({_f(s[ctrl]['mae_30_min_after_event_to_preview_c'])} °C)")
+            cells.append(cell)
+        return ("settled under 0.5 °C after the event up to the 13:30 step, and up to the step's entry into "
+                "the MPC's set-point preview, seeds 0–2: " + "; ".join(cells))
 
     def campaigns(b: dict) -> str:
         c = b["campaign"]

@@ -14,10 +14,14 @@ Every run is ``run_experiment`` — what ``workbench run SCENARIO --controller N
    +3 %), seeds 0–4: pi-ff, nmpc-fixed, nmpc, nmpc-oc and nmpc with Pww(0) = 1e-5
    (``nmpc:pww=1e-5``; the bound models the nominal plant only). Targets: nmpc's IAE
    ≤ 0.85 × nmpc-fixed's and ≤ pi-ff's.
-3. ``soiling-event`` (optics −10 % at 12:00), seeds 0–2: the same five controllers; the
-   time from the event until the 10-min mean error stays ≤ 0.5 °C up to the 13:30 step
-   (``workbench.sim.metrics.recovery_time_s``). Target: ≤ 30 min with adaptation (nmpc), not
-   without (nmpc-fixed).
+   With them nmpc-oc and nmpc-fixed-oc (the same without adaptation): what adaptation adds
+   to the offset compensator.
+3. ``soiling-event`` (optics −10 % at 12:00), seeds 0–2: the same controllers; the time from
+   the event until the 10-min mean error stays ≤ 0.5 °C up to the 13:30 step
+   (``workbench.sim.metrics.recovery_time_s``), and the same up to the time the step enters
+   the tuned MPC's set-point preview (one horizon, 3.75 min, before it: from then on a
+   previewing controller leaves the set point on purpose; the same end for every
+   controller). Target: ≤ 30 min with adaptation (nmpc), not without (nmpc-fixed).
 
 Timing of the closed-loop sample is in the ``mpc`` benchmark (one process, no pool). Prints
 one JSON object.
@@ -33,6 +37,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
+from workbench.control.mpc import DEFAULT_MPC_PRESET, mpc_preset  # noqa: E402
 from workbench.experiments.closed_loop import run_experiment  # noqa: E402
 from workbench.parallel import worker_init  # noqa: E402
 from workbench.signals import clock_s  # noqa: E402
@@ -46,10 +51,12 @@ SOILING_SEEDS = (0, 1, 2)
 #: label → (registry name, settings): the defaults, the paper's MPC, and faster adaptation
 VARIANTS = {"nmpc-oc:paper": ("nmpc-oc", {"mpc": "paper"}), "nmpc:pww=1e-5": ("nmpc", {"p_ww0": 1e-5})}
 NOMINAL = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-oc:paper", "oracle-no-forecast")
-DRIFTED = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc:pww=1e-5")
-SOILING = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc:pww=1e-5")
+DRIFTED = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-fixed-oc", "nmpc:pww=1e-5")
+SOILING = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-fixed-oc", "nmpc:pww=1e-5")
 KEYS = ("iae_c_h", "settled_mae_c", "flow_total_variation_l_s", "max_t_out_c", "time_above_305_s")
 EVENT, NEXT_CHANGE = clock_s("12:00"), clock_s("13:30")
+#: When the 13:30 step enters the set-point preview of the default (tuned) MPC [s].
+PREVIEW_START = NEXT_CHANGE - mpc_preset(DEFAULT_MPC_PRESET).horizon_p * SCENARIOS["soiling-event"].sample_time_s
 
 
 def run_one(job: tuple[str, str, str, str, int]) -> dict:
@@ -69,6 +76,9 @@ def run_one(job: tuple[str, str, str, str, int]) -> dict:
         row["recovery_s"] = rec if np.isfinite(rec) else None
         after = (t >= EVENT + 1800.0) & (t < NEXT_CHANGE)
         row["mae_30_to_90_min_after_event_c"] = float(err[after].mean())
+        rec = recovery_time_s(t, err, EVENT, PREVIEW_START)
+        row["recovery_before_preview_s"] = rec if np.isfinite(rec) else None
+        row["mae_30_min_after_event_to_preview_c"] = float(err[(t >= EVENT + 1800.0) & (t < PREVIEW_START)].mean())
     return {"group": group, "scenario": scenario, "plant": plant, "controller": label, "seed": seed, **row}
 
 
@@ -131,6 +141,7 @@ def drifted_tables(rows: list[dict]) -> dict:
         iae = {c: table[c]["summary"]["iae_c_h"]["mean"] for c in DRIFTED}
         table["targets"] = {"nmpc_over_nmpc_fixed": iae["nmpc"] / iae["nmpc-fixed"], "nmpc_over_pi_ff": iae["nmpc"] / iae["pi-ff"],
                             "nmpc_oc_over_pi_ff": iae["nmpc-oc"] / iae["pi-ff"],
+                            "nmpc_oc_over_nmpc_fixed_oc": iae["nmpc-oc"] / iae["nmpc-fixed-oc"],
                             "nmpc_pww_1e-5_over_nmpc_fixed": iae["nmpc:pww=1e-5"] / iae["nmpc-fixed"],
                             "nmpc_pww_1e-5_over_pi_ff": iae["nmpc:pww=1e-5"] / iae["pi-ff"]}
         out[scenario] = table
@@ -143,6 +154,9 @@ def soiling_table(rows: list[dict]) -> dict:
         runs = sorted((r for r in rows if r["controller"] == c), key=lambda r: r["seed"])
         out[c] = {"runs": runs, "recovery_s": [r["recovery_s"] for r in runs],
                   "mae_30_to_90_min_after_event_c": float(np.mean([r["mae_30_to_90_min_after_event_c"] for r in runs])),
+                  "recovery_before_preview_s": [r["recovery_before_preview_s"] for r in runs],
+                  "mae_30_min_after_event_to_preview_c":
+                      float(np.mean([r["mae_30_min_after_event_to_preview_c"] for r in runs])),
                   "iae_c_h": float(np.mean([r["iae_c_h"] for r in runs]))}
     return out
 

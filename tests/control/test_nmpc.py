@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from workbench.control.nmpc import NeuralMPC
-from workbench.control.registry import CONTROLLER_NAMES, EXACT_MODEL_BOUNDS, make_controller
+from workbench.control.registry import (CONTROLLER_NAMES, EXACT_MODEL_BOUNDS, NON_ADAPTIVE, OFFSET_COMPENSATED,
+                                       make_controller)
 from workbench.errors import ConfigError
 from workbench.experiments.closed_loop import build_controller, run_experiment
 from workbench.sim.scenarios import SCENARIOS
@@ -28,8 +29,8 @@ def test_each_controller_closes_the_loop(name):
         assert (s["ctrl_mpc_ok"] == 1.0).all()
         assert np.abs(np.diff(s["flow_cmd_l_s"])).max() <= ctrl.config.mpc.du_max_l_s + 1e-7
         moved = not torch.equal(ctrl.model.theta.detach(), theta0)
-        assert moved == (name != "nmpc-fixed")
-        assert (s["ctrl_offset_c"] != 0).any() == (name == "nmpc-oc")
+        assert moved == (name not in NON_ADAPTIVE)
+        assert (s["ctrl_offset_c"] != 0).any() == (name in OFFSET_COMPENSATED)
 
 
 def test_controller_rejects_a_checkpoint_it_cannot_serve(tmp_path):

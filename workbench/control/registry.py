@@ -8,7 +8,8 @@ A factory takes flat settings (as options and campaign specs give them) and the
   :class:`~workbench.control.baselines.PIFeedforwardConfig`;
 * ``nmpc-fixed``, ``nmpc``, ``nmpc-oc`` — the neural MPC on the offline model, with dual-UKF
   adaptation (the paper's experiment 5.1 filter), and with the offset compensator too
-  (experiment 5.2); settings: ``checkpoint`` (a file; default the shipped control model),
+  (experiment 5.2); ``nmpc-fixed-oc`` — the offline model with the offset compensator and
+  no adaptation (nmpc-oc without its weight filter: what adaptation adds to it); settings: ``checkpoint`` (a file; default the shipped control model),
   ``mpc`` (a preset of :data:`~workbench.control.mpc.MPC_PRESETS`: ``tuned``, the default,
   or ``paper``), ``mpc.<field>`` (:class:`~workbench.control.mpc.MPCConfig`, over the
   preset), ``reset_keep`` (:class:`~workbench.control.nmpc.NeuralMPCConfig`) and the
@@ -25,7 +26,7 @@ A factory takes flat settings (as options and campaign specs give them) and the
 Examples
 --------
 >>> sorted(CONTROLLERS)
-['mpc-exact-plant', 'nmpc', 'nmpc-fixed', 'nmpc-oc', 'oracle', 'oracle-no-forecast', 'pi-ff']
+['mpc-exact-plant', 'nmpc', 'nmpc-fixed', 'nmpc-fixed-oc', 'nmpc-oc', 'oracle', 'oracle-no-forecast', 'pi-ff']
 >>> make_controller("pi-ff", {"kp": 0.8}).config.kp
 0.8
 >>> make_controller("nmpc-oc", {"mpc": "paper"}).config.mpc.horizon_p
@@ -57,7 +58,7 @@ from workbench.signals import DisturbanceProfile
 from workbench.validation import config_from_settings, split_settings
 
 __all__ = ["ControllerContext", "ControllerFactory", "CONTROLLERS", "CONTROLLER_NAMES", "EXACT_MODEL_BOUNDS",
-           "DEFAULT_P_WW0", "make_controller"]
+           "DEFAULT_P_WW0", "OFFSET_COMPENSATED", "NON_ADAPTIVE", "make_controller"]
 
 #: Initial weight covariance Pww(0) of the adaptive controllers. The paper's values (5e-3 in
 #: 5.1, 2e-3 in 5.2) refer to its own signal scaling; on the workbench's (zero mean, unit
@@ -65,6 +66,10 @@ __all__ = ["ControllerContext", "ControllerFactory", "CONTROLLERS", "CONTROLLER_
 #: error within its target; 1e-5 adapts faster to a drifted plant but learns more of a sensor
 #: fault before it is isolated (docs/control.md). The paper's μ and Pxx(0) are kept.
 DEFAULT_P_WW0 = 1e-6
+
+#: The neural MPCs that run the offset compensator (eq. 6), and those that do not adapt.
+OFFSET_COMPENSATED = ("nmpc-oc", "nmpc-fixed-oc")
+NON_ADAPTIVE = ("nmpc-fixed", "nmpc-fixed-oc")
 
 
 @dataclass(frozen=True)
@@ -116,11 +121,12 @@ def _neural_mpc(name: str) -> ControllerFactory:
         mpc = config_from_settings(MPCConfig, mpc_settings, f"{where} (MPC settings mpc.*)",
                                    base=_mpc_preset(preset_name, where))
         offset_settings, rest = split_settings(rest, "offset")
-        if offset_settings and name != "nmpc-oc":
-            raise ConfigError(f"{where}: offset.* settings apply to nmpc-oc only (the controller with the offset "
-                              f"compensator), got {sorted('offset.' + k for k in offset_settings)} for {name}")
+        compensated = name in OFFSET_COMPENSATED
+        if offset_settings and not compensated:
+            raise ConfigError(f"{where}: offset.* settings apply to {' and '.join(OFFSET_COMPENSATED)} only (the "
+                              f"controllers with the offset compensator), got {sorted('offset.' + k for k in offset_settings)} for {name}")
         offset = config_from_settings(OffsetConfig, offset_settings, f"{where} (offset compensator settings offset.*)")
-        base = preset("paper-5.2" if name == "nmpc-oc" else "paper-5.1", p_ww0=DEFAULT_P_WW0)
+        base = preset("paper-5.2" if compensated else "paper-5.1", p_ww0=DEFAULT_P_WW0)
         if set(rest) - set(DualUKFConfig.__dataclass_fields__):
             known = ["checkpoint", "mpc", "mpc.<field>", "offset.<field>", "reset_keep",
                      *sorted(DualUKFConfig.__dataclass_fields__)]
@@ -128,7 +134,7 @@ def _neural_mpc(name: str) -> ControllerFactory:
                               f"known: {known}")
         filter_config = config_from_settings(DualUKFConfig, rest, where, base=base)
         try:
-            config = NeuralMPCConfig(adapt=name != "nmpc-fixed", offset=name == "nmpc-oc", filter=filter_config,
+            config = NeuralMPCConfig(adapt=name not in NON_ADAPTIVE, offset=compensated, filter=filter_config,
                                      mpc=mpc, offset_config=offset, reset_keep=reset_keep)
         except ConfigError as exc:
             raise ConfigError(f"{where}: {exc}") from None
@@ -183,6 +189,7 @@ CONTROLLERS: dict[str, ControllerFactory] = {
     "nmpc-fixed": _neural_mpc("nmpc-fixed"),
     "nmpc": _neural_mpc("nmpc"),
     "nmpc-oc": _neural_mpc("nmpc-oc"),
+    "nmpc-fixed-oc": _neural_mpc("nmpc-fixed-oc"),
     "oracle": _exact_model_bound(forecast=True),
     "oracle-no-forecast": _exact_model_bound(forecast=False),
     "mpc-exact-plant": _exact_plant_mpc,

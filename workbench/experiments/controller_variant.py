@@ -33,7 +33,7 @@ class ControllerVariant:
     label : str
         Name in reports (unique in the campaign).
     name : str
-        Registry name (``pi-ff``, ``nmpc-fixed``, ``nmpc``, ``nmpc-oc``).
+        Registry name (``pi-ff``, ``nmpc-fixed``, ``nmpc``, ``nmpc-oc``, ``nmpc-fixed-oc``, ...).
     diagnosis : bool
         Wrap it in the fault-diagnosing supervisor.
     options : dict

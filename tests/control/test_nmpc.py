@@ -121,10 +121,17 @@ def test_preview_of_a_coming_step_up_lowers_the_flow_before_the_step():
         MPCConfig(reference_preview="yes")
 
 
-def test_offset_settings_reach_the_compensator_of_nmpc_oc_only():
-    ctrl = make_controller("nmpc-oc", {"offset.inlet_hold_range_c": 5.0, "offset.gain": 0.1})
-    assert ctrl.offset.config.inlet_hold_range_c == 5.0 and ctrl.offset.config.gain == 0.1
+def test_offset_settings_reach_the_compensator_of_nmpc_oc_and_nmpc_fixed_oc_only():
+    for name in ("nmpc-oc", "nmpc-fixed-oc"):
+        ctrl = make_controller(name, {"offset.inlet_hold_range_c": 5.0, "offset.gain": 0.1})
+        assert ctrl.offset.config.inlet_hold_range_c == 5.0 and ctrl.offset.config.gain == 0.1
     with pytest.raises(ConfigError, match="offset.gain"):
         make_controller("nmpc", {"offset.gain": 0.1})  # nmpc has no compensator
     with pytest.raises(ConfigError, match="unknown setting 'window'"):
         make_controller("nmpc-oc", {"offset.window": 3})
+
+
+def test_nmpc_fixed_oc_is_nmpc_oc_without_adaptation():
+    adaptive, frozen = make_controller("nmpc-oc"), make_controller("nmpc-fixed-oc")
+    assert adaptive.config.adapt and not frozen.config.adapt
+    assert frozen.config == dataclasses.replace(adaptive.config, adapt=False)

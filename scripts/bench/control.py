@@ -14,8 +14,8 @@ Every run is ``run_experiment`` — what ``workbench run SCENARIO --controller N
    +3 %), seeds 0–4: pi-ff, nmpc-fixed, nmpc, nmpc-oc and nmpc with Pww(0) = 1e-5
    (``nmpc:pww=1e-5``; the bound models the nominal plant only). Targets: nmpc's IAE
    ≤ 0.85 × nmpc-fixed's and ≤ pi-ff's.
-   With them nmpc-oc and nmpc-fixed-oc (the same without adaptation): what adaptation adds
-   to the offset compensator.
+   With them nmpc-fixed-oc, nmpc-oc without adaptation: what adaptation adds to the offset
+   compensator.
 3. ``soiling-event`` (optics −10 % at 12:00), seeds 0–2: the same controllers; the time from
    the event until the 10-min mean error stays ≤ 0.5 °C up to the 13:30 step
    (``workbench.sim.metrics.recovery_time_s``), and the same up to the time the step enters

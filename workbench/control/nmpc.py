@@ -6,9 +6,9 @@ filtered state, the current flow and the measured disturbances; the offset compe
 (optional) shifts the reference; the constrained MPC returns the flow. Controllers of the
 registry: ``nmpc-fixed`` (offline model, no adaptation), ``nmpc`` (adaptation, paper 5.1),
 ``nmpc-oc`` (adaptation + offset compensation, paper 5.2), ``nmpc-fixed-oc`` (offset
-compensation without adaptation). The controllers of a campaign's
-batched plant step together (:meth:`NeuralMPC.step_batch`: one batched filter sample and
-linearisation for all of them), each solving its own MPC.
+compensation without adaptation). The controllers of a campaign's batched plant step
+together (:meth:`NeuralMPC.step_batch`: one batched filter sample and linearisation for all
+of them), each solving its own MPC.
 
 Examples
 --------

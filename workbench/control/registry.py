@@ -9,7 +9,8 @@ A factory takes flat settings (as options and campaign specs give them) and the
 * ``nmpc-fixed``, ``nmpc``, ``nmpc-oc`` — the neural MPC on the offline model, with dual-UKF
   adaptation (the paper's experiment 5.1 filter), and with the offset compensator too
   (experiment 5.2); ``nmpc-fixed-oc`` — the offline model with the offset compensator and
-  no adaptation (nmpc-oc without its weight filter: what adaptation adds to it); settings: ``checkpoint`` (a file; default the shipped control model),
+  no adaptation (nmpc-oc without its weight filter: what adaptation adds to it); settings:
+  ``checkpoint`` (a file; default the shipped control model),
   ``mpc`` (a preset of :data:`~workbench.control.mpc.MPC_PRESETS`: ``tuned``, the default,
   or ``paper``), ``mpc.<field>`` (:class:`~workbench.control.mpc.MPCConfig`, over the
   preset), ``reset_keep`` (:class:`~workbench.control.nmpc.NeuralMPCConfig`) and the
@@ -124,7 +125,8 @@ def _neural_mpc(name: str) -> ControllerFactory:
         compensated = name in OFFSET_COMPENSATED
         if offset_settings and not compensated:
             raise ConfigError(f"{where}: offset.* settings apply to {' and '.join(OFFSET_COMPENSATED)} only (the "
-                              f"controllers with the offset compensator), got {sorted('offset.' + k for k in offset_settings)} for {name}")
+                              f"controllers with the offset compensator), got "
+                              f"{sorted('offset.' + k for k in offset_settings)} for {name}")
         offset = config_from_settings(OffsetConfig, offset_settings, f"{where} (offset compensator settings offset.*)")
         base = preset("paper-5.2" if compensated else "paper-5.1", p_ww0=DEFAULT_P_WW0)
         if set(rest) - set(DualUKFConfig.__dataclass_fields__):

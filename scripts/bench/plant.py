@@ -3,8 +3,8 @@
 One field, and a batch of 256 independent fields (the batched plant, its work shared among
 the machine's cores), each stepped through 15 s samples at a mid-day operating point with a
 flow drawn per field and sample (so the fields of a batch need different sub-step counts);
-median of several repeats measured in one run. Both integrators of the sub-steps are timed:
-the compiled kernel the plant uses where a C compiler is found, the numpy array program
+median of several repeats measured in one run. The three integrators of the sub-steps are
+timed: the compiled kernel the plant uses where a C compiler is found, the numpy array program
 (``WORKBENCH_FIELD_KERNEL=numpy``) and, fewer samples, the torch integrator on the CPU
 (``WORKBENCH_FIELD_KERNEL=torch``, made for a GPU). The batch's figure per field over the one
 field's is the speed-up of batching.

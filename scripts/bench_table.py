@@ -103,9 +103,11 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
             c = b["control"]["drifted"][day]
             t = c["targets"]
             resets = c["nmpc"]["summary"]["model_resets"]["max"]
-            cells.append(f"{day}: nmpc ÷ nmpc-fixed {_f(t['nmpc_over_nmpc_fixed'])}, ÷ pi-ff {_f(t['nmpc_over_pi_ff'])} "
-                         f"(at most {_f(resets)} model resets per run); with Pww(0) 1e-5 "
-                         f"{_f(t['nmpc_pww_1e-5_over_nmpc_fixed'])} and {_f(t['nmpc_pww_1e-5_over_pi_ff'])}"
+            weights_resets = c["nmpc:weights"]["summary"]["model_resets"]["max"]
+            cells.append(f"{day}: nmpc (optical factor) ÷ nmpc-fixed {_f(t['nmpc_over_nmpc_fixed'])}, ÷ pi-ff "
+                         f"{_f(t['nmpc_over_pi_ff'])} (at most {_f(resets)} model resets per run); adapting the "
+                         f"weights {_f(t['nmpc_weights_over_nmpc_fixed'])} and {_f(t['nmpc_weights_over_pi_ff'])} "
+                         f"(at most {_f(weights_resets)} resets)"
                          + (f"; nmpc-oc ÷ nmpc-fixed-oc {_f(t['nmpc_oc_over_nmpc_fixed_oc'])}"
                             if "nmpc_oc_over_nmpc_fixed_oc" in t else ""))
         return "; ".join(cells) + f"; {b['control']['diverged_runs']} of {b['control']['runs']} runs diverged"
@@ -116,7 +118,7 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
             return ", ".join("never" if r is None else f"{r / 60:.0f} min" for r in values)
 
         cells = []
-        for ctrl in ("nmpc", "nmpc-fixed", "nmpc-oc", "nmpc-fixed-oc", "nmpc:pww=1e-5", "pi-ff"):
+        for ctrl in ("nmpc", "nmpc-fixed", "nmpc-oc", "nmpc-fixed-oc", "nmpc:weights", "pi-ff"):
             if ctrl not in s:
                 continue
             cell = (f"{ctrl} {minutes(s[ctrl]['recovery_s'])} (mean error 30–90 min after it "

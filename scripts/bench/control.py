@@ -11,8 +11,9 @@ Every run is ``run_experiment`` — what ``workbench run SCENARIO --controller N
    ``(IAE_pi-ff − IAE) / (IAE_pi-ff − IAE_oracle)``; per controller the mean and range over the
    seeds, and the same ratios of the seed means.
 2. The same two scenarios on the ``drifted`` plant (optics 0.87, heat loss 1.35, flow meter
-   +3 %), seeds 0–4: pi-ff, nmpc-fixed, nmpc, nmpc-oc and nmpc with Pww(0) = 1e-5
-   (``nmpc:pww=1e-5``; the bound models the nominal plant only). Targets: nmpc's IAE
+   +3 %), seeds 0–4: pi-ff, nmpc-fixed, nmpc (which estimates the optical factor η), nmpc-oc
+   and nmpc adapting the model's weights instead, as the paper's dual UKF
+   (``nmpc:weights``; the bound models the nominal plant only). Targets: nmpc's IAE
    ≤ 0.85 × nmpc-fixed's and ≤ pi-ff's.
    With them nmpc-fixed-oc, nmpc-oc without adaptation: what adaptation adds to the offset
    compensator.
@@ -48,11 +49,11 @@ from _common import emit  # noqa: E402
 
 SEEDS = (0, 1, 2, 3, 4)
 SOILING_SEEDS = (0, 1, 2)
-#: label → (registry name, settings): the defaults, the paper's MPC, and faster adaptation
-VARIANTS = {"nmpc-oc:paper": ("nmpc-oc", {"mpc": "paper"}), "nmpc:pww=1e-5": ("nmpc", {"p_ww0": 1e-5})}
+#: label → (registry name, settings): the defaults, the paper's MPC, and nmpc adapting the weights
+VARIANTS = {"nmpc-oc:paper": ("nmpc-oc", {"mpc": "paper"}), "nmpc:weights": ("nmpc", {"adapted": "all"})}
 NOMINAL = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-oc:paper", "oracle-no-forecast")
-DRIFTED = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-fixed-oc", "nmpc:pww=1e-5")
-SOILING = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-fixed-oc", "nmpc:pww=1e-5")
+DRIFTED = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-fixed-oc", "nmpc:weights")
+SOILING = ("pi-ff", "nmpc-fixed", "nmpc", "nmpc-oc", "nmpc-fixed-oc", "nmpc:weights")
 KEYS = ("iae_c_h", "settled_mae_c", "flow_total_variation_l_s", "max_t_out_c", "time_above_305_s")
 EVENT, NEXT_CHANGE = clock_s("12:00"), clock_s("13:30")
 #: When the 13:30 step enters the set-point preview of the default (tuned) MPC [s].
@@ -142,8 +143,8 @@ def drifted_tables(rows: list[dict]) -> dict:
         table["targets"] = {"nmpc_over_nmpc_fixed": iae["nmpc"] / iae["nmpc-fixed"], "nmpc_over_pi_ff": iae["nmpc"] / iae["pi-ff"],
                             "nmpc_oc_over_pi_ff": iae["nmpc-oc"] / iae["pi-ff"],
                             "nmpc_oc_over_nmpc_fixed_oc": iae["nmpc-oc"] / iae["nmpc-fixed-oc"],
-                            "nmpc_pww_1e-5_over_nmpc_fixed": iae["nmpc:pww=1e-5"] / iae["nmpc-fixed"],
-                            "nmpc_pww_1e-5_over_pi_ff": iae["nmpc:pww=1e-5"] / iae["pi-ff"]}
+                            "nmpc_weights_over_nmpc_fixed": iae["nmpc:weights"] / iae["nmpc-fixed"],
+                            "nmpc_weights_over_pi_ff": iae["nmpc:weights"] / iae["pi-ff"]}
         out[scenario] = table
     return out
 

@@ -11,6 +11,7 @@ from workbench.control.registry import (CONTROLLER_NAMES, EXACT_MODEL_BOUNDS, NO
                                        make_controller)
 from workbench.errors import ConfigError
 from workbench.experiments.closed_loop import build_controller, run_experiment
+from workbench.sim.plant_spec import load_plant
 from workbench.sim.scenarios import SCENARIOS
 
 SHORT = dataclasses.replace(SCENARIOS["paper-5.1"], start="12:30", end="12:50")
@@ -29,7 +30,9 @@ def test_each_controller_closes_the_loop(name):
         assert (s["ctrl_mpc_ok"] == 1.0).all()
         assert np.abs(np.diff(s["flow_cmd_l_s"])).max() <= ctrl.config.mpc.du_max_l_s + 1e-7
         moved = not torch.equal(ctrl.model.theta.detach(), theta0)
-        assert moved == (name not in NON_ADAPTIVE)
+        learnt = ctrl.filter.optics_factor != 1.0 if ctrl.filter.adapts_optics else moved
+        assert learnt == (name not in NON_ADAPTIVE)
+        assert not (moved and ctrl.filter.adapts_optics)  # the optical factor leaves the weights alone
         assert (s["ctrl_offset_c"] != 0).any() == (name in OFFSET_COMPENSATED)
 
 
@@ -68,10 +71,27 @@ def test_a_non_physical_adapted_model_is_reset_part_of_the_way_to_the_offline_we
     """If adaptation turns the flow gain the wrong way (more flow, hotter outlet), the MPC
     would drive the field the wrong way: the weights restart from
     θ_offline + reset_keep·(θ − θ_offline) (0: the offline weights themselves)."""
-    ctrl, offline, flipped, action = _flip_flow_gain_and_step({"reset_keep": keep})
+    ctrl, offline, flipped, action = _flip_flow_gain_and_step({"reset_keep": keep, "adapted": "all"})
     assert ctrl.model_resets == 1 and action.info["model_resets"] == 1.0
     # up to this sample's own adaptation step, taken before the reset
     assert torch.allclose(ctrl.model.flat_weights(), offline + keep * (flipped - offline), atol=1e-2)
+
+
+def test_nmpc_finds_a_dirtier_field_in_its_optical_factor():
+    """``nmpc`` estimates the optical efficiency factor η: on the ``drifted`` plant (optics
+    0.87 and heat losses 1.35 times the model's field's) it falls well below its value on
+    the nominal plant within 20 minutes; the weights stay the checkpoint's; the factor is
+    logged."""
+    etas = {}
+    for plant in ("nominal", "drifted"):
+        ctrl = make_controller("nmpc")
+        theta0 = ctrl.model.theta.detach().clone()
+        s = run_experiment(SHORT, ctrl, seed=0, plant=load_plant(plant)).signals
+        assert torch.equal(ctrl.model.theta.detach(), theta0)
+        assert s["ctrl_optics_factor"].iloc[-1] == ctrl.filter.optics_factor
+        etas[plant] = ctrl.filter.optics_factor
+    assert etas["drifted"] < etas["nominal"] - 0.05
+    assert make_controller("nmpc", {"adapted": "all"}).filter.optics_factor == 1.0
 
 
 def test_reset_keep_is_checked():

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from workbench.errors import ConfigError
 from workbench.estimation.dual_ukf import PRESETS, DualUKF, DualUKFConfig, preset
 from workbench.model.nssnn import NSSNN, NSSNNConfig, unflatten
 from workbench.model.stability import model_bound
@@ -181,3 +182,82 @@ def test_settling_keeps_a_right_model_from_learning_its_initial_state_error(teac
             f.step(torch.tensor(ys[k]), torch.tensor(u[k - 1]))
         errors[settle] = np.sqrt(np.mean((free_run(student, u) - ref) ** 2))
     assert errors[20] < 0.7 * errors[0]
+
+
+def _data_with_optics(teacher: NSSNN, u: np.ndarray, eta: float) -> np.ndarray:
+    """The teacher's noisy outputs when its (sun-proportional) input reaches it times ``eta``."""
+    rng = np.random.default_rng(3)
+    x = torch.zeros(2, dtype=torch.float64)
+    ys = []
+    with torch.no_grad():
+        for k in range(T):
+            ys.append(teacher.output(x).numpy() + rng.normal(0, NOISE, 1))
+            x = teacher.step(x, torch.tensor(eta * u[k]))
+    return np.array(ys)
+
+
+@pytest.mark.parametrize("eta_true", [0.8, 1.0, 1.2])
+def test_optics_mode_recovers_the_optical_factor_and_keeps_the_weights(teacher_data, eta_true):
+    """``adapted="optics"``: on the teacher's own field with its input scaled by η, the filter
+    finds η (the weights, right already, stay exactly as they are)."""
+    teacher, u, _ = teacher_data
+    ys = _data_with_optics(teacher, u, eta_true)
+    model = NSSNN(CFG, seed=5)
+    model.load_flat_weights(teacher.flat_weights())
+    theta = model.flat_weights().detach().clone()
+    f = DualUKF(model, replace(config(), adapted="optics", p_ww0=1e-2), sun_inputs=(0,))
+    assert f.wf.x.numel() == 1 and f.optics_factor == 1.0
+    f.initialise(torch.tensor(ys[0]))
+    for k in range(1, T):
+        f.step(torch.tensor(ys[k]), torch.tensor(u[k - 1]))
+    assert f.optics_factor == pytest.approx(eta_true, abs=0.02)
+    assert torch.equal(f.theta, theta) and torch.equal(model.flat_weights().detach(), theta)
+    assert f.input_gains.tolist() == [f.optics_factor]
+
+
+def test_optics_reset_keeps_a_share_of_the_learnt_factor(teacher_data):
+    teacher, u, _ = teacher_data
+    ys = _data_with_optics(teacher, u, 0.8)
+    f = DualUKF(copy_of(teacher), replace(config(), adapted="optics", p_ww0=1e-2), sun_inputs=(0,))
+    f.initialise(torch.tensor(ys[0]))
+    for k in range(1, 600):
+        f.step(torch.tensor(ys[k]), torch.tensor(u[k - 1]))
+    eta = f.optics_factor
+    f.reset_parameters(keep=0.25)
+    assert f.optics_factor == pytest.approx(1.0 + 0.25 * (eta - 1.0), rel=1e-15)
+    assert f.wf.P.tolist() == [[1e-2]]
+    with pytest.raises(ConfigError, match="reset_parameters"):
+        f.reset_weights(f.theta)
+
+
+def test_weight_reset_keeps_a_share_of_the_learnt_weights(teacher_data):
+    """``reset_parameters(keep)`` in the weight modes: θ0 + keep·(θ − θ0), the weights the
+    filter started from plus a share of what it learnt, and Pww(0)."""
+    teacher, u, ys = teacher_data
+    student = perturbed_student(teacher)
+    start = student.flat_weights().detach().clone()
+    f = DualUKF(student, config())
+    f.initialise(torch.tensor(ys[0]))
+    for k in range(1, 100):
+        f.step(torch.tensor(ys[k]), torch.tensor(u[k - 1]))
+    learnt = f.theta - start
+    f.reset_parameters(keep=0.5)
+    np.testing.assert_allclose(f.theta.numpy(), (start + 0.5 * learnt).numpy(), rtol=0, atol=1e-15)
+    assert torch.equal(student.flat_weights().detach(), f.theta)
+    assert torch.equal(f.wf.P, config().p_ww0 * torch.eye(CFG.n_weights, dtype=torch.float64))
+
+
+def test_optics_mode_needs_the_sun_inputs(teacher_data):
+    teacher, _, _ = teacher_data
+    with pytest.raises(ConfigError, match="sun_inputs"):
+        DualUKF(copy_of(teacher), replace(config(), adapted="optics"))
+    with pytest.raises(ConfigError, match=r"sun_inputs must be distinct input positions in 0..0, got \[1\]"):
+        DualUKF(copy_of(teacher), replace(config(), adapted="optics"), sun_inputs=(1,))
+    # the weight modes do not use them; the model's output is unchanged by a gain of one
+    assert DualUKF(copy_of(teacher), config()).input_gains.tolist() == [1.0]
+
+
+def copy_of(model: NSSNN) -> NSSNN:
+    twin = NSSNN(CFG, seed=5)
+    twin.load_flat_weights(model.flat_weights())
+    return twin

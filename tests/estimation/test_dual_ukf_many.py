@@ -9,6 +9,7 @@ import torch
 from workbench.errors import ConfigError, DataError
 from workbench.estimation.dual_ukf import DualUKF, DualUKFConfig
 from workbench.estimation.dual_ukf_batch import step_many
+from workbench.estimation.dual_ukf_config import OPTICS_FACTOR_BOUNDS
 from workbench.model.checkpoint import load_checkpoint
 from workbench.resources import DEFAULT_CONTROL_MODEL, shipped_checkpoint
 
@@ -30,16 +31,18 @@ def _data(seed: int, n_inputs: int):
     return y, u
 
 
-@pytest.mark.parametrize("config", [
-    DualUKFConfig(p_ww0=1e-6),
-    DualUKFConfig(p_ww0=5e-3),                               # the paper's: projections and gating
-    DualUKFConfig(p_ww0=1e-4, adapted="input-output", settle_samples=5, reject_gated=True, gate=2.0),
-    DualUKFConfig(p_ww0=1e-3, p_ww_max=2e-4),                 # the forgetting cap binds
-], ids=["default", "paper", "gains-settle-reject", "capped"])
-def test_step_many_equals_each_filters_own_step(model, config):
+@pytest.mark.parametrize("config, sun", [
+    (DualUKFConfig(p_ww0=1e-6), ()),
+    (DualUKFConfig(p_ww0=5e-3), ()),                         # the paper's: projections and gating
+    (DualUKFConfig(p_ww0=1e-4, adapted="input-output", settle_samples=5, reject_gated=True, gate=2.0), ()),
+    (DualUKFConfig(p_ww0=1e-3, p_ww_max=2e-4), ()),           # the forgetting cap binds
+    (DualUKFConfig(p_ww0=3e-4, adapted="optics"), (1, 2)),     # the optical factor η
+    (DualUKFConfig(p_ww0=0.5, adapted="optics", mu=0.99), (1,)),  # η driven into its bounds
+], ids=["default", "paper", "gains-settle-reject", "capped", "optics", "optics-bounded"])
+def test_step_many_equals_each_filters_own_step(model, config, sun):
     b = 3
-    single = [DualUKF(copy.deepcopy(model), config) for _ in range(b)]
-    batch = [DualUKF(copy.deepcopy(model), config) for _ in range(b)]
+    single = [DualUKF(copy.deepcopy(model), config, sun_inputs=sun) for _ in range(b)]
+    batch = [DualUKF(copy.deepcopy(model), config, sun_inputs=sun) for _ in range(b)]
     data = [_data(seed, model.config.n_inputs) for seed in range(b)]
     for f, g, (y, _) in zip(single, batch, data):
         f.initialise(torch.tensor([y[0]]))
@@ -65,8 +68,15 @@ def test_step_many_equals_each_filters_own_step(model, config):
         np.testing.assert_allclose(g.model.theta.detach().numpy(), f.model.theta.detach().numpy(), rtol=0, atol=1e-9)
         assert (g.steps, g.projections, g.skipped, g.xf.gated, g.wf.gated) == \
                (f.steps, f.projections, f.skipped, f.xf.gated, f.wf.gated)
+        np.testing.assert_allclose(g.wf.x.numpy(), f.wf.x.numpy(), rtol=0, atol=1e-9)
     if config.p_ww0 == 5e-3:
         assert sum(f.projections for f in single) > 0  # the case exercises the projection
+    if config.adapted == "optics":
+        assert all(torch.equal(f.theta, f._theta_start) for f in single + batch)  # the weights stay
+        etas = [f.optics_factor for f in single]
+        assert all(e != 1.0 for e in etas)
+        if config.p_ww0 == 0.5:  # the case exercises the bounds
+            assert any(e in OPTICS_FACTOR_BOUNDS for e in etas)
 
 
 def test_a_filter_does_not_depend_on_its_batch(model):

@@ -13,7 +13,8 @@ import pandas as pd
 from workbench.cli.common import output_options, overwrite_option, plant_option, print_json, print_table, progress_bar
 from workbench.cli.common import seed
 from workbench.control.mpc import DEFAULT_MPC_PRESET, MPC_PRESETS
-from workbench.control.registry import CONTROLLER_NAMES, DEFAULT_P_WW0
+from workbench.control.registry import CONTROLLER_NAMES, DEFAULT_P_OPTICS0, DEFAULT_P_WW0
+from workbench.estimation.dual_ukf_config import ADAPTED_CHOICES
 from workbench.experiments.closed_loop import build_controller, run_experiment
 from workbench.experiments.rundir import write_run
 from workbench.io.atomic import atomic_path
@@ -49,7 +50,7 @@ def _settings(args: argparse.Namespace, name: str) -> dict[str, Any]:
     """The registry settings of the NMPC options of ``run``/``compare`` (none for the others)."""
     if not name.startswith("nmpc"):
         return {}
-    settings = {"checkpoint": args.checkpoint, "p_ww0": args.pww, "mu": args.mu, "mpc": args.mpc,
+    settings = {"checkpoint": args.checkpoint, "adapted": args.adapted, "p_ww0": args.pww, "mu": args.mu, "mpc": args.mpc,
                 "mpc.horizon_p": args.horizon_p, "mpc.control_m": args.control_m, "mpc.reference_preview": args.preview}
     return {k: v for k, v in settings.items() if v is not None}
 
@@ -190,7 +191,12 @@ def cmd_log(args: argparse.Namespace) -> int:
 def _nmpc_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint", type=Path, help="model checkpoint of the NMPC controllers "
                    "(default the shipped acurex-physics-warm.pt)")
-    p.add_argument("--pww", type=float, help=f"initial weight covariance of the adaptive NMPC (default {DEFAULT_P_WW0:g})")
+    p.add_argument("--adapted", choices=ADAPTED_CHOICES,
+                   help="what the adaptive NMPC's dual UKF estimates: all the model's weights, only its input and "
+                        "output gains, or the field's optical efficiency factor (default: optics for nmpc, all for "
+                        "nmpc-oc)")
+    p.add_argument("--pww", type=float, help="initial covariance of the adaptive NMPC's parameter filter (default "
+                   f"{DEFAULT_P_OPTICS0:g} for the optical factor, {DEFAULT_P_WW0:g} for weights)")
     p.add_argument("--mu", type=float, help="forgetting factor of the adaptive NMPC (default: the paper's)")
     paper, tuned = MPC_PRESETS["paper"], MPC_PRESETS["tuned"]
     p.add_argument("--mpc", choices=sorted(MPC_PRESETS), default=DEFAULT_MPC_PRESET,

@@ -50,6 +50,8 @@ __all__ = ["FLOW_SIGNAL", "MEASURED_SIGNALS", "NeuralMPCConfig", "NeuralMPC"]
 #: give the model; checkpoint inputs are these names or expressions of them.
 FLOW_SIGNAL = "flow_cmd_l_s"
 MEASURED_SIGNALS = ("irradiance_w_m2", "t_in_c", "t_amb_c")
+#: The measured signal whose inputs the optical factor η multiplies (``adapted = "optics"``).
+IRRADIANCE_SIGNAL = "irradiance_w_m2"
 
 
 class _LinearPrediction(NamedTuple):
@@ -122,8 +124,8 @@ class NeuralMPC:
         self.config = config or NeuralMPCConfig()
         self.checkpoint = ckpt
         self.model = copy.deepcopy(ckpt.model)
-        self.filter = DualUKF(self.model, self.config.filter)
-        self._theta_offline = self.model.flat_weights().detach().clone()
+        sun = self.inputs.proportional_to(IRRADIANCE_SIGNAL) if self.config.filter.adapted == "optics" else ()
+        self.filter = DualUKF(self.model, self.config.filter, sun_inputs=sun)
         self.model_resets = 0
         if not self.config.adapt:
             self.filter.freeze()
@@ -156,8 +158,11 @@ class NeuralMPC:
         return {name: self._held.hold(name, getattr(obs, name)) for name in self.inputs.needed}
 
     def _linearize(self, signals: dict[str, float], u0: np.ndarray) -> LinearModel:
-        return linearize(self.model, self.filter.xf.x, torch.as_tensor(u0),
-                         flow_gradient=self.inputs.flow_gradient(signals, self._u_prev), flow=self._u_prev)
+        """The affine model at the filtered state and the inputs u0 (physical, times the
+        filter's input gains g(η̂), as the filter feeds them to the model)."""
+        gains = self.filter.input_gains.numpy()
+        return linearize(self.model, self.filter.xf.x, torch.as_tensor(u0 * gains),
+                         flow_gradient=self.inputs.flow_gradient(signals, self._u_prev) * gains, flow=self._u_prev)
 
     def _predictions(self, lin: LinearModel) -> tuple[np.ndarray, np.ndarray]:
         """F and G of ŷ = F + G·U over the horizon, from the filtered state."""
@@ -220,8 +225,9 @@ class NeuralMPC:
         flow = np.array([ctrl._u_prev for ctrl in controllers])
         u0 = np.stack([ctrl.inputs.values(s, f) for ctrl, s, f in zip(controllers, signals, flow)])
         grad = np.stack([ctrl.inputs.flow_gradient(s, f) for ctrl, s, f in zip(controllers, signals, flow)])
+        gains = torch.stack([ctrl.filter.input_gains for ctrl in controllers]).numpy()
         x0 = torch.stack([ctrl.filter.xf.x for ctrl in controllers])
-        lins = linearize_many([ctrl.model for ctrl in controllers], x0, u0, grad, flow)
+        lins = linearize_many([ctrl.model for ctrl in controllers], x0, u0 * gains, grad * gains, flow)
         c = controllers[0].config.mpc
         F, G = prediction_matrices_many(lins, x0.numpy(), c.horizon_p, c.control_m)
         return [_LinearPrediction(signals[i], u0[i], lins[i], F[i], G[i]) for i in range(len(controllers))]
@@ -257,10 +263,9 @@ class NeuralMPC:
         signals, u0, lin, F, G = linear if linear is not None else self._linear_prediction(observation)
         if self.config.adapt and not self._physical(G):
             # adaptation has turned the model's flow gain non-physical (more flow, hotter
-            # outlet): an MPC on it drives the field the wrong way. Restart the weights part of
-            # the way back to the offline ones, keeping reset_keep of what was learnt.
-            learnt = self.model.flat_weights().detach() - self._theta_offline
-            self.filter.reset_weights(self._theta_offline + self.config.reset_keep * learnt)
+            # outlet): an MPC on it drives the field the wrong way. Restart the weights (or η)
+            # part of the way back to the offline ones, keeping reset_keep of what was learnt.
+            self.filter.reset_parameters(self.config.reset_keep)
             self.model_resets += 1
             lin = self._linearize(signals, u0)
             F, G = self._predictions(lin)
@@ -284,5 +289,6 @@ class NeuralMPC:
             "nis": float(est.nis) if est is not None else float("nan"),
             "y_filt_c": float(est.y_filt[0]) if est is not None else float(y),
             "model_resets": float(self.model_resets),
+            "optics_factor": self.filter.optics_factor,
         }
         return ControlAction(result.u, info)

@@ -7,14 +7,16 @@ A factory takes flat settings (as options and campaign specs give them) and the
 * ``pi-ff`` — the classic PI + feedforward baseline; settings: fields of
   :class:`~workbench.control.baselines.PIFeedforwardConfig`;
 * ``nmpc-fixed``, ``nmpc``, ``nmpc-oc`` — the neural MPC on the offline model, with dual-UKF
-  adaptation (the paper's experiment 5.1 filter), and with the offset compensator too
-  (experiment 5.2); ``nmpc-fixed-oc`` — the offline model with the offset compensator and
-  no adaptation (nmpc-oc without its weight filter: what adaptation adds to it); settings:
+  adaptation (the paper's experiment 5.1 filter; ``nmpc`` estimates the optical efficiency
+  factor by default, :data:`DEFAULT_ADAPTED`), and with the offset compensator too
+  (experiment 5.2, adapting the weights); ``nmpc-fixed-oc`` — the offline model with the
+  offset compensator and no adaptation (nmpc-oc without its weight filter: what adaptation
+  adds to it); settings:
   ``checkpoint`` (a file; default the shipped control model),
   ``mpc`` (a preset of :data:`~workbench.control.mpc.MPC_PRESETS`: ``tuned``, the default,
   or ``paper``), ``mpc.<field>`` (:class:`~workbench.control.mpc.MPCConfig`, over the
   preset), ``reset_keep`` (:class:`~workbench.control.nmpc.NeuralMPCConfig`) and the
-  dual-UKF fields (``p_ww0``, ``mu``, ...);
+  dual-UKF fields (``adapted``, ``p_ww0``, ``mu``, ...);
 * ``oracle``, ``oracle-no-forecast`` — the exact-model bound with and without the day's
   disturbance forecast; settings: fields of
   :class:`~workbench.control.exact_model_bound.ExactModelBoundConfig`; it needs the
@@ -32,6 +34,12 @@ Examples
 0.8
 >>> make_controller("nmpc-oc", {"mpc": "paper"}).config.mpc.horizon_p
 10
+>>> f = make_controller("nmpc").config.filter
+>>> f.adapted, f.p_ww0
+('optics', 0.0001)
+>>> f = make_controller("nmpc", {"adapted": "all"}).config.filter
+>>> f.adapted, f.p_ww0
+('all', 1e-06)
 >>> make_controller("pi-ff", {"gain": 1.0})
 Traceback (most recent call last):
 ...
@@ -40,7 +48,7 @@ workbench.errors.ConfigError: options: unknown setting 'gain'; known: ['flow_max
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping
 
 from workbench.control.baselines import PIFeedforward, PIFeedforwardConfig
@@ -59,7 +67,8 @@ from workbench.signals import DisturbanceProfile
 from workbench.validation import config_from_settings, split_settings
 
 __all__ = ["ControllerContext", "ControllerFactory", "CONTROLLERS", "CONTROLLER_NAMES", "EXACT_MODEL_BOUNDS",
-           "DEFAULT_P_WW0", "OFFSET_COMPENSATED", "NON_ADAPTIVE", "make_controller"]
+           "DEFAULT_P_WW0", "DEFAULT_P_OPTICS0", "DEFAULT_ADAPTED", "OFFSET_COMPENSATED", "NON_ADAPTIVE",
+           "make_controller"]
 
 #: Initial weight covariance Pww(0) of the adaptive controllers. The paper's values (5e-3 in
 #: 5.1, 2e-3 in 5.2) refer to its own signal scaling; on the workbench's (zero mean, unit
@@ -67,6 +76,15 @@ __all__ = ["ControllerContext", "ControllerFactory", "CONTROLLERS", "CONTROLLER_
 #: error within its target; 1e-5 adapts faster to a drifted plant but learns more of a sensor
 #: fault before it is isolated (docs/control.md). The paper's μ and Pxx(0) are kept.
 DEFAULT_P_WW0 = 1e-6
+#: Initial variance Pww(0) of the optical factor η (``adapted = "optics"``) [-²]: η's
+#: standard deviation 0.01, capped there by the forgetting. It tracks a 10 % optical loss in
+#: 13 min; 3e-4 does in 8 min but overshoots 305 °C on a cloudy day (docs/control.md).
+DEFAULT_P_OPTICS0 = 1e-4
+#: What each adaptive neural MPC estimates by default (``DualUKFConfig.adapted``): ``nmpc``
+#: the optical efficiency factor η, a physical parameter of the field; ``nmpc-oc`` the
+#: model's weights, as the paper's dual UKF (its offset compensator removes the offset η
+#: would). docs/control.md has the measurements.
+DEFAULT_ADAPTED: dict[str, str] = {"nmpc": "optics", "nmpc-oc": "all", "nmpc-fixed": "all", "nmpc-fixed-oc": "all"}
 
 #: The neural MPCs that run the offset compensator (eq. 6), and those that do not adapt.
 OFFSET_COMPENSATED = ("nmpc-oc", "nmpc-fixed-oc")
@@ -128,7 +146,9 @@ def _neural_mpc(name: str) -> ControllerFactory:
                               f"controllers with the offset compensator), got "
                               f"{sorted('offset.' + k for k in offset_settings)} for {name}")
         offset = config_from_settings(OffsetConfig, offset_settings, f"{where} (offset compensator settings offset.*)")
-        base = preset("paper-5.2" if compensated else "paper-5.1", p_ww0=DEFAULT_P_WW0)
+        adapted = rest.get("adapted", DEFAULT_ADAPTED[name])
+        base = replace(preset("paper-5.2" if compensated else "paper-5.1"), adapted=adapted,
+                       p_ww0=DEFAULT_P_OPTICS0 if adapted == "optics" else DEFAULT_P_WW0)
         if set(rest) - set(DualUKFConfig.__dataclass_fields__):
             known = ["checkpoint", "mpc", "mpc.<field>", "offset.<field>", "reset_keep",
                      *sorted(DualUKFConfig.__dataclass_fields__)]

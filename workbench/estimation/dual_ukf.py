@@ -8,6 +8,13 @@ Two filters share each sample k (Wan & van der Merwe's dual estimation, as the p
   the stability projection is applied to θ̂ (:meth:`DualUKF._keep_stable`);
 * **state filter** — state x, x(k) = f(x(k−1), u(k−1), θ̂(k−1)) + q,  y(k) = W_C x(k) + r.
 
+With ``DualUKFConfig.adapted = "optics"`` the weight filter's state is instead the optical
+efficiency factor η (:mod:`workbench.estimation.dual_ukf_config`), a random walk with the
+same forgetting, measured through y(k) = W_C f(x̂(k−1), g(η) ⊙ u(k−1), θ) with g(η) equal to
+η on the model's irradiance-proportional inputs (``sun_inputs``) and 1 elsewhere, in
+physical units before the model's scaling; the weights stay the offline ones, and the state
+filter sees the inputs g(η̂(k−1)) ⊙ u(k−1).
+
 Order per sample: time updates of both, then the weight measurement update, then the state
 measurement update (the state filter uses the weights of k−1, so its innovation is the
 model's honest one-step prediction error). All in the model's scaled units; R is given in
@@ -29,124 +36,21 @@ Examples
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from typing import Sequence
 
 import torch
 from torch import Tensor
 
+from workbench.errors import ConfigError, DataError
+from workbench.estimation.dual_ukf_config import (ADAPTED_WEIGHTS, OPTICS_FACTOR_BOUNDS, PRESETS, DualUKFConfig,
+                                                  preset)
 from workbench.estimation.sigma_points import MerweScaledSigmaPoints
 from workbench.estimation.ukf import UnscentedKalmanFilter
 from workbench.model.nssnn import NSSNN, output_flat, step_flat
-from workbench.model.stability import Bound, project_flat
-from workbench.errors import ConfigError, DataError
-from workbench.validation import require_finite, require_positive, require_range
+from workbench.model.stability import project_flat
 
 __all__ = ["ADAPTED_WEIGHTS", "PRESETS", "DualUKFConfig", "preset", "DualEstimate", "DualUKF"]
-
-#: The weight matrices each ``DualUKFConfig.adapted`` choice adapts (None: all).
-ADAPTED_WEIGHTS: dict[str, tuple[str, ...] | None] = {"all": None, "input-output": ("W_B", "W_C")}
-
-
-@dataclass(frozen=True)
-class DualUKFConfig:
-    """Settings of the dual filter (defaults: the paper's experiment 5.1).
-
-    Attributes
-    ----------
-    p_xx0 : float
-        Initial state covariance, Pxx(0) = p_xx0·I (scaled units). Paper: 1.
-    p_ww0 : float
-        Initial weight covariance, Pww(0) = p_ww0·I. Paper 5.1: 5e-3; 5.2: 2e-3.
-    mu : float
-        Forgetting factor of the weight filter, P_ww ← P_ww/μ. Paper 5.1: 0.9986; 5.2: 0.9987.
-    p_ww_max : float or None
-        Cap on the eigenvalues of P_ww after forgetting (None = p_ww0). Forgetting inflates
-        P_ww without limit along directions the data do not excite (e.g. the NSSNN's
-        change-of-coordinates ambiguity), which lets the weights wander; the cap (a standard
-        safeguard of forgetting-factor estimators) keeps P_ww within its initial size.
-    q_x : float
-        State process-noise variance (scaled units).
-    r_output : float
-        Output measurement-noise variance in the output's unit squared (e.g. °C²).
-    alpha, beta, kappa : float
-        Van der Merwe sigma-point parameters of both filters.
-    gate : float
-        Normalised innovation squared above which a sample is flagged (χ²₁ 99.9 %: 10.83).
-    reject_gated : bool
-        Skip the state update of a flagged sample (robust filtering; off by default).
-    settle_samples : int
-        Weights held for the first ``settle_samples`` samples after :meth:`DualUKF.initialise`
-        (the initialising one included) while the state filter settles from P_xx(0)
-        (0 = adapt from the first sample, as eqs. 8–11 read). Until the state estimate has
-        settled, the innovations are mostly its initial error; a weight filter that adapts on
-        them learns that error instead of the plant's.
-    adapted : {'all', 'input-output'}
-        Which weights the weight filter adapts: all of them (the paper's), or only the input
-        and output matrices W_B and W_C — the model's gains from the inputs (sun, flow,
-        inlet) and to the outlet, which a drifted plant changes (optics, heat loss), while
-        its dynamics (W_A, W_D, W_E) stay the offline ones and stable without projection.
-    bound : {'paper', 'strict'}
-        Stability bound enforced on the weights after each update.
-    margin : float
-        Projection target 1 − margin.
-    """
-
-    p_xx0: float = 1.0
-    p_ww0: float = 5e-3
-    mu: float = 0.9986
-    p_ww_max: float | None = None
-    q_x: float = 1e-4
-    r_output: float = 0.25
-    alpha: float = 1.0
-    beta: float = 2.0
-    kappa: float = 0.0
-    gate: float = 10.83
-    reject_gated: bool = False
-    settle_samples: int = 0
-    adapted: str = "all"
-    bound: Bound = "paper"
-    margin: float = 0.01
-
-    def __post_init__(self) -> None:
-        require_positive(self, "p_xx0", "p_ww0", "q_x", "r_output", "gate")
-        if self.p_ww_max is not None and not (math.isfinite(self.p_ww_max) and self.p_ww_max > 0):
-            raise ConfigError(f"DualUKFConfig.p_ww_max must be positive, got {self.p_ww_max!r}")
-        if not 0 < self.mu <= 1:
-            raise ConfigError(f"DualUKFConfig.mu must be in (0, 1], got {self.mu!r}")
-        if not isinstance(self.settle_samples, int) or self.settle_samples < 0:
-            raise ConfigError(f"DualUKFConfig.settle_samples must be an integer >= 0, got {self.settle_samples!r}")
-        require_range(self, "alpha", 0.0, 1.0, low_open=True)
-        require_positive(self, "beta", allow_zero=True)
-        require_finite(self, "kappa")
-        require_range(self, "margin", 0.0, 1.0, high_open=True)
-        if self.adapted not in ADAPTED_WEIGHTS:
-            raise ConfigError(f"DualUKFConfig.adapted must be one of {list(ADAPTED_WEIGHTS)}, got {self.adapted!r}")
-        if self.bound not in ("paper", "strict"):
-            raise ConfigError(f"DualUKFConfig.bound must be 'paper' or 'strict', got {self.bound!r}")
-        if not isinstance(self.reject_gated, bool):
-            raise ConfigError(f"DualUKFConfig.reject_gated must be true or false, got {self.reject_gated!r}")
-
-
-#: Filter settings by name: the paper's two experiments, and ``replay``, the settings of a
-#: replay of logged data (``workbench adapt``): a weight covariance small enough for the
-#: workbench's unit-variance scaling (the paper's 5e-3 makes the replayed prediction worse
-#: than the frozen model's), an output noise of 1 °C² and a state process noise of 1e-2, which
-#: let the state filter follow a real loop's unmodelled moves so that the weights learn only
-#: what persists (docs/model.md has the measurements behind them).
-PRESETS: dict[str, DualUKFConfig] = {
-    "replay": DualUKFConfig(p_xx0=1.0, p_ww0=1e-7, mu=0.9986, r_output=1.0, q_x=1e-2),
-    "paper-5.1": DualUKFConfig(p_xx0=1.0, p_ww0=5e-3, mu=0.9986),
-    "paper-5.2": DualUKFConfig(p_xx0=1.0, p_ww0=2e-3, mu=0.9987),
-}
-
-
-def preset(name: str, **overrides: float | int | None) -> DualUKFConfig:
-    """A preset by name ('replay', 'paper-5.1', 'paper-5.2') with optional field overrides."""
-    if name not in PRESETS:
-        raise ConfigError(f"unknown dual-UKF preset {name!r}; available: {sorted(PRESETS)}")
-    return replace(PRESETS[name], **{k: v for k, v in overrides.items() if v is not None})
-
 
 @dataclass
 class DualEstimate:
@@ -182,9 +86,13 @@ class DualUKF:
     model : NSSNN
         The model to adapt; its weights are updated in place (a copy is not made).
     config : DualUKFConfig
+    sun_inputs : sequence of int
+        Positions of the model's inputs proportional to the irradiance (the irradiance
+        itself, irradiance over flow, ...): the inputs η multiplies; needed with
+        ``adapted = "optics"`` only.
     """
 
-    def __init__(self, model: NSSNN, config: DualUKFConfig | None = None) -> None:
+    def __init__(self, model: NSSNN, config: DualUKFConfig | None = None, sun_inputs: Sequence[int] = ()) -> None:
         self.model = model
         self.config = config or DualUKFConfig()
         c = self.config
@@ -194,23 +102,27 @@ class DualUKF:
         self.steps = 0
         self.projections = 0
         self._since_initialise = 1  # samples seen since initialise(), the initialising one included
+        self.sun_inputs = _checked_sun_inputs(sun_inputs, mc.n_inputs, c.adapted)
+        #: the parameter filter estimates the optical factor η, not weights
+        self.adapts_optics = c.adapted == "optics"
         scaling = torch.cat([model.u_mean, model.u_std, model.y_mean, model.y_std]).tolist()
-        self._batch_key = (c, mc, dtype, tuple(scaling))
+        self._batch_key = (c, mc, dtype, tuple(scaling), self.sun_inputs)
         y_var = (model.y_std.detach() ** 2)
         R = torch.diag(torch.full((mc.n_outputs,), c.r_output, dtype=dtype) / y_var)
 
-        # Weight filter: random walk over the adapted weights θ[idx], forgetting applied to P
-        # in predict(); the other weights stay at their values in self._theta.
+        # Parameter filter: random walk over the adapted weights θ[idx] (the other weights stay
+        # at their values in self._theta), or over η; forgetting applied to P before each update.
         self._theta = model.flat_weights().detach().clone()
+        self._theta_start = self._theta.clone()
         self._idx = _adapted_indices(mc, c.adapted)
-        n_adapted = int(self._idx.numel())
+        n_adapted = 1 if self.adapts_optics else int(self._idx.numel())
         #: every weight adapted, in the layout's order: the filter's state is the flat vector itself
         self._adapts_all = n_adapted == mc.n_weights
         self.wf = UnscentedKalmanFilter(
-            n_adapted, mc.n_outputs, fx=lambda s: s, hx=self._h_weights,
+            n_adapted, mc.n_outputs, fx=lambda s: s, hx=self._h_optics if self.adapts_optics else self._h_weights,
             points=MerweScaledSigmaPoints(n_adapted, c.alpha, c.beta, c.kappa, dtype=dtype), gate=c.gate, dtype=dtype,
         )
-        self.wf.x = self._theta[self._idx].clone()
+        self.wf.x = self._parameters_start()
         self.wf.P = c.p_ww0 * torch.eye(n_adapted, dtype=dtype)
         self.wf.Q = torch.zeros(n_adapted, n_adapted, dtype=dtype)
         self.wf.R = R.clone()
@@ -237,6 +149,36 @@ class DualUKF:
         full = self._full(thetas)
         return output_flat(step_flat(x, u, full, self.model.config), full, self.model.config)
 
+    def _gains(self, eta: Tensor) -> Tensor:
+        """g(η) (..., Nu): η (..., 1) on the irradiance-proportional inputs, 1 elsewhere."""
+        g = torch.ones(*eta.shape[:-1], self.model.config.n_inputs, dtype=eta.dtype)
+        g[..., list(self.sun_inputs)] = eta[..., :1]
+        return g
+
+    def _h_optics(self, etas: Tensor, x: Tensor, u: Tensor) -> Tensor:
+        """Outputs (N, Ny) of one step from x for η's sigma points (N, 1); ``u`` physical."""
+        u_s = self.model.scale_u(u * self._gains(etas))
+        return output_flat(step_flat(x, u_s, self._theta, self.model.config), self._theta, self.model.config)
+
+    @property
+    def input_gains(self) -> Tensor:
+        """g(η̂) (Nu,): the factors the model's physical inputs are multiplied by before the
+        model sees them (ones unless ``adapted = "optics"``)."""
+        if not self.adapts_optics:
+            return torch.ones(self.model.config.n_inputs, dtype=self.wf.x.dtype)
+        return self._gains(self.wf.x)
+
+    @property
+    def optics_factor(self) -> float:
+        """η̂ [-], the estimated optical efficiency factor (1 unless ``adapted = "optics"``)."""
+        return float(self.wf.x[0]) if self.adapts_optics else 1.0
+
+    def _parameters_start(self) -> Tensor:
+        """The parameter filter's start: the offline adapted weights, or η = 1."""
+        if self.adapts_optics:
+            return torch.ones(1, dtype=self._theta.dtype)
+        return self._theta_start[self._idx].clone()
+
     def _f_state(self, sigmas: Tensor, u: Tensor, theta: Tensor) -> Tensor:
         return step_flat(sigmas, u, theta, self.model.config)
 
@@ -260,11 +202,26 @@ class DualUKF:
     def reset_weights(self, theta: Tensor) -> None:
         """Restart the weight filter from ``theta`` with its initial covariance Pww(0)
         (e.g. the offline weights, when adaptation has led the model astray)."""
+        if self.adapts_optics:
+            raise ConfigError("DualUKF.reset_weights: this filter estimates the optical factor, not weights; "
+                              "use reset_parameters")
         self._theta = theta.detach().clone().to(self.wf.x.dtype)
         self.wf.x = self._theta[self._idx].clone()
         self.wf.P = self.config.p_ww0 * torch.eye(self.wf.x.numel(), dtype=self.wf.x.dtype)
         with torch.no_grad():
             self.model.theta.copy_(self._theta)
+
+    def reset_parameters(self, keep: float = 0.0) -> None:
+        """Restart the parameter filter part of the way back to its start (the weights the
+        filter was built with, or η = 1), keeping the share ``keep`` of what it has learnt
+        since, with its initial covariance Pww(0)."""
+        start = self._parameters_start()
+        learnt = self.wf.x - start
+        if self.adapts_optics:
+            self.wf.x = start + keep * learnt
+            self.wf.P = self.config.p_ww0 * torch.eye(1, dtype=self.wf.x.dtype)
+            return
+        self.reset_weights(self._full(start + keep * learnt))
 
     @property
     def jitter_repairs(self) -> int:
@@ -320,7 +277,8 @@ class DualUKF:
         """
         m = self.model
         dtype = m.theta.dtype
-        u_s = m.scale_u(torch.as_tensor(u, dtype=dtype).reshape(-1))
+        u_phys = torch.as_tensor(u, dtype=dtype).reshape(-1)
+        u_s = m.scale_u(u_phys * self.input_gains if self.adapts_optics else u_phys)
         if not torch.isfinite(u_s).all():
             raise DataError(f"DualUKF.step: input u must be finite, got {torch.as_tensor(u).tolist()}")
         y_phys = torch.as_tensor(y, dtype=dtype).reshape(-1)
@@ -337,10 +295,14 @@ class DualUKF:
         adapting = not self.frozen and not missing and not settling
         if adapting:
             self.wf.P = self._forget(self.wf.P)
-            self.wf.update(y_s, redraw=True, x=x_prev, u=u_s)
-            self._theta = self._keep_stable(self._full(self.wf.x))
-            self.wf.x = self._theta[self._idx].clone()
-            m.theta.data.copy_(self._theta)
+            if self.adapts_optics:
+                self.wf.update(y_s, redraw=True, x=x_prev, u=u_phys)
+                self.wf.x = self.wf.x.clamp(*OPTICS_FACTOR_BOUNDS)
+            else:
+                self.wf.update(y_s, redraw=True, x=x_prev, u=u_s)
+                self._theta = self._keep_stable(self._full(self.wf.x))
+                self.wf.x = self._theta[self._idx].clone()
+                m.theta.data.copy_(self._theta)
         # state measurement update with the weights of k−1
         updated = self.xf.update(y_s, theta=theta_prev)
         self.steps += 1
@@ -370,8 +332,21 @@ class DualUKF:
         return m.unscale_y(torch.stack(out))
 
 
+def _checked_sun_inputs(sun_inputs: Sequence[int], n_inputs: int, adapted: str) -> tuple[int, ...]:
+    """The irradiance-proportional input positions, checked (needed for ``optics``)."""
+    out = tuple(int(i) for i in sun_inputs)
+    if any(not 0 <= i < n_inputs for i in out) or len(set(out)) != len(out):
+        raise ConfigError(f"DualUKF: sun_inputs must be distinct input positions in 0..{n_inputs - 1}, got {list(out)}")
+    if adapted == "optics" and not out:
+        raise ConfigError("DualUKF: adapted = 'optics' needs the positions of the model's irradiance-proportional "
+                          "inputs (sun_inputs); the model has none named")
+    return out
+
+
 def _adapted_indices(config, adapted: str) -> Tensor:
-    """Positions in the flat weight vector of the matrices ``adapted`` names."""
+    """Positions in the flat weight vector of the matrices ``adapted`` names (none for ``optics``)."""
+    if adapted not in ADAPTED_WEIGHTS:
+        return torch.zeros(0, dtype=torch.long)
     names = ADAPTED_WEIGHTS[adapted]
     idx, i = [], 0
     for name, (r, c) in config.shapes().items():

@@ -21,6 +21,7 @@ from torch import Tensor
 
 from workbench.errors import ConfigError, DataError
 from workbench.estimation.dual_ukf import DualEstimate, DualUKF
+from workbench.estimation.dual_ukf_config import OPTICS_FACTOR_BOUNDS
 from workbench.estimation.sigma_points import cross_covariance, symmetrize, unscented_transform
 from workbench.model.nssnn import output_flat, step_flat
 from workbench.model.stability import project_flat
@@ -74,7 +75,8 @@ def step_many(filters: list[DualUKF], y: Tensor, u: Tensor) -> list[DualEstimate
     mc = m.config
     dtype = m.theta.dtype
     b = len(filters)
-    u_s = _scaled_inputs(first, u, b)
+    u_phys = torch.as_tensor(u, dtype=dtype).reshape(b, -1)
+    u_s = _scaled_inputs(filters, u_phys)
     y_phys = torch.as_tensor(y, dtype=dtype).reshape(b, -1)
     y_s = m.scale_y(y_phys)
     missing = torch.isnan(y_s).any(dim=1)
@@ -94,12 +96,7 @@ def step_many(filters: list[DualUKF], y: Tensor, u: Tensor) -> list[DualEstimate
     adapting = ~frozen & ~missing & ~settling
     for f in filters:
         f._since_initialise += 1
-    theta_new = theta_prev
-    if bool(adapting.any()):
-        rows = torch.nonzero(adapting).flatten()
-        theta_new = theta_prev.clone()
-        theta_new[rows] = _update_weights_many([filters[i] for i in rows.tolist()], y_s[rows], x_prev[rows],
-                                               u_s[rows], theta_prev[rows])
+    theta_new = _adapt(filters, adapting, y_s, x_prev, u_phys, u_s, theta_prev)
 
     # state filter, measurement update with the weights of k−1 (UnscentedKalmanFilter.update)
     sigmas_h = output_flat(sigmas_f, theta_prev.unsqueeze(-2), mc)
@@ -120,13 +117,31 @@ def step_many(filters: list[DualUKF], y: Tensor, u: Tensor) -> list[DualEstimate
                        y_pred, y_filt, innovation, bool(adapting[i])) for i, f in enumerate(filters)]
 
 
-def _scaled_inputs(f: DualUKF, u: Tensor, b: int) -> Tensor:
-    """The inputs (B, Nu) in the model's scaled units; a clear error if one is not finite."""
-    u_s = f.model.scale_u(torch.as_tensor(u, dtype=f.model.theta.dtype).reshape(b, -1))
+def _adapt(filters: list[DualUKF], adapting: Tensor, y_s: Tensor, x_prev: Tensor, u_phys: Tensor, u_s: Tensor,
+           theta_prev: Tensor) -> Tensor:
+    """The parameter filters' updates of the filters that adapt this sample; every filter's
+    weights (B, n_weights) afterwards (those of k−1 where η moves instead, or none adapts)."""
+    if not bool(adapting.any()):
+        return theta_prev
+    rows = torch.nonzero(adapting).flatten()
+    group = [filters[i] for i in rows.tolist()]
+    if filters[0].adapts_optics:  # the weights stay; η moves
+        _update_optics_many(group, y_s[rows], x_prev[rows], u_phys[rows], theta_prev[rows])
+        return theta_prev
+    theta_new = theta_prev.clone()
+    theta_new[rows] = _update_weights_many(group, y_s[rows], x_prev[rows], u_s[rows], theta_prev[rows])
+    return theta_new
+
+
+def _scaled_inputs(filters: list[DualUKF], u_phys: Tensor) -> Tensor:
+    """The physical inputs (B, Nu), times each filter's g(η̂) when it estimates the optical
+    factor, in the model's scaled units; a clear error if one is not finite."""
+    f = filters[0]
+    u_s = f.model.scale_u(u_phys * torch.stack([g.input_gains for g in filters]) if f.adapts_optics else u_phys)
     finite = torch.isfinite(u_s).all(dim=1)
     if not bool(finite.all()):
         bad = int(torch.nonzero(~finite)[0, 0])
-        raise DataError(f"DualUKF.step: input u must be finite, got {torch.as_tensor(u)[bad].tolist()} "
+        raise DataError(f"DualUKF.step: input u must be finite, got {u_phys[bad].tolist()} "
                         f"(filter {bad} of the batch)")
     return u_s
 
@@ -177,25 +192,67 @@ def _update_weights_many(filters: list[DualUKF], y_s: Tensor, x_prev: Tensor, u_
     first = filters[0]
     c, mc = first.config, first.model.config
     wpts = first.wf.points
-    P = torch.stack([f.wf.P for f in filters]) / c.mu  # DualUKF._forget, batched
+    P = _forgotten(filters)
+    wx = torch.stack([f.wf.x for f in filters])
+    sig = wpts.sigma_points_batch(wx, P, [f.wf.points.sqrt for f in filters])
+    full = first._full(sig) if first._adapts_all else _full_many(theta_prev, first._idx, sig)
+    sigmas_h = output_flat(step_flat(x_prev.unsqueeze(-2), u_s.unsqueeze(-2), full, mc), full, mc)
+    wx_post = _parameter_update(filters, P, wx, sig, sigmas_h, y_s)
+    theta = wx_post if first._adapts_all else _full_many(theta_prev, first._idx, wx_post.unsqueeze(-2)).squeeze(-2)
+    projected = project_flat(theta, mc, c.bound, c.margin)
+    changed = (projected != theta).any(dim=-1)
+    for i, f in enumerate(filters):
+        f.projections += int(changed[i])
+        f._theta = projected[i].clone()
+        f.wf.x = f._theta[f._idx].clone()
+        f.model.theta.data.copy_(f._theta)
+    return projected
+
+
+def _update_optics_many(filters: list[DualUKF], y_s: Tensor, x_prev: Tensor, u_phys: Tensor,
+                        theta_prev: Tensor) -> None:
+    """The η filters' forgetting and measurement update of :meth:`DualUKF.step` for the A
+    filters that adapt this sample (their measurements, states, physical inputs and
+    weights (A, ·)), η held in its bounds and written back."""
+    first = filters[0]
+    mc = first.model.config
+    P = _forgotten(filters)
+    wx = torch.stack([f.wf.x for f in filters])
+    sig = first.wf.points.sigma_points_batch(wx, P, [f.wf.points.sqrt for f in filters])  # (A, 3, 1)
+    u_s = first.model.scale_u(u_phys.unsqueeze(-2) * first._gains(sig))
+    theta = theta_prev.unsqueeze(-2)
+    sigmas_h = output_flat(step_flat(x_prev.unsqueeze(-2), u_s, theta, mc), theta, mc)
+    eta = _parameter_update(filters, P, wx, sig, sigmas_h, y_s).clamp(*OPTICS_FACTOR_BOUNDS)
+    for i, f in enumerate(filters):
+        f.wf.x = eta[i].clone()
+
+
+def _forgotten(filters: list[DualUKF]) -> Tensor:
+    """The parameter filters' covariances (A, n, n) after forgetting, P/μ with its
+    eigenvalues capped (:meth:`DualUKF._forget`, batched)."""
+    c = filters[0].config
+    P = torch.stack([f.wf.P for f in filters]) / c.mu
     cap = c.p_ww0 if c.p_ww_max is None else c.p_ww_max
     evals, evecs = torch.linalg.eigh(P)
     over = evals.amax(dim=-1) > cap
     if bool(over.any()):
         P = torch.where(over[:, None, None], (evecs * evals.clamp(max=cap).unsqueeze(-2)) @ evecs.transpose(-1, -2), P)
-    wx = torch.stack([f.wf.x for f in filters])
-    sig = wpts.sigma_points_batch(wx, P, [f.wf.points.sqrt for f in filters])
-    full = first._full(sig) if first._adapts_all else _full_many(theta_prev, first._idx, sig)
-    sigmas_h = output_flat(step_flat(x_prev.unsqueeze(-2), u_s.unsqueeze(-2), full, mc), full, mc)
+    return P
+
+
+def _parameter_update(filters: list[DualUKF], P: Tensor, wx: Tensor, sig: Tensor, sigmas_h: Tensor,
+                      y_s: Tensor) -> Tensor:
+    """The parameter filters' measurement update
+    (:meth:`UnscentedKalmanFilter.update <workbench.estimation.ukf.UnscentedKalmanFilter.update>`)
+    from their sigma points ``sig`` and outputs ``sigmas_h``, written into each filter; the
+    posterior means (A, n)."""
+    wpts = filters[0].wf.points
     zp, S = unscented_transform(sigmas_h, wpts.Wm, wpts.Wc, torch.stack([f.wf.R for f in filters]))
     Pxz = cross_covariance(sig, wx, sigmas_h, zp, wpts.Wc)
     innov = y_s - zp
     K, nis = _gain(Pxz, S, innov)
     wx_post = wx + (K @ innov.unsqueeze(-1)).squeeze(-1)
     P_post = symmetrize(P - K @ S @ K.transpose(-1, -2))
-    theta = wx_post if first._adapts_all else _full_many(theta_prev, first._idx, wx_post.unsqueeze(-2)).squeeze(-2)
-    projected = project_flat(theta, mc, c.bound, c.margin)
-    changed = (projected != theta).any(dim=-1)
     for i, f in enumerate(filters):
         wf = f.wf
         wf.sigmas_f = sig[i]
@@ -206,11 +263,7 @@ def _update_weights_many(filters: list[DualUKF], y_s: Tensor, x_prev: Tensor, u_
         wf.gated += int(wf.last_gated)
         wf.P = P_post[i]
         wf.x_post, wf.P_post = wx_post[i].clone(), P_post[i].clone()
-        f.projections += int(changed[i])
-        f._theta = projected[i].clone()
-        wf.x = f._theta[f._idx].clone()
-        f.model.theta.data.copy_(f._theta)
-    return projected
+    return wx_post
 
 
 def _full_many(theta: Tensor, idx: Tensor, adapted: Tensor) -> Tensor:

@@ -79,6 +79,33 @@ class InputMap:
         shape = np.broadcast_shapes(*(v.shape for v in env.values()))
         return np.stack([np.broadcast_to(self._array_fns[i](env), shape) for i in range(len(self.specs))], axis=-1)
 
+    def proportional_to(self, signal: str) -> tuple[int, ...]:
+        """Positions of the inputs proportional to the measured ``signal`` (the signal itself,
+        the signal over the flow, ...): those that double when it doubles, all else held, at
+        two probe points, and vanish with it.
+
+        Examples
+        --------
+        >>> m = InputMap(["flow_cmd_l_s", "irradiance_w_m2", "r=irradiance_w_m2/flow_cmd_l_s", "t_in_c"],
+        ...              "flow_cmd_l_s", ["irradiance_w_m2", "t_in_c"])
+        >>> m.proportional_to("irradiance_w_m2")
+        (1, 2)
+        """
+        if signal not in self.needed:
+            return ()
+        found = []
+        for i in range(len(self.specs)):
+            proportional = True
+            for base in (0.7, 1.9):
+                env = {name: base for name in self.needed}
+                v1 = self.values({**env, signal: 1.3}, base)[i]
+                v2 = self.values({**env, signal: 2.6}, base)[i]
+                v0 = self.values({**env, signal: 0.0}, base)[i]
+                proportional &= bool(v1 != 0.0 and abs(v2 - 2.0 * v1) <= 1e-12 * abs(v1) and v0 == 0.0)
+            if proportional:
+                found.append(i)
+        return tuple(found)
+
     def flow_gradient(self, signals: Mapping[str, float], flow: float, h: float = 1e-6) -> np.ndarray:
         """∂inputs/∂flow by central differences (exact for inputs linear in the flow)."""
         g = (self.values(signals, flow + h) - self.values(signals, flow - h)) / (2 * h)

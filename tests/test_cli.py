@@ -204,6 +204,22 @@ def test_adapt_replays_and_writes_outputs(capsys, tmp_path):
     assert code == 2 and "horizon" in err
 
 
+def test_adapt_estimates_the_optical_factor_of_a_model_with_sun_inputs(capsys, tmp_path):
+    root = Path(__file__).resolve().parents[1]
+    short = tmp_path / "short.parquet"
+    pd.read_parquet(root / "datasets" / "acurex-sim" / "day_005.parquet").iloc[:200].to_parquet(short)
+    code, stdout, _ = run_cli(capsys, "adapt", "--checkpoint", str(root / "checkpoints" / "acurex-physics-volume.pt"),
+                              "--data", str(short), "--adapted", "optics", "--pww", "1e-3", "--horizon", "5", "--json",
+                              "--no-progress")
+    report = json.loads(stdout)
+    assert code == 0 and report["config"]["adapted"] == "optics" and report["config"]["p_ww0"] == 1e-3
+    assert report["weight_projections"] == 0  # no weight moves
+    assert report["adapted"]["horizon_rmse"] != report["frozen"]["horizon_rmse"]
+    code, _, err = run_cli(capsys, "adapt", "--checkpoint", str(root / "checkpoints" / "acurex-paper.pt"), "--data",
+                           str(short), "--adapted", "optics")
+    assert code == 2 and "irradiance-proportional inputs" in err  # the paper's model sees the flow only
+
+
 def test_compare_writes_table(capsys, tmp_path):
     short = tmp_path / "short.json"
     from workbench.sim.scenarios import SCENARIOS

@@ -44,6 +44,7 @@ from workbench.estimation.replay import replay  # noqa: E402
 from workbench.model.evaluate import WARMUP_SAMPLES  # noqa: E402
 from workbench.parallel import one_torch_thread  # noqa: E402
 from workbench.model.data import load_segments  # noqa: E402
+from workbench.model.features import inputs_proportional_to  # noqa: E402
 from workbench.model.nssnn import NSSNNConfig  # noqa: E402
 from workbench.model.train import TrainConfig, train  # noqa: E402
 from workbench.model.trough_inputs import (  # noqa: E402
@@ -71,7 +72,14 @@ SETTINGS = {
                                           adapted="input-output"),
     "gains only, Pww 1e-4": DualUKFConfig(p_ww0=1e-4, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20,
                                           adapted="input-output"),
+    # no weight moves: the optical factor on the sun inputs (irradiance and rise term)
+    "optical factor, Pww 1e-4": DualUKFConfig(p_ww0=1e-4, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20,
+                                              adapted="optics"),
+    "optical factor, Pww 1e-3": DualUKFConfig(p_ww0=1e-3, mu=0.9986, r_output=1.0, q_x=1e-2, settle_samples=20,
+                                              adapted="optics"),
 }
+#: The inputs the optical factor multiplies: those proportional to the logged DNI.
+SUN = inputs_proportional_to(INPUTS, "dni_w_m2")
 #: Time constants [samples] of the causal bias trackers in :func:`causal_bias_rmse`.
 BIAS_TAUS = (20, 60, 240)
 SEEDS = (0, 1, 2)
@@ -115,8 +123,9 @@ def job(structure: str, seed: int) -> dict:
     out = {"train_wall_s": time.perf_counter() - t0, "settings": {}}
     for name, cfg in SETTINGS.items():
         t0 = time.perf_counter()
-        val = replay(model, va, cfg, horizon=10).metrics
-        test = replay(model, te, cfg, horizon=10)
+        sun = SUN if cfg.adapted == "optics" else ()
+        val = replay(model, va, cfg, horizon=10, sun_inputs=sun).metrics
+        test = replay(model, te, cfg, horizon=10, sun_inputs=sun)
         out["settings"][name] = {"validation": val, "heldout": test.metrics, "wall_s": time.perf_counter() - t0}
         if name == "Pww 1e-7":  # the frozen run is the same for every setting
             sc = test.record[(test.record["k"] >= WARMUP_SAMPLES)]["frozen_error_h"].dropna()

@@ -261,3 +261,15 @@ def copy_of(model: NSSNN) -> NSSNN:
     twin = NSSNN(CFG, seed=5)
     twin.load_flat_weights(model.flat_weights())
     return twin
+
+
+def test_optics_free_run_sees_the_inputs_times_the_factor(teacher_data):
+    """``predict_outputs`` of an optics filter is the weights' free run over g(η̂) ⊙ u."""
+    teacher, u, _ = teacher_data
+    f = DualUKF(copy_of(teacher), replace(config(), adapted="optics"), sun_inputs=(0,))
+    f.initialise(torch.tensor([0.3]))
+    f.wf.x = torch.tensor([0.7], dtype=torch.float64)
+    g = DualUKF(copy_of(teacher), config())
+    g.initialise(torch.tensor([0.3]))
+    future = torch.tensor(u[:12])
+    assert torch.equal(f.predict_outputs(future), g.predict_outputs(0.7 * future))

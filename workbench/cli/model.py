@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -16,6 +17,7 @@ from workbench.cli.common import seed
 from workbench.datasets.identification import make_dataset
 from workbench.errors import ConfigError
 from workbench.estimation.dual_ukf import preset
+from workbench.estimation.dual_ukf_config import ADAPTED_CHOICES
 from workbench.estimation.replay import predict_ahead, replay
 from workbench.io.atomic import atomic_directory
 from workbench.io.figures import quantity_label
@@ -26,9 +28,13 @@ from workbench.io.strict_json import dumps
 from workbench.model.checkpoint import Checkpoint, guess_unit, load_checkpoint, save_checkpoint
 from workbench.model.data import NONFINITE_POLICIES, SegmentSummary, files_hash, load_segments, parse_column_spec
 from workbench.model.evaluate import WARMUP_SAMPLES, evaluate, free_run
+from workbench.model.features import inputs_proportional_to
 from workbench.model.nssnn import NSSNNConfig
 from workbench.model.train import TrainConfig, train
 from workbench.sim.plant_spec import load_plant
+
+#: Logged sun signals, in the order ``adapt --adapted optics`` looks for them in a model's inputs.
+SUN_SIGNALS = ("irradiance_w_m2", "dni_w_m2")
 
 __all__ = ["register"]
 
@@ -176,13 +182,18 @@ def cmd_adapt(args: argparse.Namespace) -> int:
         check_output_dir(args.out, "adapt", args.overwrite)
     config = preset(args.preset, mu=args.mu, p_ww0=args.pww, p_xx0=args.pxx, r_output=args.r_output, q_x=args.q_x,
                     settle_samples=WARMUP_SAMPLES if args.settle is None else args.settle)
+    if args.adapted is not None:
+        config = replace(config, adapted=args.adapted)
     ckpt = load_checkpoint(args.checkpoint)
+    # the inputs the optical factor multiplies: those proportional to the logged sun
+    sun = next((found for signal in SUN_SIGNALS if (found := inputs_proportional_to(ckpt.inputs, signal))), ())
     time_col = args.time_col or ckpt.info.get("time_col", "time_s")
     segments, summary = load_segments(args.data, ckpt.inputs, ckpt.outputs, time_col, ckpt.sample_time_s, args.where,
                                       **_data_policy(args))
     _warn_dropped(summary)
     with progress_bar(not args.no_progress, "replay", "sample") as progress:
-        result = replay(ckpt.model, segments, config, horizon=args.horizon, progress=progress)
+        result = replay(ckpt.model, segments, config, horizon=args.horizon, progress=progress,
+                        sun_inputs=sun if config.adapted == "optics" else ())
     unit = ckpt.units.get(ckpt.outputs[0], "")
     report = {"checkpoint": str(args.checkpoint), "preset": args.preset, "unit": unit, **result.metrics,
               "rows_nonfinite": summary.rows_nonfinite,
@@ -303,7 +314,10 @@ def _register_use(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--preset", default="replay", choices=["replay", "paper-5.1", "paper-5.2"],
                    help="filter settings: replay (tuned for replays of logged data) or the paper's")
     p.add_argument("--mu", type=float, help="forgetting factor (overrides the preset)")
-    p.add_argument("--pww", type=float, help="initial weight covariance Pww(0) = PWW·I")
+    p.add_argument("--adapted", choices=ADAPTED_CHOICES,
+                   help="what the parameter filter estimates: all the weights, the input and output gains, or "
+                        "the optical efficiency factor on the inputs proportional to the sun (default: the preset's, all)")
+    p.add_argument("--pww", type=float, help="initial covariance of the parameter filter Pww(0) = PWW·I")
     p.add_argument("--pxx", type=float, help="initial state covariance Pxx(0) = PXX·I")
     p.add_argument("--r-output", type=float, help="measurement noise variance [output unit²]")
     p.add_argument("--q-x", type=float, help="state process noise variance (scaled units)")

@@ -320,9 +320,10 @@ class DualUKF:
         )
 
     def predict_outputs(self, u_future: Tensor) -> Tensor:
-        """Outputs (H, Ny), physical, of a free run from x̂(k|k) over inputs u(k..k+H−1) (physical)."""
+        """Outputs (H, Ny), physical, of a free run from x̂(k|k) over inputs u(k..k+H−1)
+        (physical; times g(η̂) where the filter estimates the optical factor)."""
         m = self.model
-        u_s = m.scale_u(torch.as_tensor(u_future, dtype=m.theta.dtype))
+        u_s = m.scale_u(torch.as_tensor(u_future, dtype=m.theta.dtype) * self.input_gains)
         x = self.xf.x
         out = []
         with torch.no_grad():

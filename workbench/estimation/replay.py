@@ -61,8 +61,9 @@ class ReplayResult:
 
 
 def _run(model: NSSNN, config: DualUKFConfig, segments: Sequence[Segment], horizon: int, frozen: bool,
-         progress: ProgressCallback | None, done_before: int, total_all: int) -> tuple[pd.DataFrame, dict]:
-    f = DualUKF(model, config)
+         progress: ProgressCallback | None, done_before: int, total_all: int,
+         sun_inputs: Sequence[int] = ()) -> tuple[pd.DataFrame, dict]:
+    f = DualUKF(model, config, sun_inputs=sun_inputs)
     if frozen:
         f.freeze()
     rows = []
@@ -103,11 +104,12 @@ def _run(model: NSSNN, config: DualUKFConfig, segments: Sequence[Segment], horiz
 
 
 def replay(model: NSSNN, segments: Sequence[Segment], config: DualUKFConfig | None = None, horizon: int = 10,
-           progress: ProgressCallback | None = None) -> ReplayResult:
+           progress: ProgressCallback | None = None, sun_inputs: Sequence[int] = ()) -> ReplayResult:
     """Replay ``segments`` through the dual UKF, adapted and frozen (the model is not modified).
 
     ``progress(done, total)`` is called after each segment of each of the two passes, with
-    ``total`` the samples of both.
+    ``total`` the samples of both. ``sun_inputs``: the positions of the irradiance-proportional
+    inputs, for ``config.adapted = "optics"`` (:class:`~workbench.estimation.dual_ukf.DualUKF`).
     """
     if isinstance(horizon, bool) or not isinstance(horizon, int) or horizon < 1:
         raise ConfigError(f"horizon must be an integer >= 1, got {horizon!r}")
@@ -118,8 +120,10 @@ def replay(model: NSSNN, segments: Sequence[Segment], config: DualUKFConfig | No
     config = config or DualUKFConfig()
     total = sum(len(s) for s in segments)
     with torch_threads(1):  # tiny tensors: a second thread only slows the filter down
-        adapted_frame, adapted = _run(copy.deepcopy(model), config, segments, horizon, False, progress, 0, 2 * total)
-        frozen_frame, frozen = _run(copy.deepcopy(model), config, segments, horizon, True, progress, total, 2 * total)
+        adapted_frame, adapted = _run(copy.deepcopy(model), config, segments, horizon, False, progress, 0, 2 * total,
+                                      sun_inputs)
+        frozen_frame, frozen = _run(copy.deepcopy(model), config, segments, horizon, True, progress, total, 2 * total,
+                                    sun_inputs)
     record = adapted_frame[["segment", "time_s", "k", "y"]].copy()
     for name, frame in (("adapted", adapted_frame), ("frozen", frozen_frame)):
         record[f"{name}_pred_1"] = frame["y_pred_1"].to_numpy()

@@ -22,12 +22,44 @@ from workbench.errors import ConfigError
 from workbench.expressions import parse
 from workbench.model.data import parse_column_spec
 
-__all__ = ["expression_names", "InputMap"]
+__all__ = ["expression_names", "inputs_proportional_to", "InputMap"]
 
 
 def expression_names(expr: str) -> set[str]:
     """The signal names an expression reads (after checking it against the language)."""
     return set(parse(expr).names)
+
+
+def inputs_proportional_to(specs: Sequence[str], signal: str) -> tuple[int, ...]:
+    """Positions of the input column specs proportional to ``signal`` (the signal itself, the
+    signal over the flow, ...): those that double when it doubles, every other signal held,
+    at two probe points, and vanish with it.
+
+    Examples
+    --------
+    >>> inputs_proportional_to(["flow_cmd_l_s", "irradiance_w_m2", "r=irradiance_w_m2/flow_cmd_l_s",
+    ...                         "q=irradiance_w_m2**2", "t_in_c"], "irradiance_w_m2")
+    (1, 2)
+    """
+    found = []
+    for i, spec in enumerate(specs):
+        name, expr = parse_column_spec(spec)
+        if expr is None:
+            if name == signal:
+                found.append(i)
+            continue
+        names = expression_names(expr)
+        if signal not in names:
+            continue
+        e = parse(expr)
+        proportional = True
+        for base in (0.7, 1.9):
+            env = {n: base for n in names}
+            v1, v2, v0 = (float(e.evaluate({**env, signal: x}, scalar=True)) for x in (1.3, 2.6, 0.0))
+            proportional &= v1 != 0.0 and abs(v2 - 2.0 * v1) <= 1e-12 * abs(v1) and v0 == 0.0
+        if proportional:
+            found.append(i)
+    return tuple(found)
 
 
 class InputMap:
@@ -80,31 +112,9 @@ class InputMap:
         return np.stack([np.broadcast_to(self._array_fns[i](env), shape) for i in range(len(self.specs))], axis=-1)
 
     def proportional_to(self, signal: str) -> tuple[int, ...]:
-        """Positions of the inputs proportional to the measured ``signal`` (the signal itself,
-        the signal over the flow, ...): those that double when it doubles, all else held, at
-        two probe points, and vanish with it.
-
-        Examples
-        --------
-        >>> m = InputMap(["flow_cmd_l_s", "irradiance_w_m2", "r=irradiance_w_m2/flow_cmd_l_s", "t_in_c"],
-        ...              "flow_cmd_l_s", ["irradiance_w_m2", "t_in_c"])
-        >>> m.proportional_to("irradiance_w_m2")
-        (1, 2)
-        """
-        if signal not in self.needed:
-            return ()
-        found = []
-        for i in range(len(self.specs)):
-            proportional = True
-            for base in (0.7, 1.9):
-                env = {name: base for name in self.needed}
-                v1 = self.values({**env, signal: 1.3}, base)[i]
-                v2 = self.values({**env, signal: 2.6}, base)[i]
-                v0 = self.values({**env, signal: 0.0}, base)[i]
-                proportional &= bool(v1 != 0.0 and abs(v2 - 2.0 * v1) <= 1e-12 * abs(v1) and v0 == 0.0)
-            if proportional:
-                found.append(i)
-        return tuple(found)
+        """Positions of the inputs proportional to the measured ``signal``
+        (:func:`inputs_proportional_to`)."""
+        return inputs_proportional_to(self.specs, signal)
 
     def flow_gradient(self, signals: Mapping[str, float], flow: float, h: float = 1e-6) -> np.ndarray:
         """∂inputs/∂flow by central differences (exact for inputs linear in the flow)."""

@@ -357,6 +357,11 @@ def test_config_records_the_controller_that_ran_and_its_settings(capsys, tmp_pat
     assert ran["inner"]["name"] == "nmpc-oc" and ran["inner"]["class"] == "NeuralMPC"
     assert ran["inner"]["config"]["offset"] is True and ran["inner"]["config"]["filter"]["p_ww0"] == 2e-5
     assert ran["inner"]["model"]["inputs"]
+    assert ran["inner"]["config"]["filter"]["adapted"] == "all"  # nmpc-oc adapts the weights
+    code, _, _ = run_cli(capsys, "run", "paper-5.3", "--controller", "nmpc", "--adapted", "input-output",
+                         "--start", "13:00", "--end", "13:05", "--out", str(tmp_path / "run2"), "--no-progress")
+    filt = json.loads((tmp_path / "run2" / "config.json").read_text())["controller"]["config"]["filter"]
+    assert code == 0 and filt["adapted"] == "input-output" and filt["p_ww0"] == 1e-6  # the weights' Pww(0)
 
 
 @pytest.mark.parametrize("checkpoint", ["acurex-physics-volume.pt", "acurex-disturbances.pt"])

@@ -97,6 +97,7 @@ CASES = [
     ([*R, "--pww", "-1", "--controller", "nmpc"], "p_ww0"),
     ([*R, "--pww", "nan", "--controller", "nmpc"], "p_ww0"),
     ([*R, "--mu", "2", "--controller", "nmpc"], "mu"),
+    ([*R, "--adapted", "mirrors", "--controller", "nmpc"], "--adapted"),
     ([*R, "--checkpoint", "{text_as_pt}", "--controller", "nmpc"], "broken.pt"),
     ([*R, "--checkpoint", "missing.pt", "--controller", "nmpc"], "missing.pt"),
     ([*R, "--profile", "missing.csv"], "missing.csv"),

@@ -146,31 +146,34 @@ def test_batched_adaptive_controllers_step_together_and_equal_one_by_one(monkeyp
     filters together (one step_batch call per sample) and give each run what it gets alone:
     different days, seeds and plants, one of them frozen (nmpc-fixed), the paper's Pww so
     that the weights and their projection move; two more inside diagnosing supervisors (one
-    with a sensor fault), which step their controllers together too."""
+    with a sensor fault), which step their controllers together too; and two nmpc, which
+    estimate the optical factor, batched among themselves."""
     base = dataclasses.replace(SCENARIOS["cloudy-day"], start="12:00", end="12:20")
     faulted = dataclasses.replace(base, faults=(SensorOffset(signal="t_out_c", offset=8.0,
                                                              start_s=12 * 3600 + 300, duration_s=300),))
     scenarios = [base, dataclasses.replace(base, date="2002-08-02"), dataclasses.replace(base, reference=(("12:00", 270.0),)),
-                 base, faulted, base]
+                 base, faulted, base, base, dataclasses.replace(base, date="2002-08-02")]
     variants = [{"name": "nmpc-oc", "options": {"p_ww0": 5e-3}}, {"name": "nmpc-oc", "options": {"p_ww0": 5e-3}},
                 {"name": "nmpc-oc", "options": {"p_ww0": 5e-3}}, {"name": "nmpc-fixed"},
-                {"name": "nmpc-oc", "diagnosis": True}, {"name": "nmpc-oc", "diagnosis": True}]  # the supervisors' batch
-    seeds = [4, 5, 6, 7, 8, 9]
+                {"name": "nmpc-oc", "diagnosis": True}, {"name": "nmpc-oc", "diagnosis": True},  # the supervisors' batch
+                {"name": "nmpc"}, {"name": "nmpc"}]
+    seeds = [4, 5, 6, 7, 8, 9, 10, 11]
     plants = [PLANT_PRESETS["drifted"], PLANT_PRESETS["nominal"], PLANT_PRESETS["drifted"], PLANT_PRESETS["nominal"],
-              PLANT_PRESETS["nominal"], PLANT_PRESETS["drifted"]]
+              PLANT_PRESETS["nominal"], PLANT_PRESETS["drifted"], PLANT_PRESETS["drifted"], PLANT_PRESETS["nominal"]]
     calls = []
     original = NeuralMPC.step_batch.__func__
     monkeypatch.setattr(NeuralMPC, "step_batch",
                         classmethod(lambda cls, *a: calls.append(len(a[0])) or original(cls, *a)))
     batch = run_batch(scenarios, [C.build_controller(v, sc, seed) for v, sc, seed in zip(variants, scenarios, seeds)],
                       seeds, plant=plants)
-    assert calls and set(calls) == {4, 2}  # the bare MPCs, and the two inside the supervisors
+    assert calls and set(calls) == {6, 2}  # the bare MPCs, and the two inside the supervisors
     for v, sc, seed, plant, b in zip(variants, scenarios, seeds, plants, batch):
         alone = run_scenario(sc, C.build_controller(v, sc, seed), seed, plant=plant)
         cols = wall_time_columns(alone.signals)
         pd.testing.assert_frame_equal(b.signals.drop(columns=cols), alone.signals.drop(columns=cols),
                                       check_exact=False, rtol=1e-9, atol=1e-9)
     assert batch[0].signals["ctrl_adapting"].iloc[1:].all()
+    assert batch[6].signals["ctrl_optics_factor"].iloc[-1] < batch[7].signals["ctrl_optics_factor"].iloc[-1]
 
 
 def test_chunks_group_jobs_of_equal_sample_time_and_length(tmp_path):

@@ -1,14 +1,15 @@
 """The paper's adaptive neural MPC as a loop component: estimate, linearise, optimise.
 
 Each sample: the dual UKF filters the outlet reading with the inputs of the last sample
-(adapting the weights unless frozen or disabled); the adapted model is linearised at the
-filtered state, the current flow and the measured disturbances; the offset compensator
-(optional) shifts the reference; the constrained MPC returns the flow. Controllers of the
-registry: ``nmpc-fixed`` (offline model, no adaptation), ``nmpc`` (adaptation, paper 5.1),
-``nmpc-oc`` (adaptation + offset compensation, paper 5.2), ``nmpc-fixed-oc`` (offset
-compensation without adaptation). The controllers of a campaign's batched plant step
-together (:meth:`NeuralMPC.step_batch`: one batched filter sample and linearisation for all
-of them), each solving its own MPC.
+(adapting the weights, or the optical factor, unless frozen or disabled); the adapted
+model is linearised at the filtered state, the current flow and the measured
+disturbances; the offset compensator (optional) shifts the reference; the constrained MPC
+returns the flow. Controllers of the registry: ``nmpc-fixed`` (offline model, no
+adaptation), ``nmpc`` (adaptation, paper 5.1; by default of the field's optical factor, not
+the weights), ``nmpc-oc`` (adaptation of the weights + offset compensation, paper 5.2),
+``nmpc-fixed-oc`` (offset compensation without adaptation). The controllers of a
+campaign's batched plant step together (:meth:`NeuralMPC.step_batch`: one batched filter
+sample and linearisation for all of them), each solving its own MPC.
 
 Examples
 --------

@@ -104,8 +104,9 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
             t = c["targets"]
             resets = c["nmpc"]["summary"]["model_resets"]["max"]
             weights_resets = c["nmpc:weights"]["summary"]["model_resets"]["max"]
+            reset_words = "no model reset" if resets == 0 else f"at most {_f(resets)} model resets per run"
             cells.append(f"{day}: nmpc (optical factor) ÷ nmpc-fixed {_f(t['nmpc_over_nmpc_fixed'])}, ÷ pi-ff "
-                         f"{_f(t['nmpc_over_pi_ff'])} (at most {_f(resets)} model resets per run); adapting the "
+                         f"{_f(t['nmpc_over_pi_ff'])} ({reset_words}); adapting the "
                          f"weights {_f(t['nmpc_weights_over_nmpc_fixed'])} and {_f(t['nmpc_weights_over_pi_ff'])} "
                          f"(at most {_f(weights_resets)} resets)"
                          + (f"; nmpc-oc ÷ nmpc-fixed-oc {_f(t['nmpc_oc_over_nmpc_fixed_oc'])}"

@@ -4,7 +4,8 @@ Paper configuration (1 input, 2 states, 1 output: 16 weights). Ours: a full
 ``DualUKF.step`` (weight filter + state filter, all sigma points batched in torch, float64).
 filterpy: its ``UnscentedKalmanFilter`` on the same weight-estimation problem (random walk
 θ, measurement W_C f(x̂, u, θ) evaluated in NumPy one sigma point at a time, as filterpy
-calls it), predict + update. Same data, same run; medians of per-sample times.
+calls it), predict + update. Same data, same run; medians of per-sample times, ours
+after an untimed first pass over the data.
 Batched: ``step_many`` of 16 such filters (each its own data), what a campaign batch of
 16 adaptive MPCs runs each sample, per filter, beside the same 16 stepped one by one.
 Prints one JSON object.
@@ -107,6 +108,7 @@ def main() -> None:
     torch.set_num_threads(1)
     teacher = NSSNN(NSSNNConfig(), seed=5)
     u, y = data(teacher)
+    ours(teacher, u, y)  # a first pass warms the allocator and caches; the second is timed
     ours_t = ours(teacher, u, y)
     fp_t = filterpy_weights(teacher, u, y)
     alone_t, many_t = batched(teacher, u, y)

@@ -93,15 +93,18 @@ def test_actuator_bias_shows_in_the_flow_residual_and_is_isolated():
     assert s["ctrl_res_flow_l_s"][before].abs().max() < 0.2
 
 
-def test_adaptation_is_frozen_while_an_alarm_is_up():
+@pytest.mark.parametrize("adapted", ["optics", "all"])
+def test_adaptation_is_frozen_while_an_alarm_is_up(adapted):
+    """Whatever the parameter filter estimates (nmpc's optical factor, or the weights), it
+    holds still while an alarm is up and moves otherwise."""
     scenario = dataclasses.replace(SCENARIOS["paper-5.3"], start="15:05", end="15:30")
-    ctrl = make_controller("nmpc")
+    ctrl = make_controller("nmpc", {"adapted": adapted})
     thetas = []
     original = ctrl.step
 
     def recording(obs, ref):
         action = original(obs, ref)
-        thetas.append(ctrl.model.theta.detach().clone())
+        thetas.append(ctrl.filter.wf.x.detach().clone())
         return action
 
     ctrl.step = recording

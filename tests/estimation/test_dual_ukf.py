@@ -226,7 +226,7 @@ def test_optics_reset_keeps_a_share_of_the_learnt_factor(teacher_data):
     f.reset_parameters(keep=0.25)
     assert f.optics_factor == pytest.approx(1.0 + 0.25 * (eta - 1.0), rel=1e-15)
     assert f.wf.P.tolist() == [[1e-2]]
-    with pytest.raises(ConfigError, match="reset_parameters"):
+    with pytest.raises(ValueError, match="reset_parameters"):  # a misuse of the API, not a setting
         f.reset_weights(f.theta)
 
 

@@ -203,8 +203,8 @@ class DualUKF:
         """Restart the weight filter from ``theta`` with its initial covariance Pww(0)
         (e.g. the offline weights, when adaptation has led the model astray)."""
         if self.adapts_optics:
-            raise ConfigError("DualUKF.reset_weights: this filter estimates the optical factor, not weights; "
-                              "use reset_parameters")
+            raise ValueError("DualUKF.reset_weights: this filter estimates the optical factor, not weights; "
+                             "use reset_parameters")
         self._theta = theta.detach().clone().to(self.wf.x.dtype)
         self.wf.x = self._theta[self._idx].clone()
         self.wf.P = self.config.p_ww0 * torch.eye(self.wf.x.numel(), dtype=self.wf.x.dtype)

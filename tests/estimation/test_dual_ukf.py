@@ -208,9 +208,9 @@ def test_optics_mode_recovers_the_optical_factor_and_keeps_the_weights(teacher_d
     f = DualUKF(model, replace(config(), adapted="optics", p_ww0=1e-2), sun_inputs=(0,))
     assert f.wf.x.numel() == 1 and f.optics_factor == 1.0
     f.initialise(torch.tensor(ys[0]))
-    for k in range(1, T):
+    for k in range(1, T // 3):
         f.step(torch.tensor(ys[k]), torch.tensor(u[k - 1]))
-    assert f.optics_factor == pytest.approx(eta_true, abs=0.02)
+    assert f.optics_factor == pytest.approx(eta_true, abs=0.005)
     assert torch.equal(f.theta, theta) and torch.equal(model.flat_weights().detach(), theta)
     assert f.input_gains.tolist() == [f.optics_factor]
 

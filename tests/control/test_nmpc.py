@@ -94,6 +94,29 @@ def test_nmpc_finds_a_dirtier_field_in_its_optical_factor():
     assert make_controller("nmpc", {"adapted": "all"}).filter.optics_factor == 1.0
 
 
+def test_the_optical_factor_holds_while_the_inlet_is_in_transient():
+    """A 10 °C inlet step holds η while the window of ``optics_hold_window_samples`` readings
+    holds readings from both sides of the step (8 − 1 samples), and the weights' filter is
+    never held (it adapts a hundred times slower)."""
+    from workbench.loop import Observation
+
+    ctrl = make_controller("nmpc", {"optics_hold_window_samples": 8})
+    etas, held = [], []
+    for k in range(40):
+        t_in = 170.0 if k < 20 else 180.0
+        obs = Observation(time_s=45000.0 + 15.0 * k, t_out_c=250.0 + 0.2 * np.sin(k), t_in_c=t_in,
+                          irradiance_w_m2=850.0, t_amb_c=25.0, flow_l_s=6.0)
+        ctrl.step(obs, 255.0)
+        etas.append(ctrl.filter.optics_factor)
+        held.append(ctrl.filter.held)
+    assert held == [False] * 20 + [True] * 7 + [False] * 13
+    assert len(set(etas[19:27])) == 1 and etas[27] != etas[26]  # η still while held, then moves again
+    weights = make_controller("nmpc", {"adapted": "all"})
+    assert weights._inlet is None and not weights.filter.held
+    with pytest.raises(ConfigError, match="optics_hold_window_samples must be an integer >= 1"):
+        make_controller("nmpc", {"optics_hold_window_samples": 0})
+
+
 def test_reset_keep_is_checked():
     with pytest.raises(ConfigError, match=r"reset_keep must be a number in \[0, 1\), got 1.0"):
         make_controller("nmpc", {"reset_keep": 1.0})

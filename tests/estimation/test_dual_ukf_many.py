@@ -53,6 +53,8 @@ def test_step_many_equals_each_filters_own_step(model, config, sun):
         if k == 60:  # a filter resumes mid-run
             single[1].unfreeze()
             batch[1].unfreeze()
+        if k in (30, 45):  # another is held by its caller for a while
+            single[2].held = batch[2].held = k == 30
         want = [f.step(torch.tensor([d[0][k]]), torch.tensor(d[1][k - 1])) for f, d in zip(single, data)]
         got = step_many(batch, torch.tensor([[d[0][k]] for d in data]), torch.tensor(np.stack([d[1][k - 1] for d in data])))
         for w, g in zip(want, got):

@@ -33,6 +33,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 import torch
 
+from workbench.control.inlet_transient import InletTransient
 from workbench.control.linearize import LinearModel, linearize, linearize_many
 from workbench.control.mpc import MPC, MPCConfig, prediction_matrices, prediction_matrices_many
 from workbench.control.offset import OffsetCompensator, OffsetConfig
@@ -44,6 +45,7 @@ from workbench.model.checkpoint import Checkpoint, load_checkpoint
 from workbench.model.features import InputMap
 from workbench.physics.field import N_LOOPS
 from workbench.signals import HeldReadings
+from workbench.validation import require_int, require_positive
 
 __all__ = ["FLOW_SIGNAL", "MEASURED_SIGNALS", "NeuralMPCConfig", "NeuralMPC"]
 
@@ -77,6 +79,16 @@ class NeuralMPCConfig:
     mpc : MPCConfig
     filter : DualUKFConfig
     offset_config : OffsetConfig
+    optics_hold_window_samples : int
+        With ``filter.adapted = "optics"``, the optical factor η holds while the inlet
+        readings of the last ``optics_hold_window_samples`` span more than
+        ``optics_hold_range_c`` (:class:`~workbench.control.inlet_transient.InletTransient`):
+        the outlet's error then is the disturbance passing through the loops, which η,
+        adapting a hundred times faster than the weights, would otherwise learn. 40 samples
+        (10 min at Ts = 15 s) cover the oil's passage through a loop after the inlet settles;
+        the compensator's 5 min do not (docs/control.md).
+    optics_hold_range_c : float
+        The inlet span [°C] of that test.
     reset_keep : float
         Share [-] of the adapted weights' change from the offline weights that a model reset
         keeps, in [0, 1): when adaptation has turned the model's flow gain non-physical, the
@@ -91,9 +103,13 @@ class NeuralMPCConfig:
     mpc: MPCConfig = MPCConfig()
     filter: DualUKFConfig = DualUKFConfig()
     offset_config: OffsetConfig = OffsetConfig()
+    optics_hold_window_samples: int = 40
+    optics_hold_range_c: float = 3.0
     reset_keep: float = 0.5
 
     def __post_init__(self) -> None:
+        require_int(self, "optics_hold_window_samples")
+        require_positive(self, "optics_hold_range_c")
         keep = self.reset_keep
         if isinstance(keep, bool) or not isinstance(keep, (int, float)) or not 0.0 <= keep < 1.0:
             raise ConfigError(f"NeuralMPCConfig.reset_keep must be a number in [0, 1), got {keep!r}")
@@ -127,6 +143,8 @@ class NeuralMPC:
         self.model = copy.deepcopy(ckpt.model)
         sun = self.inputs.proportional_to(IRRADIANCE_SIGNAL) if self.config.filter.adapted == "optics" else ()
         self.filter = DualUKF(self.model, self.config.filter, sun_inputs=sun)
+        c = self.config
+        self._inlet = InletTransient(c.optics_hold_window_samples, c.optics_hold_range_c) if sun else None
         self.model_resets = 0
         if not self.config.adapt:
             self.filter.freeze()
@@ -245,6 +263,8 @@ class NeuralMPC:
         """The first sample initialises the filter (None); after it, the measurement y(k) and
         the inputs u(k−1) the dual filter steps with."""
         y = observation.t_out_c
+        if self._inlet is not None:  # η holds while the inlet is in transient
+            self.filter.held = self._inlet.update(observation.t_in_c)
         if self._inputs_prev is not None:
             return torch.tensor([y], dtype=torch.float64), torch.as_tensor(self._inputs_prev)
         c = self.config.mpc

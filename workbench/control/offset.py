@@ -29,9 +29,9 @@ Examples
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
+from workbench.control.inlet_transient import InletTransient
 from workbench.validation import require_int, require_positive
 
 __all__ = ["OffsetConfig", "OffsetCompensator"]
@@ -75,7 +75,7 @@ class OffsetCompensator:
     def __init__(self, config: OffsetConfig | None = None) -> None:
         self.config = config or OffsetConfig()
         self.offset_c = 0.0
-        self._inlet_c: deque[float] = deque(maxlen=self.config.inlet_window_samples)
+        self._inlet = InletTransient(self.config.inlet_window_samples, self.config.inlet_hold_range_c)
 
     def alpha(self, error_c: float) -> float:
         """α(e) = exp(−κ e²) [-] of an error ``error_c`` [°C]."""
@@ -84,15 +84,14 @@ class OffsetCompensator:
     @property
     def inlet_transient(self) -> bool:
         """True while the inlet readings of the window span more than ``inlet_hold_range_c``."""
-        return bool(self._inlet_c) and max(self._inlet_c) - min(self._inlet_c) > self.config.inlet_hold_range_c
+        return self._inlet.transient
 
     def step(self, reference_c: float, measured_c: float, inlet_c: float = math.nan) -> float:
         """The shifted reference r + ε [°C] for the set point ``reference_c`` [°C], the outlet
         reading ``measured_c`` [°C] and the inlet reading ``inlet_c`` [°C] (NaN: unknown);
         ε integrates only while the outlet reading is finite and the inlet is not in transient."""
-        if math.isfinite(inlet_c):
-            self._inlet_c.append(inlet_c)
-        if math.isfinite(measured_c) and not self.inlet_transient:
+        transient = self._inlet.update(inlet_c)  # every inlet reading enters the window
+        if math.isfinite(measured_c) and not transient:
             e = reference_c - measured_c
             c = self.config
             self.offset_c = min(max(self.offset_c + c.gain * self.alpha(e) * e, -c.max_offset_c), c.max_offset_c)

@@ -15,8 +15,9 @@ A factory takes flat settings (as options and campaign specs give them) and the
   ``checkpoint`` (a file; default the shipped control model),
   ``mpc`` (a preset of :data:`~workbench.control.mpc.MPC_PRESETS`: ``tuned``, the default,
   or ``paper``), ``mpc.<field>`` (:class:`~workbench.control.mpc.MPCConfig`, over the
-  preset), ``reset_keep`` (:class:`~workbench.control.nmpc.NeuralMPCConfig`) and the
-  dual-UKF fields (``adapted``, ``p_ww0``, ``mu``, ...);
+  preset), ``reset_keep`` and ``optics_hold_*``
+  (:class:`~workbench.control.nmpc.NeuralMPCConfig`) and the dual-UKF fields (``adapted``,
+  ``p_ww0``, ``mu``, ...);
 * ``oracle``, ``oracle-no-forecast`` — the exact-model bound with and without the day's
   disturbance forecast; settings: fields of
   :class:`~workbench.control.exact_model_bound.ExactModelBoundConfig`; it needs the
@@ -132,6 +133,7 @@ def _neural_mpc(name: str) -> ControllerFactory:
         rest = dict(settings)
         checkpoint = rest.pop("checkpoint", None)
         reset_keep = rest.pop("reset_keep", NeuralMPCConfig.reset_keep)
+        hold = {k: rest.pop(k) for k in ("optics_hold_window_samples", "optics_hold_range_c") if k in rest}
         preset_name = rest.pop("mpc", DEFAULT_MPC_PRESET)
         if not isinstance(preset_name, str):
             raise ConfigError(f"{where}: mpc must be a preset name ('tuned', 'paper'); the settings go as "
@@ -150,14 +152,15 @@ def _neural_mpc(name: str) -> ControllerFactory:
         base = replace(preset("paper-5.2" if compensated else "paper-5.1"), adapted=adapted,
                        p_ww0=DEFAULT_P_OPTICS0 if adapted == "optics" else DEFAULT_P_WW0)
         if set(rest) - set(DualUKFConfig.__dataclass_fields__):
-            known = ["checkpoint", "mpc", "mpc.<field>", "offset.<field>", "reset_keep",
+            known = ["checkpoint", "mpc", "mpc.<field>", "offset.<field>", "optics_hold_range_c",
+                     "optics_hold_window_samples", "reset_keep",
                      *sorted(DualUKFConfig.__dataclass_fields__)]
             raise ConfigError(f"{where}: unknown setting(s) {sorted(set(rest) - set(DualUKFConfig.__dataclass_fields__))}; "
                               f"known: {known}")
         filter_config = config_from_settings(DualUKFConfig, rest, where, base=base)
         try:
             config = NeuralMPCConfig(adapt=name not in NON_ADAPTIVE, offset=compensated, filter=filter_config,
-                                     mpc=mpc, offset_config=offset, reset_keep=reset_keep)
+                                     mpc=mpc, offset_config=offset, reset_keep=reset_keep, **hold)
         except ConfigError as exc:
             raise ConfigError(f"{where}: {exc}") from None
         path = checkpoint if checkpoint is not None else shipped_checkpoint(DEFAULT_CONTROL_MODEL)

@@ -99,6 +99,9 @@ class DualUKF:
         mc = model.config
         dtype = model.theta.dtype
         self.frozen = False
+        #: adaptation paused by the caller for the next samples while True (e.g. while the
+        #: inlet is in transient), independently of freeze(), which the supervisor owns
+        self.held = False
         self.steps = 0
         self.projections = 0
         self._since_initialise = 1  # samples seen since initialise(), the initialising one included
@@ -292,7 +295,7 @@ class DualUKF:
         y_pred_s = output_flat(self.xf.x, theta_prev, m.config)
         settling = self._since_initialise < self.config.settle_samples
         self._since_initialise += 1
-        adapting = not self.frozen and not missing and not settling
+        adapting = not self.frozen and not self.held and not missing and not settling
         if adapting:
             self.wf.P = self._forget(self.wf.P)
             if self.adapts_optics:

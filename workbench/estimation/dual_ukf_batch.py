@@ -92,7 +92,7 @@ def step_many(filters: list[DualUKF], y: Tensor, u: Tensor) -> list[DualEstimate
     y_pred_s = output_flat(x_prior, theta_prev, mc)
 
     settling = torch.tensor([f._since_initialise < c.settle_samples for f in filters])
-    frozen = torch.tensor([f.frozen for f in filters])
+    frozen = torch.tensor([f.frozen or f.held for f in filters])
     adapting = ~frozen & ~missing & ~settling
     for f in filters:
         f._since_initialise += 1

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -181,19 +180,17 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     if args.out:
         check_output_dir(args.out, "adapt", args.overwrite)
     config = preset(args.preset, mu=args.mu, p_ww0=args.pww, p_xx0=args.pxx, r_output=args.r_output, q_x=args.q_x,
-                    settle_samples=WARMUP_SAMPLES if args.settle is None else args.settle)
-    if args.adapted is not None:
-        config = replace(config, adapted=args.adapted)
+                    settle_samples=WARMUP_SAMPLES if args.settle is None else args.settle, adapted=args.adapted)
     ckpt = load_checkpoint(args.checkpoint)
-    # the inputs the optical factor multiplies: those proportional to the logged sun
-    sun = next((found for signal in SUN_SIGNALS if (found := inputs_proportional_to(ckpt.inputs, signal))), ())
+    sun: tuple[int, ...] = ()
+    if config.adapted == "optics":  # the inputs the optical factor multiplies: those proportional to the logged sun
+        sun = next((found for signal in SUN_SIGNALS if (found := inputs_proportional_to(ckpt.inputs, signal))), ())
     time_col = args.time_col or ckpt.info.get("time_col", "time_s")
     segments, summary = load_segments(args.data, ckpt.inputs, ckpt.outputs, time_col, ckpt.sample_time_s, args.where,
                                       **_data_policy(args))
     _warn_dropped(summary)
     with progress_bar(not args.no_progress, "replay", "sample") as progress:
-        result = replay(ckpt.model, segments, config, horizon=args.horizon, progress=progress,
-                        sun_inputs=sun if config.adapted == "optics" else ())
+        result = replay(ckpt.model, segments, config, horizon=args.horizon, progress=progress, sun_inputs=sun)
     unit = ckpt.units.get(ckpt.outputs[0], "")
     report = {"checkpoint": str(args.checkpoint), "preset": args.preset, "unit": unit, **result.metrics,
               "rows_nonfinite": summary.rows_nonfinite,

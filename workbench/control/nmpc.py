@@ -42,7 +42,7 @@ from workbench.estimation.dual_ukf import DualEstimate, DualUKF, DualUKFConfig
 from workbench.estimation.dual_ukf_batch import step_many
 from workbench.loop import ControlAction, Observation, Reference, reference_ahead, reference_now
 from workbench.model.checkpoint import Checkpoint, load_checkpoint
-from workbench.model.features import InputMap
+from workbench.model.features import InputMap, inputs_proportional_to
 from workbench.physics.field import N_LOOPS
 from workbench.signals import HeldReadings
 from workbench.validation import require_int, require_positive
@@ -141,7 +141,7 @@ class NeuralMPC:
         self.config = config or NeuralMPCConfig()
         self.checkpoint = ckpt
         self.model = copy.deepcopy(ckpt.model)
-        sun = self.inputs.proportional_to(IRRADIANCE_SIGNAL) if self.config.filter.adapted == "optics" else ()
+        sun = inputs_proportional_to(ckpt.inputs, IRRADIANCE_SIGNAL) if self.config.filter.adapted == "optics" else ()
         self.filter = DualUKF(self.model, self.config.filter, sun_inputs=sun)
         c = self.config
         self._inlet = InletTransient(c.optics_hold_window_samples, c.optics_hold_range_c) if sun else None

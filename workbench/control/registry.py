@@ -49,7 +49,7 @@ workbench.errors.ConfigError: options: unknown setting 'gain'; known: ['flow_max
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 from workbench.control.baselines import PIFeedforward, PIFeedforwardConfig
@@ -149,8 +149,8 @@ def _neural_mpc(name: str) -> ControllerFactory:
                               f"{sorted('offset.' + k for k in offset_settings)} for {name}")
         offset = config_from_settings(OffsetConfig, offset_settings, f"{where} (offset compensator settings offset.*)")
         adapted = rest.get("adapted", DEFAULT_ADAPTED[name])
-        base = replace(preset("paper-5.2" if compensated else "paper-5.1"), adapted=adapted,
-                       p_ww0=DEFAULT_P_OPTICS0 if adapted == "optics" else DEFAULT_P_WW0)
+        base = preset("paper-5.2" if compensated else "paper-5.1", adapted=adapted,
+                      p_ww0=DEFAULT_P_OPTICS0 if adapted == "optics" else DEFAULT_P_WW0)
         if set(rest) - set(DualUKFConfig.__dataclass_fields__):
             known = ["checkpoint", "mpc", "mpc.<field>", "offset.<field>", "optics_hold_range_c",
                      "optics_hold_window_samples", "reset_keep",

@@ -137,7 +137,7 @@ PRESETS: dict[str, DualUKFConfig] = {
 }
 
 
-def preset(name: str, **overrides: float | int | None) -> DualUKFConfig:
+def preset(name: str, **overrides: float | int | str | None) -> DualUKFConfig:
     """A preset by name ('replay', 'paper-5.1', 'paper-5.2') with optional field overrides."""
     if name not in PRESETS:
         raise ConfigError(f"unknown dual-UKF preset {name!r}; available: {sorted(PRESETS)}")

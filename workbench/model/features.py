@@ -111,11 +111,6 @@ class InputMap:
         shape = np.broadcast_shapes(*(v.shape for v in env.values()))
         return np.stack([np.broadcast_to(self._array_fns[i](env), shape) for i in range(len(self.specs))], axis=-1)
 
-    def proportional_to(self, signal: str) -> tuple[int, ...]:
-        """Positions of the inputs proportional to the measured ``signal``
-        (:func:`inputs_proportional_to`)."""
-        return inputs_proportional_to(self.specs, signal)
-
     def flow_gradient(self, signals: Mapping[str, float], flow: float, h: float = 1e-6) -> np.ndarray:
         """∂inputs/∂flow by central differences (exact for inputs linear in the flow)."""
         g = (self.values(signals, flow + h) - self.values(signals, flow - h)) / (2 * h)

@@ -52,6 +52,9 @@ class Observation:
     loops_open : number of loops whose valves are open, as the control room's valve states
         report it (an operator's action, known without a measurement); None when not reported,
         then all loops are taken as open.
+    loops_open_next : the next valve operation the operators have announced, (time [s of the
+        local day], count of loops open from then), or None: a planned operation is known
+        before it happens, as the set-point programme is.
 
     Examples
     --------
@@ -68,17 +71,29 @@ class Observation:
     t_amb_c: float
     flow_l_s: float
     loops_open: int | None = None
+    loops_open_next: tuple[float, int] | None = None
 
     def __post_init__(self) -> None:
         n = self.loops_open
-        if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0):
+        if n is not None and not _is_count(n):
             raise ConfigError(f"Observation.loops_open must be a count of loops >= 0 or None, got {self.loops_open!r}")
+        plan = self.loops_open_next
+        if plan is not None and not (isinstance(plan, tuple) and len(plan) == 2 and math.isfinite(plan[0])
+                                     and _is_count(plan[1])):
+            raise ConfigError("Observation.loops_open_next must be None or (time [s of day], count of loops >= 0), "
+                              f"got {plan!r}")
 
     @classmethod
-    def from_readings(cls, time_s: float, readings: dict[str, float], loops_open: int | None = None) -> "Observation":
+    def from_readings(cls, time_s: float, readings: dict[str, float], loops_open: int | None = None,
+                      loops_open_next: tuple[float, int] | None = None) -> "Observation":
         """The observation of a dict of readings holding every name of :data:`SIGNALS` (and the
-        valve states' count of open loops, if reported)."""
-        return cls(time_s=time_s, **{name: float(readings[name]) for name in SIGNALS}, loops_open=loops_open)
+        valve states' count of open loops and the next announced operation, if reported)."""
+        return cls(time_s=time_s, **{name: float(readings[name]) for name in SIGNALS}, loops_open=loops_open,
+                   loops_open_next=loops_open_next)
+
+
+def _is_count(n: Any) -> bool:
+    return not isinstance(n, bool) and isinstance(n, (int, np.integer)) and n >= 0
 
 
 @dataclass

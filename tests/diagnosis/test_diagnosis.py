@@ -134,12 +134,13 @@ def test_every_paper_fault_raises_an_alarm_in_its_window():
     quiet = s["time_s"] < scenario.faults[0].start_s
     assert not s["ctrl_diag_alarm"][quiet].any()
     # the valve states reach the supervisor: the open loops keep their flow over the
-    # disconnection, and after the reconnection's flush the outlet does not overshoot
-    # (without them: 246.7 °C at the disconnection, 272.3 °C after the reconnection)
+    # disconnection, and after the reconnection's flush the outlet overshoots by little
+    # (without them: 246.7 °C at the disconnection, 272.3 °C after the reconnection; the
+    # outlet of the open loops, heated ahead of the reconnection, is 279.6 °C as it opens)
     loops = scenario.faults[0]
     out = (s["time_s"] >= loops.start_s) & (s["time_s"] < loops.end_s)
-    after = (s["time_s"] >= loops.end_s) & (s["time_s"] < loops.end_s + 900.0)  # to the 14:10 set-point step
-    assert s["t_out_true_c"][out].min() > 252.0 and s["t_out_true_c"][after].max() < 258.0
+    after = (s["time_s"] > loops.end_s) & (s["time_s"] < loops.end_s + 900.0)  # to the 14:10 set-point step
+    assert s["t_out_true_c"][out].min() > 252.0 and s["t_out_true_c"][after].max() < 260.0
 
 
 class _Hold:
@@ -342,14 +343,22 @@ def test_reported_valve_states_flush_a_reconnection_instead_of_taking_it_for_a_s
     assert (s["ctrl_diag_loops_open"] == s["loops_open"]).all()
 
 
-def test_a_preheated_reconnection_halves_the_dip():
-    """The stagnant oil's dip is made as the valves open: with 2 of 10 loops at about 80 °C,
-    the open loops must be at (255 − 16 − 0.2 · 80) / 0.8 ≈ 279 °C then for the mix to stay
-    within 16 °C of 255 °C (half of paper-5.3's 32.5 °C). The set-point programme of
-    ``paper-5.3-preheat`` does that."""
-    m = run_experiment(SCENARIOS["paper-5.3-preheat"], "nmpc-oc", seed=0, diagnosis=True).metrics
-    assert m["reconnection_dip_c"] <= 16.0
-    assert m["max_t_out_c"] < 290.0 and m["false_alarm_fraction"] == 0.0
+@pytest.mark.parametrize("announced", [True, False])
+def test_an_announced_reconnection_is_prepared_and_halves_the_dip(announced):
+    """The stagnant oil's dip is made as the valves open: 2 of 10 loops at about 80 °C in 255
+    °C make 35 °C. paper-5.3's operators announce the 13:53 reconnection; the supervisor
+    raises the set point ahead of it and the dip below 255 °C is at most 16 °C (half of the
+    unprepared 32 °C). Without the announcement the same supervisor cannot prepare it."""
+    scenario = SCENARIOS["paper-5.3"] if announced else dataclasses.replace(SCENARIOS["paper-5.3"], valve_plan=())
+    r = run_experiment(scenario, "nmpc-oc", seed=0, diagnosis=True)
+    m, raised = r.metrics, r.signals["ctrl_diag_preheat_c"] > 0
+    if announced:
+        assert m["reconnection_dip_c"] <= 16.0 and m["max_t_out_c"] < 290.0
+        window = r.signals["time_s"][raised]
+        assert clock_s("13:53") - 300 < window.min() and window.max() < clock_s("13:53") + 900  # only around it
+    else:
+        assert m["reconnection_dip_c"] > 30.0 and not raised.any()
+    assert m["false_alarm_fraction"] == 0.0 and m["sensor_fault_true_mae_c"] < 0.5
 
 
 def test_the_open_loops_get_the_flow_per_loop_the_controller_meant():

@@ -53,6 +53,7 @@ class OpenLoops:
         self.tolerance_c = tolerance_c
         self.loops_open = n_loops
         self.flush_left = 0
+        self.just_ended = False  # the flush ended in the last sample
 
     @property
     def share(self) -> float:
@@ -79,4 +80,6 @@ class OpenLoops:
         """After a sample: end the flush if the reading ``raw_c`` is back within the tolerance
         of the model's estimate ``estimate_c`` [°C], else count one sample of it down."""
         back = math.isfinite(raw_c) and math.isfinite(estimate_c) and abs(raw_c - estimate_c) < self.tolerance_c
+        was_flushing = self.flushing
         self.flush_left = 0 if back else max(0, self.flush_left - 1)
+        self.just_ended = was_flushing and not self.flushing

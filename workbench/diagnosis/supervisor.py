@@ -43,7 +43,9 @@ account is in docs/diagnosis.md):
    irradiance times the focused share; the controller is told the full sun, so that its flow
    stays where the focused field needs it;
 8. **open loops** (:class:`~workbench.diagnosis.open_loops.OpenLoops`) — n of N open: n·u
-   in total; while a reconnection flushes, control on the estimate, learn and alarm nothing.
+   in total; while a reconnection flushes, control on the estimate, learn and alarm nothing;
+   around an announced reconnection the set point is raised for the open loops to make up for
+   the stagnant oil (:class:`~workbench.diagnosis.reconnection_preheat.ReconnectionPreheat`).
 
 The isolated class, the alarm, the biases and the residuals go to the controller's info
 (and so to the run's MCAP log under /control); what happened in a sample is a list of
@@ -75,12 +77,13 @@ from workbench.diagnosis.events import CLASSES, Diagnosis, Event
 from workbench.diagnosis.inlet_check import InletCheck
 from workbench.diagnosis.interlock import OverheatInterlock
 from workbench.diagnosis.open_loops import OpenLoops
+from workbench.diagnosis.reconnection_preheat import ReconnectionPreheat
 from workbench.diagnosis.residuals import ResidualGenerator
 from workbench.diagnosis.self_calibration import FlowCalibration, RepeatRate
 from workbench.diagnosis.supervisor_config import SupervisorConfig
 from workbench.diagnosis.supervisor_log import supervisor_columns
 from workbench.loop import ControlAction, Controller, Observation, Reference, step_all
-from workbench.physics.field import N_LOOPS
+from workbench.physics.field import N_LOOPS, NOMINAL_FIELD, FieldParameters
 
 __all__ = ["CLASSES", "Event", "Diagnosis", "SupervisorConfig", "Supervisor"]
 
@@ -100,34 +103,35 @@ class Supervisor:
     generator : ResidualGenerator
         The residuals' models (nominal parameters).
     config : SupervisorConfig, optional
+    field : FieldParameters
+        The nominal field (its pipes, for the stagnant oil of a reconnection).
     """
 
     def __init__(self, controller: Controller, generator: ResidualGenerator,
-                 config: SupervisorConfig | None = None) -> None:
+                 config: SupervisorConfig | None = None, field: FieldParameters = NOMINAL_FIELD) -> None:
         self.controller = controller
         self.name = f"{controller.name}+diag"
-        self.config = config or SupervisorConfig()
+        self.config = c = config or SupervisorConfig()
         self.generator = generator
-        self.cusum = {"energy": Cusum(self.config.energy), "innovation": Cusum(self.config.innovation),
-                      "flow": Cusum(self.config.flow)}
+        self.cusum = {"energy": Cusum(c.energy), "innovation": Cusum(c.innovation), "flow": Cusum(c.flow)}
         self.diagnosis = Diagnosis()
         self.inlet = InletCheck(self.config)
         self.flow_calibration = FlowCalibration(self.config.flow.sigma, sample_time_s=generator.config.sample_time_s)
         self.repeats = RepeatRate(self.config.stuck_samples)
         self.out_of_range = False
         self._t_out_prev = self._t_out_raw_prev = self._irr_prev = self._cmd_total_prev = float("nan")
-        self._innovation_prev = 0.0
+        self._innovation_prev = self._change_prev = self._bias_before = 0.0
         self._misfit_c2 = self.config.energy.sigma ** 2  # mean square of the healthy energy balance
-        self._change_prev = 0.0
         self._same_count = self._pending = self._cloud_hold = 0
-        self._bias_before = 0.0
         self._verify = [0.0, 0.0, 0]  # Σ e² of the raw-reading and corrected-reading balances, samples
         self._flow_fit = [0.0, 0.0, 0]  # Σ e² of the measured-flow and the commanded-flow balances, samples
         self._flow_class: str | None = None
         self.pump_error_l_s = 0.0  # estimate of measured − modelled delivered flow (actuator faults)
         self._pump_stuck = False
         self.interlock = OverheatInterlock(self.config)
-        self.loops = OpenLoops(N_LOOPS, self.config.flush_samples, self.config.outlet_jump_min_c)
+        self.loops = OpenLoops(N_LOOPS, c.flush_samples, c.outlet_jump_min_c)
+        self.preheat = ReconnectionPreheat(N_LOOPS, generator.config.sample_time_s, c.preheat_dip_c, c.preheat_max_c,
+                                           c.preheat_lead_s, c.preheat_hold_s, field)
 
     @classmethod
     def from_checkpoint(cls, controller: Controller, path: str | Path,
@@ -146,9 +150,7 @@ class Supervisor:
         return self.interlock.focus
 
     def _freeze(self, on: bool) -> None:
-        hook = getattr(self.controller, "freeze" if on else "unfreeze", None)
-        if hook is not None:
-            hook()
+        getattr(self.controller, "freeze" if on else "unfreeze", lambda: None)()
 
     # 2. a lost outlet reading -----------------------------------------------------------------
     def _outlet_lost(self, raw_c: float) -> str | None:
@@ -188,7 +190,8 @@ class Supervisor:
         change = corrected.t_out_c - self._t_out_prev
         jump = change - (gen.y_pred_c - gen.y_prev_c)
         out_of_trend = not math.isfinite(change) or abs(change - self._change_prev) > c.outlet_trend_c
-        outlet_lost = outlet_lost or ("flush" if self.loops.flushing else None)  # a flush is no sensor step
+        flush = self.loops.flushing or self.loops.just_ended
+        outlet_lost = outlet_lost or ("flush" if flush else None)  # a flush, nor its end, is no sensor step
         # the innovation must step by outlet_jump_sigma: on a plant that differs from the model
         # it carries a standing bias of its own, which a step's evidence is not measured from
         innovation_step = res["innovation"] - self._innovation_prev
@@ -256,14 +259,10 @@ class Supervisor:
         model_residuals_valid = not d.events and self._cloud_hold == 0 and not self.inlet.pending
         self._cloud_hold = max(0, self._cloud_hold - 1)
         self.out_of_range = not self.generator.in_model_range(corrected)
-        if model_residuals_valid:
-            energy = self.cusum["energy"].step(res["energy_balance_c"])
-        else:
-            energy = self.cusum["energy"].statistic > c.energy.threshold
-        if model_residuals_valid and not self.out_of_range:
-            innovation = self.cusum["innovation"].step(res["innovation"])
-        else:
-            innovation = self.cusum["innovation"].statistic > c.innovation.threshold
+        energy = (self.cusum["energy"].step(res["energy_balance_c"]) if model_residuals_valid
+                  else self.cusum["energy"].statistic > c.energy.threshold)
+        innovation = (self.cusum["innovation"].step(res["innovation"]) if model_residuals_valid and not self.out_of_range
+                      else self.cusum["innovation"].statistic > c.innovation.threshold)
         learn = not d.events and not d.alarm
         res["flow_calibrated_l_s"] = self.flow_calibration.step(corrected.flow_l_s, self.generator.delivered_l_s, learn)
         flow = (self.cusum["flow"].step(res["flow_calibrated_l_s"]) if not d.events
@@ -274,10 +273,7 @@ class Supervisor:
         """Pump or flow meter: the energy balance that fits the outlet over the first samples
         of a flow alarm is driven by the true flow. Reset when the alarm clears."""
         if not flow_alarm:
-            self._flow_fit = [0.0, 0.0, 0]
-            self._flow_class = None
-            self.pump_error_l_s = 0.0
-            self._pump_stuck = False
+            self._flow_fit, self._flow_class, self.pump_error_l_s, self._pump_stuck = [0.0, 0.0, 0], None, 0.0, False
             return
         if self._flow_class is None:
             fit = self._flow_fit
@@ -329,7 +325,9 @@ class Supervisor:
         pre = [sup._before_residuals(obs) for sup, obs in zip(supervisors, observations)]
         residuals = ResidualGenerator.step_batch([sup.generator for sup in supervisors], [p[-1] for p in pre])
         before = [sup._after_residuals(o, r, *p[:-1]) for sup, o, r, p in zip(supervisors, observations, residuals, pre)]
-        actions = step_all([sup.controller for sup in supervisors], [b[0] for b in before], list(references))
+        refs = [sup.preheat.reference(o, r, b[1][0].t_out_c)  # 8. an announced reconnection prepared
+                for sup, o, r, b in zip(supervisors, observations, references, before)]
+        actions = step_all([sup.controller for sup in supervisors], [b[0] for b in before], refs)
         return [sup._after_controller(action, *b[1]) for sup, action, b in zip(supervisors, actions, before)]
 
     def _before_residuals(self, observation: Observation) -> tuple:
@@ -394,6 +392,7 @@ class Supervisor:
         action.focus = min(action.focus, self.interlock.update(corrected.t_out_c))  # 7. overheating
         action.info.update(supervisor_columns(
             self.diagnosis, action, corrected, res, own_estimate, pump_error_l_s=self.pump_error_l_s, loops=self.loops,
-            out_of_range=self.out_of_range, flow_calibration=self.flow_calibration, cusum=self.cusum))
+            out_of_range=self.out_of_range, flow_calibration=self.flow_calibration, cusum=self.cusum,
+            preheat_c=self.preheat.raise_c))
         self.loops.end_flush(raw, self.generator.y_pred_c)
         return action

@@ -96,6 +96,18 @@ class SupervisorConfig:
         estimate instead of the reading (as for a lost reading), adaptation is frozen and the
         slow-fault CUSUMs pause (0 disables). The default, 10 min, is about four loop volumes
         (4 × 87 l) at 0.6 l/s per loop: the stagnant oil and the receivers it must warm.
+    preheat_dip_c, preheat_max_c, preheat_lead_s, preheat_hold_s : float
+        An announced reconnection prepared
+        (:class:`~workbench.diagnosis.reconnection_preheat.ReconnectionPreheat`): the dip
+        below the set point allowed in the mix as the valves open [°C]; the highest raised
+        set point [°C] (under ``refocus_below_c``, so that the interlock stays out of it); how
+        long before the reconnection the set point is raised [s] (``preheat_lead_s`` = 0
+        disables it); and over how long the raise falls back to nothing once one loop volume
+        has passed after the reconnection [s]. The lead and the fall come from a sweep on
+        paper-5.3 with nmpc-oc (docs/diagnosis.md): 4 min is about what the field's lumped
+        time constant (about 3 min) needs to bring the open loops up; a longer lead holds
+        them hot for longer than needed, a shorter one heats them too little, and a longer
+        fall overshoots.
     energy, innovation, flow : CusumConfig
         CUSUMs of the energy-balance [°C], normalised innovation [-] and flow [l/s] residuals.
         The neural model's innovation is biased under passing clouds, so its CUSUM's high
@@ -134,6 +146,10 @@ class SupervisorConfig:
     refocus_below_c: float = 290.0
     defocus_step: float = 0.1
     flush_samples: int = 40
+    preheat_dip_c: float = 10.0
+    preheat_max_c: float = 288.0
+    preheat_lead_s: float = 240.0
+    preheat_hold_s: float = 300.0
     energy: CusumConfig = CusumConfig(sigma=3.0, drift=1.5, threshold=50.0)
     innovation: CusumConfig = CusumConfig(sigma=2.0, drift=1.5, threshold=200.0)
     flow: CusumConfig = CusumConfig(sigma=0.05, drift=2.0, threshold=15.0)

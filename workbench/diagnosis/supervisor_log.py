@@ -34,11 +34,12 @@ __all__ = ["supervisor_columns"]
 
 def supervisor_columns(d: Diagnosis, action: ControlAction, corrected: Observation, res: dict[str, float],
                        own_estimate: bool, *, pump_error_l_s: float, loops: OpenLoops, out_of_range: bool,
-                       flow_calibration: FlowCalibration, cusum: dict[str, Cusum]) -> dict[str, float]:
+                       flow_calibration: FlowCalibration, cusum: dict[str, Cusum], preheat_c: float = 0.0) -> dict[str, float]:
     """The supervisor's log of one sample: its diagnosis ``d`` (alarm, class, sensor biases),
     the readings it used (``corrected``; the controller's own outlet estimate when
-    ``own_estimate``), the pump error [l/s], the open loops, the flow meter's calibration,
-    the residuals ``res`` and the CUSUM statistics."""
+    ``own_estimate``), the pump error [l/s], the open loops, the raise of the set point
+    around a reconnection [°C], the flow meter's calibration, the residuals ``res`` and the
+    CUSUM statistics."""
     return {
         "diag_alarm": float(d.alarm),
         "diag_class": float(CLASSES.index(d.fault_class)),
@@ -50,6 +51,7 @@ def supervisor_columns(d: Diagnosis, action: ControlAction, corrected: Observati
         "diag_focus": action.focus,
         "diag_loops_open": float(loops.loops_open),
         "diag_flushing": float(loops.flushing),
+        "diag_preheat_c": preheat_c,
         "diag_out_of_range": float(out_of_range),
         "diag_flow_meter_gain": flow_calibration.gain,
         "diag_flow_meter_offset_l_s": flow_calibration.offset_l_s,

@@ -271,6 +271,10 @@ class _FieldRun:
         self.times = scenario.times_s()
         if len(self.times) < 2:
             raise ConfigError(f"scenario {scenario.name!r} has fewer than two samples")
+        too_many = [(t, n) for t, n in scenario.valve_plan if n > params.n_loops]
+        if too_many:
+            raise ConfigError(f"scenario {scenario.name!r}: valve_plan {too_many} opens more loops than the field's "
+                              f"{params.n_loops}")
         self.profile, self.draw, sensors, sensor_rng = plant_world(scenario, seed, plant, params.n_loops)
         self.optical = np.asarray(self.draw.optical_efficiency_factor, dtype=float)
         # a controller that plans ahead gets the schedule's next set points, past the end too
@@ -311,7 +315,8 @@ class _FieldRun:
         n = self.preview_samples
         reference = float(self.reference[k]) if n == 0 else self.reference_ext[k : k + n + 1].copy()
         self._sample = (t, process, true, readings, loop_out, power_w, time.perf_counter() - started)
-        return Observation.from_readings(t, readings, loops_open=int(process.loop_open.sum())), reference
+        return Observation.from_readings(t, readings, loops_open=int(process.loop_open.sum()),
+                                         loops_open_next=self.scenario.next_valve_operation(t)), reference
 
     def act(self, k: int, action: ControlAction, control_ms: float) -> _PlantInputs:
         """Sample k after :meth:`observe`: the pump and the actuator faults on the controller's

@@ -60,6 +60,11 @@ class Scenario:
         Ts [s]; 15 s in the field tests.
     t_out_max_c : float
         Outlet limit [°C] that must never be exceeded (305 °C for the oil).
+    valve_plan : tuple of (str, int)
+        Valve operations the operators announce: (local clock time, count of loops open from
+        then). The agents are told the next one ahead (:attr:`workbench.loop.Observation.loops_open_next`),
+        as they are told the set-point programme; the plan moves no valve (the faults do: a
+        ``LoopDisconnection`` reconnects its loops at its end).
     """
 
     name: str
@@ -73,6 +78,7 @@ class Scenario:
     controller: str = "pi-ff"
     sample_time_s: float = 15.0
     t_out_max_c: float = 305.0
+    valve_plan: tuple[tuple[str, int], ...] = ()
 
     def __post_init__(self) -> None:
         for name in ("name", "description", "date", "start", "end", "controller"):
@@ -97,6 +103,12 @@ class Scenario:
         for t, v in self.reference:
             if not (math.isfinite(v) and 0 < v < self.t_out_max_c):
                 raise ConfigError(f"Scenario.reference value at {t} must be in (0, {self.t_out_max_c}) °C, got {v!r}")
+        plan_times = [clock_s(t) for t, _ in self.valve_plan]
+        if any(b <= a for a, b in zip(plan_times, plan_times[1:])):
+            raise ConfigError(f"Scenario.valve_plan times must increase, got {[t for t, _ in self.valve_plan]}")
+        for t, n in self.valve_plan:
+            if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+                raise ConfigError(f"Scenario.valve_plan count at {t} must be a count of loops >= 0, got {n!r}")
 
     @property
     def start_s(self) -> float:
@@ -118,6 +130,20 @@ class Scenario:
         idx = np.searchsorted(times, np.asarray(time_s, dtype=float), side="right") - 1
         return values[np.clip(idx, 0, len(values) - 1)]
 
+    def next_valve_operation(self, time_s: float) -> tuple[float, int] | None:
+        """The first operation of :attr:`valve_plan` after ``time_s`` [s of day]: (time [s of
+        day], loops open from then), or None.
+
+        Examples
+        --------
+        >>> get_scenario("paper-5.3").next_valve_operation(clock_s("13:00"))
+        (49980.0, 10)
+        """
+        for t, n in self.valve_plan:
+            if clock_s(t) > time_s:
+                return clock_s(t), n
+        return None
+
     def reference_step_times_s(self) -> list[float]:
         """Times of the reference steps after the first [s of day]."""
         return [clock_s(t) for t, _ in self.reference[1:]]
@@ -137,6 +163,7 @@ class Scenario:
             "controller": self.controller,
             "sample_time_s": self.sample_time_s,
             "t_out_max_c": self.t_out_max_c,
+            "valve_plan": [[t, n] for t, n in self.valve_plan],
         }
 
     @classmethod
@@ -157,6 +184,11 @@ class Scenario:
                 and not isinstance(step[1], bool) for step in reference)):
             raise ConfigError(f"scenario reference must be a list of [\"HH:MM\", value °C] steps, got {reference!r}")
         d["reference"] = tuple((str(t), float(v)) for t, v in reference)
+        plan = d.get("valve_plan", ())
+        if not (isinstance(plan, (list, tuple)) and all(isinstance(op, (list, tuple)) and len(op) == 2
+                                                        and isinstance(op[0], str) for op in plan)):
+            raise ConfigError(f"scenario valve_plan must be a list of [\"HH:MM\", loops open] operations, got {plan!r}")
+        d["valve_plan"] = tuple((t, n) for t, n in plan)
         faults = d.get("faults", ())
         if not (isinstance(faults, (list, tuple)) and all(isinstance(f, dict) for f in faults)):
             raise ConfigError(f"scenario faults must be a list of fault tables, got {faults!r}")
@@ -203,19 +235,7 @@ SCENARIOS: dict[str, Scenario] = {
             reference=(("12:30", 255.0), ("14:10", 265.0)),
             weather=WeatherSpec(cloudiness="clear", t_in_start_c=170.0),
             faults=paper_5_3_faults(),
-        ),
-        Scenario(
-            name="paper-5.3-preheat",
-            description=(
-                "paper-5.3 with the set-point programme raised to 279 °C from 13:45 to 13:58 around the "
-                "planned reconnection at 13:53: the open loops, hotter, make up for the stagnant oil"
-            ),
-            date="2002-07-31",
-            start="12:30",
-            end="16:30",
-            reference=(("12:30", 255.0), ("13:45", 279.0), ("13:58", 255.0), ("14:10", 265.0)),
-            weather=WeatherSpec(cloudiness="clear", t_in_start_c=170.0),
-            faults=paper_5_3_faults(),
+            valve_plan=(("13:53", 10),),  # the operators reconnect loops 4 and 6
         ),
         Scenario(
             name="soiling-event",

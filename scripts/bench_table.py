@@ -168,12 +168,12 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
                 " °C without")
 
     def reconnection(b: dict) -> str:
-        p, h = (b["diagnosis"]["paper_5_3_nmpc_oc"][k] for k in ("on", "preheat_on"))
-        return (f"dip {_f(p['reconnection_dip_c'])} °C below the set point (the loops' mix as the valves open: "
-                f"{_f(p['reconnection_mix_dip_c'])} °C), overshoot {_f(p['reconnection_overshoot_c'])} °C, "
-                f"{_f(p['reconnection_iae_c_h'])} °C·h over the 15 min after it; with the set point raised to 279 °C "
-                f"around it (`paper-5.3-preheat`): dip {_f(h['reconnection_dip_c'])} °C (mix "
-                f"{_f(h['reconnection_mix_dip_c'])} °C), outlet ≤ {_f(h['max_t_out_c'], 4)} °C")
+        p, u = (b["diagnosis"]["paper_5_3_nmpc_oc"][k] for k in ("on", "unannounced_on"))
+        return (f"announced (the supervisor heats the open loops ahead of it): dip {_f(p['reconnection_dip_c'])} °C "
+                f"below the set point (the loops' mix as the valves open: {_f(p['reconnection_mix_dip_c'])} °C), "
+                f"overshoot {_f(p['reconnection_overshoot_c'])} °C, {_f(p['reconnection_iae_c_h'])} °C·h over the 15 min "
+                f"after it, outlet ≤ {_f(p['max_t_out_c'], 4)} °C, day IAE {_f(p['iae_c_h'])} °C·h; unannounced: dip "
+                f"{_f(u['reconnection_dip_c'])} °C (mix {_f(u['reconnection_mix_dip_c'])} °C), day IAE {_f(u['iae_c_h'])} °C·h")
 
     def real_days(b: dict) -> str:
         r = b["realistic_diagnosis"]["real_days"]

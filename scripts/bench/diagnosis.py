@@ -12,8 +12,9 @@
    days (target ≤ 0.5 % on cloudy days); paper-5.3 with nmpc-oc, diagnosis off and on:
    ``sensor_fault_true_mae_c`` (target ≤ 2 °C with it on), and the transient after loops 4
    and 6 are reconnected (``reconnection_*``: the dip, the dip the mix of the loops' outlets
-   makes as the valves open, the overshoot, the IAE over 15 min), also on ``paper-5.3-preheat``,
-   whose set-point programme heats the open loops for the reconnection.
+   makes as the valves open, the overshoot, the IAE over 15 min), with the reconnection
+   announced (the scenario's valve plan: the supervisor heats the open loops ahead of it) and,
+   diagnosis on, without the announcement (``unannounced_on``).
 Prints one JSON object.
 """
 
@@ -114,8 +115,9 @@ def paper_5_3() -> dict:
     for diag in (False, True):
         m = run_experiment(SCENARIOS["paper-5.3"], "nmpc-oc", seed=0, diagnosis=diag).metrics
         out["on" if diag else "off"] = {k: m[k] for k in PAPER_5_3_METRICS}
-    m = run_experiment(SCENARIOS["paper-5.3-preheat"], "nmpc-oc", seed=0, diagnosis=True).metrics
-    out["preheat_on"] = {k: m[k] for k in PAPER_5_3_METRICS}
+    unannounced = dataclasses.replace(SCENARIOS["paper-5.3"], valve_plan=())
+    m = run_experiment(unannounced, "nmpc-oc", seed=0, diagnosis=True).metrics
+    out["unannounced_on"] = {k: m[k] for k in PAPER_5_3_METRICS}
     return out
 
 

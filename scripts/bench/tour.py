@@ -93,7 +93,7 @@ class Step:
 
 TOUR = (
     Step(("workbench scenarios",),
-         "the paper's three experiments, a preheated reconnection, a soiling event and a cloudy day"),
+         "the paper's three experiments, a soiling event and a cloudy day"),
     Step(("workbench run paper-5.2 --controller nmpc-oc",), "the adaptive NMPC with offset compensation, 4 h",
          _run_metrics("iae_c_h max_t_out_c")),
     Step(("workbench compare paper-5.2 --controllers pi-ff nmpc-fixed nmpc-oc",),

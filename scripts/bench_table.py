@@ -201,7 +201,12 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
             cells.append(f"{kind}: macro-F1 {_f(c['macro_f1'])} ({_f(lo)}–{_f(hi)}), false alarms "
                          f"{_f(100 * c['false_alarm_rate'], 2)} %, {c['cases_alarmed_before_onset']} of "
                          f"{c['faulty_cases']} faulty cases alarmed before onset")
-        return f"{r['cases']} held-out cases; " + "; ".join(cells)
+        rec = r["recurrent"]
+        gap = (f"; recurrent with the first minute after each onset excused when it says no fault: "
+               f"{_f(rec['macro_f1_latency_excused']['4'])} (2.5 min: {_f(rec['macro_f1_latency_excused']['10'])}), "
+               f"with its loop-disconnection / optical-loss confusions counted right: "
+               f"{_f(rec['macro_f1_same_heat_pair_counted_right'])}") if "macro_f1_latency_excused" in rec else ""
+        return f"{r['cases']} held-out cases; " + "; ".join(cells) + gap
 
     def ukf(b: dict) -> str:
         u = b["ukf"]

@@ -6,7 +6,10 @@
    magnitudes and onsets:
    accuracy, macro-F1 and its 95 % interval over resampled cases (target macro-F1 ≥ 0.95),
    detection delay, false-alarm and missed-detection rates; for an ensemble also each
-   member's macro-F1 alone.
+   member's macro-F1 alone; and where the gap to the target is: the macro-F1 with the first
+   :data:`LATENCIES` samples after each onset excused when classified as no fault
+   (``latency_excused_macro_f1``), and with the confusions between a loop disconnection and
+   an optical-efficiency loss (which take the same heat away) counted right.
 2. The supervisor (residuals + CUSUM + step isolation): delays to the correction and to the
    alarm of ±10 °C outlet and inlet sensor offsets (target ≤ 4 samples); alarms on fault-free cloudy and clear
    days (target ≤ 0.5 % on cloudy days); paper-5.3 with nmpc-oc, diagnosis off and on:
@@ -34,7 +37,8 @@ sys.path.insert(0, str(ROOT))
 from workbench.diagnosis.classifiers import Ensemble, load_classifier  # noqa: E402
 from workbench.datasets.faultset import FaultSet, load_faultset, make_faultset  # noqa: E402
 from workbench.diagnosis.features import CLASSES  # noqa: E402
-from workbench.diagnosis.metrics import classification_metrics, detection_metrics, macro_f1_interval  # noqa: E402
+from workbench.diagnosis.metrics import (classification_metrics, detection_metrics,  # noqa: E402
+                                         latency_excused_macro_f1, macro_f1_interval)
 from workbench.diagnosis.supervisor import CLASSES as SUP_CLASSES  # noqa: E402
 from workbench.experiments.closed_loop import run_experiment  # noqa: E402
 from workbench.sim.scenarios import SCENARIOS  # noqa: E402
@@ -47,6 +51,19 @@ from _common import emit  # noqa: E402
 #: these extend the 240 cases of seed 7 the benchmark held out before 2026-12-13; three
 #: times as many make the macro-F1's interval about 1/sqrt(3) as wide (±0.02 on 240).
 HELDOUT_CASES = 720
+#: Samples after each onset excused in ``latency_excused_macro_f1`` (1 and 2.5 min).
+LATENCIES = (4, 10)
+#: Two fault classes that remove the same heat from the field.
+SAME_HEAT = ("loop_disconnection", "optical_efficiency_loss")
+
+
+def _pair_counted_right(y: np.ndarray, pred: np.ndarray) -> float:
+    """Macro-F1 with the confusions between the two classes of :data:`SAME_HEAT` counted right."""
+    a, b = (CLASSES.index(c) for c in SAME_HEAT)
+    merged = pred.copy()
+    merged[(y == a) & (pred == b)] = a
+    merged[(y == b) & (pred == a)] = b
+    return classification_metrics(y, merged, CLASSES)["macro_f1"]
 
 
 def classifiers() -> dict:
@@ -68,7 +85,10 @@ def score_classifiers(fs: FaultSet) -> dict:
         out[kind] = {"accuracy": m["accuracy"], "macro_f1": m["macro_f1"],
                      "macro_f1_ci95": list(macro_f1_interval(ids, y, pred, len(CLASSES))),
                      **detection_metrics(table, y, pred),
-                     "per_class_f1": {k: v["f1"] for k, v in m["per_class"].items()}}
+                     "per_class_f1": {k: v["f1"] for k, v in m["per_class"].items()},
+                     "macro_f1_latency_excused": {str(n): latency_excused_macro_f1(table, y, pred, CLASSES, n)
+                                                  for n in LATENCIES},
+                     "macro_f1_same_heat_pair_counted_right": _pair_counted_right(y, pred)}
         if isinstance(clf.model, Ensemble):
             out[kind]["member_macro_f1"] = [
                 classification_metrics(y, dataclasses.replace(clf, model=member).predict(x, case_ids=ids), CLASSES)["macro_f1"]

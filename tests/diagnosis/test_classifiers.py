@@ -13,7 +13,7 @@ from workbench.diagnosis.classifiers import (
 )
 from workbench.datasets.faultset import load_faultset, make_faultset
 from workbench.diagnosis.features import CLASSES, FEATURES, RAW_COLUMNS, features, table_features
-from workbench.diagnosis.metrics import classification_metrics, detection_metrics
+from workbench.diagnosis.metrics import classification_metrics, detection_metrics, latency_excused_macro_f1
 
 
 @pytest.fixture(scope="module")
@@ -98,6 +98,22 @@ def test_metrics_closed_form():
     d = detection_metrics(table, np.array([0, 1, 1, 0, 0, 0]), np.array([0, 0, 1, 1, 0, 0]))
     assert d["detection_delay_mean_samples"] == 1.0 and d["missed_detection_rate"] == 0.0
     assert d["false_alarm_rate"] == pytest.approx(1 / 4)
+
+
+def test_latency_excused_macro_f1_closed_form():
+    """Two cases: case 0's fault is named one sample late, case 1's is named wrong. Excusing one
+    sample of latency turns case 0's miss into a hit (the per-sample scores become exact), and
+    never excuses a wrong fault class; zero latency is the plain macro-F1."""
+    table = pd.DataFrame({"case_id": [0, 0, 0, 1, 1, 1]})
+    y, p = np.array([0, 1, 1, 0, 2, 2]), np.array([0, 0, 1, 0, 1, 2])
+    classes = ["none", "a", "b"]
+    assert latency_excused_macro_f1(table, y, p, classes, 0) == classification_metrics(y, p, classes)["macro_f1"]
+    # with case 0's first faulty sample excused: none 2/2, a tp 2 fp 1, b tp 1 fn 1
+    want = np.mean([1.0, 2 * 2 / (2 * 2 + 1), 2 * 1 / (2 * 1 + 1)])
+    assert latency_excused_macro_f1(table, y, p, classes, 1) == pytest.approx(want)
+    assert latency_excused_macro_f1(table, y, p, classes, 3) == pytest.approx(want)  # a wrong class stays wrong
+    with pytest.raises(ValueError, match="latency_samples"):
+        latency_excused_macro_f1(table, y, p, classes, -1)
 
 
 def test_decision_divides_the_class_weights_out(tmp_path):

@@ -9,7 +9,9 @@ the fault is active); false-alarm rate on the fault-free samples, and on its own
 the samples before the onset of faulty cases (and how many such cases alarm before onset). And a confidence
 interval of the macro-F1 from resampling whole cases (:func:`macro_f1_interval`): a
 case's samples are not independent, so the spread between sets of cases is what tells
-whether two classifiers differ.
+whether two classifiers differ. And what the macro-F1 would be if a causal classifier's
+first samples after each onset were excused (:func:`latency_excused_macro_f1`): how much of
+a per-sample score is the latency a fault needs to show in the residuals at all.
 
 Examples
 --------
@@ -26,7 +28,7 @@ from typing import Sequence
 import numpy as np
 import pandas as pd
 
-__all__ = ["macro_f1_interval", "classification_metrics", "detection_metrics"]
+__all__ = ["macro_f1_interval", "classification_metrics", "detection_metrics", "latency_excused_macro_f1"]
 
 
 def _macro_f1(cm: np.ndarray) -> np.ndarray:
@@ -192,3 +194,34 @@ def detection_metrics(table: pd.DataFrame, y_true: np.ndarray, y_pred: np.ndarra
         "cases_alarmed_before_onset": early_cases,
         "faulty_cases": faulty_cases,
     }
+
+
+def latency_excused_macro_f1(table: pd.DataFrame, y_true: np.ndarray, y_pred: np.ndarray, classes: Sequence[str],
+                             latency_samples: int, none_index: int = 0) -> float:
+    """Macro-F1 with each case's first ``latency_samples`` faulty samples excused when they are
+    classified as no fault: those are counted as their true class. ``table`` needs ``case_id``.
+
+    Per-sample labels switch to the fault at its onset, while a causal classifier can name
+    it only once the residuals show it; the difference to :func:`classification_metrics`'
+    macro-F1 is what that latency costs (a wrong fault class is never excused).
+
+    Examples
+    --------
+    >>> t = pd.DataFrame({"case_id": [0] * 6})
+    >>> y, p = np.array([0, 0, 1, 1, 1, 1]), np.array([0, 0, 0, 0, 1, 1])
+    >>> round(classification_metrics(y, p, ["none", "fault"])["macro_f1"], 3), latency_excused_macro_f1(t, y, p, ["none", "fault"], 2)
+    (0.667, 1.0)
+    """
+    if isinstance(latency_samples, bool) or not isinstance(latency_samples, (int, np.integer)) or latency_samples < 0:
+        raise ValueError(f"latency_samples must be an integer >= 0, got {latency_samples!r}")
+    excused = np.asarray(y_pred).copy()
+    true = np.asarray(y_true)
+    cases = table["case_id"].to_numpy()
+    for case in pd.unique(cases):
+        rows = np.flatnonzero(cases == case)
+        active = rows[true[rows] != none_index]
+        if len(active):
+            first = active[:latency_samples]
+            late = first[excused[first] == none_index]
+            excused[late] = true[late]
+    return classification_metrics(true, excused, classes)["macro_f1"]

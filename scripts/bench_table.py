@@ -160,7 +160,11 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
     def classifier(b: dict) -> str:
         c = b["diagnosis"]["classifiers"]["recurrent"]
         lo, hi = c.get("macro_f1_ci95", (None, None))
-        return f"macro-F1 {_f(c['macro_f1'])} (95 % interval {_f(lo)}–{_f(hi)}) on {b['diagnosis']['classifiers']['heldout_samples']:,} samples"
+        text = f"macro-F1 {_f(c['macro_f1'])} (95 % interval {_f(lo)}–{_f(hi)}) on {b['diagnosis']['classifiers']['heldout_samples']:,} samples"
+        if "macro_f1_latency_excused" in c:
+            text += (f"; with the first minute after each onset excused when it says no fault "
+                     f"{_f(c['macro_f1_latency_excused']['4'])} (2.5 min: {_f(c['macro_f1_latency_excused']['10'])})")
+        return text
 
     def sensor(b: dict) -> str:
         p = b["diagnosis"]["paper_5_3_nmpc_oc"]

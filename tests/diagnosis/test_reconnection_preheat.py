@@ -120,3 +120,14 @@ def test_the_runner_tells_the_agents_of_the_plan_and_refuses_more_loops_than_the
     assert seen[0] == (T_REC, 10) and seen[-1] is None
     with pytest.raises(ConfigError, match="more loops"):
         run_experiment(dataclasses.replace(short, valve_plan=(("13:53", 11),)), _Record())
+
+
+def test_only_a_controller_with_its_own_outlet_model_is_prepared_for():
+    """pi-ff controls on the residual model's estimate during the flush, which the heating
+    leads astray: the supervisor does not raise its set point; the neural MPC's it does."""
+    from workbench.experiments.closed_loop import run_experiment
+
+    around = dataclasses.replace(SCENARIOS["paper-5.3"], start="13:40", end="13:56")
+    for name, raised in (("pi-ff", False), ("nmpc-oc", True)):
+        s = run_experiment(around, name, seed=0, diagnosis=True).signals
+        assert bool((s["ctrl_diag_preheat_c"] > 0).any()) == raised, name

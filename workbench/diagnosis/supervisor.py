@@ -44,8 +44,9 @@ account is in docs/diagnosis.md):
    stays where the focused field needs it;
 8. **open loops** (:class:`~workbench.diagnosis.open_loops.OpenLoops`) — n of N open: n·u
    in total; while a reconnection flushes, control on the estimate, learn and alarm nothing;
-   around an announced reconnection the set point is raised for the open loops to make up for
-   the stagnant oil (:class:`~workbench.diagnosis.reconnection_preheat.ReconnectionPreheat`).
+   around an announced reconnection the set point of a controller with its own model of the
+   outlet is raised for the open loops to make up for the stagnant oil
+   (:class:`~workbench.diagnosis.reconnection_preheat.ReconnectionPreheat`).
 
 The isolated class, the alarm, the biases and the residuals go to the controller's info
 (and so to the run's MCAP log under /control); what happened in a sample is a list of
@@ -130,8 +131,9 @@ class Supervisor:
         self._pump_stuck = False
         self.interlock = OverheatInterlock(self.config)
         self.loops = OpenLoops(N_LOOPS, c.flush_samples, c.outlet_jump_min_c)
+        lead_s = c.preheat_lead_s if getattr(controller, "predicts_without_outlet", False) else 0.0  # see the config
         self.preheat = ReconnectionPreheat(N_LOOPS, generator.config.sample_time_s, c.preheat_dip_c, c.preheat_max_c,
-                                           c.preheat_lead_s, c.preheat_hold_s, field)
+                                           lead_s, c.preheat_hold_s, field)
 
     @classmethod
     def from_checkpoint(cls, controller: Controller, path: str | Path,

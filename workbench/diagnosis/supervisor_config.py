@@ -107,7 +107,11 @@ class SupervisorConfig:
         paper-5.3 with nmpc-oc (docs/diagnosis.md): 4 min is about what the field's lumped
         time constant (about 3 min) needs to bring the open loops up; a longer lead holds
         them hot for longer than needed, a shorter one heats them too little, and a longer
-        fall overshoots.
+        fall overshoots. Only a controller with its own model of the outlet
+        (``predicts_without_outlet``: the neural MPCs) is prepared for: during the flush it
+        controls on that model, while any other controls on the residual model's estimate,
+        which the heating leads astray (pi-ff on paper-5.3: the dip halved, but an overshoot
+        of 26 °C after it, against −1.5 °C unprepared, and the day's IAE 6.3 against 5.5 °C·h).
     energy, innovation, flow : CusumConfig
         CUSUMs of the energy-balance [°C], normalised innovation [-] and flow [l/s] residuals.
         The neural model's innovation is biased under passing clouds, so its CUSUM's high

@@ -78,8 +78,8 @@ class Observation:
         if n is not None and not _is_count(n):
             raise ConfigError(f"Observation.loops_open must be a count of loops >= 0 or None, got {self.loops_open!r}")
         plan = self.loops_open_next
-        if plan is not None and not (isinstance(plan, tuple) and len(plan) == 2 and math.isfinite(plan[0])
-                                     and _is_count(plan[1])):
+        if plan is not None and not (isinstance(plan, tuple) and len(plan) == 2 and isinstance(plan[0], (int, float))
+                                     and math.isfinite(plan[0]) and _is_count(plan[1])):
             raise ConfigError("Observation.loops_open_next must be None or (time [s of day], count of loops >= 0), "
                               f"got {plan!r}")
 

@@ -209,8 +209,10 @@ def latency_excused_macro_f1(table: pd.DataFrame, y_true: np.ndarray, y_pred: np
     --------
     >>> t = pd.DataFrame({"case_id": [0] * 6})
     >>> y, p = np.array([0, 0, 1, 1, 1, 1]), np.array([0, 0, 0, 0, 1, 1])
-    >>> round(classification_metrics(y, p, ["none", "fault"])["macro_f1"], 3), latency_excused_macro_f1(t, y, p, ["none", "fault"], 2)
-    (0.667, 1.0)
+    >>> round(classification_metrics(y, p, ["none", "fault"])["macro_f1"], 3)
+    0.667
+    >>> latency_excused_macro_f1(t, y, p, ["none", "fault"], 2)
+    1.0
     """
     if isinstance(latency_samples, bool) or not isinstance(latency_samples, (int, np.integer)) or latency_samples < 0:
         raise ValueError(f"latency_samples must be an integer >= 0, got {latency_samples!r}")

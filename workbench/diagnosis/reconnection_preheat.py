@@ -13,11 +13,11 @@ A reconnection the operators announce (:attr:`workbench.loop.Observation.loops_o
 is prepared so: from ``lead_s`` before it, the set point handed to the controller is raised
 to that T_open, never lowered, and capped at ``max_c``. The raise is held until one loop
 volume has passed at the flow per loop (the stagnant oil and the cold receivers flushing;
-at most ``hold_s``), then falls back to nothing over ``hold_s``. Every entry of a previewing controller's
-reference is raised by the same rule at its own time, so the controller sees the fall
-coming. T_s is estimated from the nominal field: each
-loop's outlet when it went out (the outlet reading when the valve states' count of open
-loops fell) cooled, over the time it has been out, as stagnant passive-pipe oil
+at most ``hold_s``), then falls back to nothing over ``hold_s``. Every entry of a
+previewing controller's reference is raised by the same rule at its own time, so the
+controller sees the fall coming. T_s is estimated from the nominal field: each loop's
+outlet when it went out (the outlet reading when the valve states' count of open loops
+fell) cooled, over the time it has been out, as stagnant passive-pipe oil
 (:func:`workbench.physics.stagnant_pipe.stagnant_pipe_c`) at the ambient reading. Which
 loops come back is not reported: the m returning are taken to be the m longest out, the
 coldest.
@@ -108,7 +108,7 @@ class ReconnectionPreheat:
             return
         nxt = obs.loops_open_next
         m = 0 if nxt is None else min(nxt[1], self.n_loops) - self.loops_open
-        usable = self._out and math.isfinite(obs.t_amb_c) and m < self.n_loops
+        usable = bool(self._out) and math.isfinite(obs.t_amb_c) and m < self.n_loops
         if self.lead_s <= 0 or m <= 0 or nxt[0] - t > self.lead_s or not usable:
             self._plan = None
             return

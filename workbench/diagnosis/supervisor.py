@@ -127,8 +127,7 @@ class Supervisor:
         self._verify = [0.0, 0.0, 0]  # Σ e² of the raw-reading and corrected-reading balances, samples
         self._flow_fit = [0.0, 0.0, 0]  # Σ e² of the measured-flow and the commanded-flow balances, samples
         self._flow_class: str | None = None
-        self.pump_error_l_s = 0.0  # estimate of measured − modelled delivered flow (actuator faults)
-        self._pump_stuck = False
+        self._pump_stuck, self.pump_error_l_s = False, 0.0  # measured − modelled delivered flow (actuator faults)
         self.interlock = OverheatInterlock(self.config)
         self.loops = OpenLoops(N_LOOPS, c.flush_samples, c.outlet_jump_min_c)
         lead_s = c.preheat_lead_s if getattr(controller, "predicts_without_outlet", False) else 0.0  # see the config
@@ -263,7 +262,8 @@ class Supervisor:
         self.out_of_range = not self.generator.in_model_range(corrected)
         energy = (self.cusum["energy"].step(res["energy_balance_c"]) if model_residuals_valid
                   else self.cusum["energy"].statistic > c.energy.threshold)
-        innovation = (self.cusum["innovation"].step(res["innovation"]) if model_residuals_valid and not self.out_of_range
+        in_range = model_residuals_valid and not self.out_of_range
+        innovation = (self.cusum["innovation"].step(res["innovation"]) if in_range
                       else self.cusum["innovation"].statistic > c.innovation.threshold)
         learn = not d.events and not d.alarm
         res["flow_calibrated_l_s"] = self.flow_calibration.step(corrected.flow_l_s, self.generator.delivered_l_s, learn)

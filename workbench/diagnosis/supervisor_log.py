@@ -34,7 +34,8 @@ __all__ = ["supervisor_columns"]
 
 def supervisor_columns(d: Diagnosis, action: ControlAction, corrected: Observation, res: dict[str, float],
                        own_estimate: bool, *, pump_error_l_s: float, loops: OpenLoops, out_of_range: bool,
-                       flow_calibration: FlowCalibration, cusum: dict[str, Cusum], preheat_c: float = 0.0) -> dict[str, float]:
+                       flow_calibration: FlowCalibration, cusum: dict[str, Cusum],
+                       preheat_c: float = 0.0) -> dict[str, float]:
     """The supervisor's log of one sample: its diagnosis ``d`` (alarm, class, sensor biases),
     the readings it used (``corrected``; the controller's own outlet estimate when
     ``own_estimate``), the pump error [l/s], the open loops, the raise of the set point

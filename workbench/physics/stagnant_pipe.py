@@ -8,7 +8,7 @@ the passive-pipe equation of :mod:`workbench.physics.distributed` with q = 0:
 
 When the loop is reconnected this oil is the first to reach the outlet header. The
 equation is integrated in sub-steps of at most ``max_step_s``, each the exact exponential
-decay with the heat capacity at the sub-step's start temperature; over an hour the result
+decay with the heat capacity at the sub-step's start temperature; after 47 min the result
 is within 0.1 °C of the distributed model's last passive cell (tested).
 
 Examples

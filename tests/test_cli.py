@@ -329,6 +329,19 @@ def test_faultset_classifier_commands(capsys, tmp_path, monkeypatch):
     assert code == 2 and "no_such_feature" in err
     code, _, err = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(tmp_path / "nothing"))
     assert code == 2 and "no fault set" in err
+    assert report["valve_states"] is True  # a new set records them; off decides from the residuals alone
+    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(fs), "--out", str(png),
+                           "--valve-states", "off", "--json", "--overwrite")
+    assert code == 0 and json.loads(out)["valve_states"] is False
+    old = tmp_path / "old-set"
+    old.mkdir()
+    pd.read_parquet(fs / "faultset.parquet").drop(columns="loops_open").to_parquet(old / "faultset.parquet")
+    code, out, _ = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(old), "--out",
+                           str(tmp_path / "ev-old"), "--json")
+    assert code == 0 and json.loads(out)["valve_states"] is False
+    code, _, err = run_cli(capsys, "eval-classifier", "--checkpoint", str(clf), "--data", str(old), "--out",
+                           str(tmp_path / "ev-old2"), "--valve-states", "on")
+    assert code == 2 and "valve states" in err and not (tmp_path / "ev-old2").exists()
 
 
 def test_a_reader_that_closes_stdout_early_gets_no_traceback(tmp_path):

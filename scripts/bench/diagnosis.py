@@ -3,13 +3,15 @@
 1. Isolation classifiers (the shipped recurrent, neural and fuzzy ones, trained on fault sets
    of seeds 2002 and 3001 to 3008, checkpoints/README.md) on a held-out fault set of
    :data:`HELDOUT_CASES` nominal cases generated here with another seed (7), so other days,
-   magnitudes and onsets:
+   magnitudes and onsets, deciding with the set's valve states (a reported disconnection):
    accuracy, macro-F1 and its 95 % interval over resampled cases (target macro-F1 ≥ 0.95),
    detection delay, false-alarm and missed-detection rates; for an ensemble also each
    member's macro-F1 alone; and where the gap to the target is: the macro-F1 with the first
    :data:`LATENCIES` samples after each onset excused when classified as no fault
-   (``latency_excused_macro_f1``), and with the confusions between a loop disconnection and
-   an optical-efficiency loss (which take the same heat away) counted right.
+   (``latency_excused_macro_f1``). From the residuals alone (``residuals_only``: a
+   disconnection the valve states do not report) the macro-F1, its false alarms, the same
+   latency-excused figures, and the macro-F1 with the confusions between a loop
+   disconnection and an optical-efficiency loss (which take the same heat away) counted right.
 2. The supervisor (residuals + CUSUM + step isolation): delays to the correction and to the
    alarm of ±10 °C outlet and inlet sensor offsets (target ≤ 4 samples); alarms on fault-free cloudy and clear
    days (target ≤ 0.5 % on cloudy days); paper-5.3 with nmpc-oc, diagnosis off and on:
@@ -73,14 +75,19 @@ def classifiers() -> dict:
 
 
 def score_classifiers(fs: FaultSet) -> dict:
-    """The shipped classifiers on a fault set: accuracy, macro-F1 with its interval, the
-    detection metrics, per-class F1 and, for an ensemble, each member's macro-F1."""
+    """The shipped classifiers on a fault set, deciding with its valve states: accuracy,
+    macro-F1 with its interval, the detection metrics, per-class F1 and, for an ensemble,
+    each member's macro-F1; and, from the residuals alone (a disconnection the valve states
+    did not report), the macro-F1 and where its gap is."""
     out = {}
     table, x, y = fs.table, fs.x, fs.y
+    if fs.loops_out is None:
+        raise RuntimeError("the held-out set has no valve states (a fault set from an older version)")
     for kind in ("recurrent", "neural", "fuzzy"):
         clf = load_classifier(ROOT / "checkpoints" / f"classifier-{kind}.pt")
         ids = table["case_id"].to_numpy()
-        pred = clf.predict(x, case_ids=ids)
+        pred = clf.predict(x, case_ids=ids, loops_out=fs.loops_out)
+        alone = clf.predict(x, case_ids=ids)
         m = classification_metrics(y, pred, CLASSES)
         out[kind] = {"accuracy": m["accuracy"], "macro_f1": m["macro_f1"],
                      "macro_f1_ci95": list(macro_f1_interval(ids, y, pred, len(CLASSES))),
@@ -88,10 +95,17 @@ def score_classifiers(fs: FaultSet) -> dict:
                      "per_class_f1": {k: v["f1"] for k, v in m["per_class"].items()},
                      "macro_f1_latency_excused": {str(n): latency_excused_macro_f1(table, y, pred, CLASSES, n)
                                                   for n in LATENCIES},
-                     "macro_f1_same_heat_pair_counted_right": _pair_counted_right(y, pred)}
+                     "residuals_only": {
+                         "macro_f1": classification_metrics(y, alone, CLASSES)["macro_f1"],
+                         "macro_f1_ci95": list(macro_f1_interval(ids, y, alone, len(CLASSES))),
+                         "false_alarm_rate": detection_metrics(table, y, alone)["false_alarm_rate"],
+                         "macro_f1_latency_excused": {str(n): latency_excused_macro_f1(table, y, alone, CLASSES, n)
+                                                      for n in LATENCIES},
+                         "macro_f1_same_heat_pair_counted_right": _pair_counted_right(y, alone)}}
         if isinstance(clf.model, Ensemble):
             out[kind]["member_macro_f1"] = [
-                classification_metrics(y, dataclasses.replace(clf, model=member).predict(x, case_ids=ids), CLASSES)["macro_f1"]
+                classification_metrics(y, dataclasses.replace(clf, model=member).predict(
+                    x, case_ids=ids, loops_out=fs.loops_out), CLASSES)["macro_f1"]
                 for member in clf.model.members]
     out["heldout_samples"] = int(len(y))
     return out

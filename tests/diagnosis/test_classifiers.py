@@ -11,9 +11,10 @@ from workbench.diagnosis.classifier_training import train_classifier
 from workbench.diagnosis.classifiers import (
     Classifier, ClassifierConfig, Ensemble, load_classifier, save_classifier,
 )
-from workbench.datasets.faultset import load_faultset, make_faultset
+from workbench.datasets.faultset import load_faultset, make_case, make_faultset, run_cases
 from workbench.diagnosis.features import CLASSES, FEATURES, RAW_COLUMNS, features, table_features
 from workbench.diagnosis.metrics import classification_metrics, detection_metrics, latency_excused_macro_f1
+from workbench.errors import DataError
 
 
 @pytest.fixture(scope="module")
@@ -131,6 +132,62 @@ def test_decision_divides_the_class_weights_out(tmp_path):
     # a class never seen in training (weight 0) is not forced on every sample
     clf.class_weights = torch.tensor([1.0, 1.0, 0.0])
     assert clf.predict(x).tolist() == [0]
+
+
+def test_valve_states_decide_the_disconnection_and_nothing_else():
+    # identity scores over (none, loop_disconnection, optical_efficiency_loss): rows where the
+    # valve states report loops out are a disconnection whatever the scores; elsewhere the
+    # disconnection is never taken, and the next highest score wins (closed form)
+    model = torch.nn.Linear(3, 3, bias=False)
+    with torch.no_grad():
+        model.weight.copy_(torch.eye(3))
+    classes = ["none", "loop_disconnection", "optical_efficiency_loss"]
+    clf = Classifier(model, ClassifierConfig(kind="neural"), ["a", "b", "c"], classes, torch.zeros(3), torch.ones(3),
+                     {})
+    x = np.array([[2.0, 0.0, 1.0], [0.0, 2.0, 1.0], [0.0, 2.0, 1.0], [3.0, 2.0, 1.0]])
+    out = np.array([True, False, True, False])
+    assert clf.predict(x).tolist() == [0, 1, 1, 0]
+    assert clf.predict(x, loops_out=out).tolist() == [1, 2, 1, 0]
+    with pytest.raises(ValueError, match="loops_out"):
+        clf.predict(x, loops_out=out[:3])
+    # a classifier without the class ignores them
+    other = replace(clf, classes=["none", "sensor_offset", "optical_efficiency_loss"])
+    assert other.predict(x, loops_out=out).tolist() == other.predict(x).tolist()
+
+
+def test_recurrent_classifier_takes_each_cases_valve_states(small_sets):
+    fs = load_faultset(small_sets / "train")
+    ids = fs.table["case_id"].to_numpy()
+    clf = train_classifier(fs.x, fs.y, FEATURES, CLASSES, ClassifierConfig(kind="recurrent", hidden=8, epochs=1, seed=0),
+                           case_ids=ids)
+    k = CLASSES.index("loop_disconnection")
+    out = np.zeros(len(ids), dtype=bool)
+    out[np.flatnonzero(ids == ids[-1])[-10:]] = True  # the last case's last rows only
+    alone, valves = clf.predict(fs.x, case_ids=ids), clf.predict(fs.x, case_ids=ids, loops_out=out)
+    assert np.all(valves[out] == k) and not np.any(valves[~out] == k)
+    assert np.array_equal(valves[~out & (alone != k)], alone[~out & (alone != k)])
+
+
+def test_faultset_records_the_valve_states_of_its_disconnections(small_sets, tmp_path):
+    case = make_case(0, np.random.default_rng(11))
+    onset_s = case.scenario["faults"][0]["start_s"]
+    fault = {"kind": "loop_disconnection", "start_s": onset_s, "duration_s": 600.0, "loops": [3, 7]}
+    rows = run_cases([replace(case, scenario={**case.scenario, "faults": [fault]})])[0]
+    # the valve states count the loops open: 8 while the two are out, 10 before and after
+    out = rows["label"] == "loop_disconnection"
+    assert out.sum() == 40 and set(rows.loc[out, "loops_open"]) == {8} and set(rows.loc[~out, "loops_open"]) == {10}
+    fs = load_faultset(small_sets / "train")
+    assert fs.loops_out is not None and np.array_equal(fs.loops_out, fs.y == CLASSES.index("loop_disconnection"))
+    table = pd.read_parquet(small_sets / "train" / "faultset.parquet")
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    table.assign(loops_open=np.where(np.arange(len(table)) == 5, 11, table["loops_open"])).to_parquet(
+        bad / "faultset.parquet")
+    with pytest.raises(DataError, match=r"loops_open .* got 11 in row 5"):
+        load_faultset(bad)
+    # a set made before the valve states were recorded loads without them
+    table.drop(columns="loops_open").to_parquet(bad / "faultset.parquet")
+    assert load_faultset(bad).loops_out is None
 
 
 def test_cosine_schedule_anneals_to_zero(small_sets, tmp_path):

@@ -49,6 +49,8 @@ def test_fault_cases_equal_the_shipped_rows():
         if "fault_sensor" not in want:  # a set made before labels named the failed sensor
             sensor = got.pop("fault_sensor")
             assert set(sensor[got["label"] == "none"]) <= {"none"}
+        if "loops_open" not in want:  # a set made before the valve states were recorded
+            assert (got.pop("loops_open")[got["label"] != "loop_disconnection"] == 10).all()
         pd.testing.assert_frame_equal(got, want, check_exact=False, rtol=1e-6, atol=1e-5)
         assert got["label"].tolist() == want["label"].tolist()
 
@@ -77,4 +79,7 @@ def test_realistic_fault_cases_equal_the_shipped_rows_and_record_their_plants():
     table = pd.read_parquet(shipped / "faultset.parquet")
     for case, got in zip(cases, run_cases(cases)):
         want = table[table["case_id"] == case.case_id].reset_index(drop=True)
-        pd.testing.assert_frame_equal(got.reset_index(drop=True), want, check_exact=False, rtol=1e-6, atol=1e-5)
+        got = got.reset_index(drop=True)
+        if "loops_open" not in want:  # a set made before the valve states were recorded
+            assert (got.pop("loops_open")[got["label"] != "loop_disconnection"] == 10).all()
+        pd.testing.assert_frame_equal(got, want, check_exact=False, rtol=1e-6, atol=1e-5)

@@ -77,6 +77,10 @@ def cmd_eval_classifier(args: argparse.Namespace) -> int:
     fs = load_faultset(args.data)
     table, y, classes = fs.table, fs.y, fs.classes
     case_ids = table["case_id"].to_numpy()
+    if args.valve_states == "on" and fs.loops_out is None:
+        raise DataError(f"--valve-states on: {args.data} records no valve states (a fault set from an older "
+                        "version; make it again, or use --valve-states off)")
+    loops_out = None if args.valve_states == "off" else fs.loops_out
 
     def predictions(path: Path) -> np.ndarray:
         clf = load_classifier(path)
@@ -86,10 +90,12 @@ def cmd_eval_classifier(args: argparse.Namespace) -> int:
         if clf.classes != classes:
             raise DataError(f"{path}: classes {clf.classes}, but {args.data} has {classes}")
         # a classifier of fewer features (an older one) reads its own columns
-        return clf.predict(fs.x[:, [fs.features.index(f) for f in clf.features]], case_ids=case_ids)
+        return clf.predict(fs.x[:, [fs.features.index(f) for f in clf.features]], case_ids=case_ids,
+                           loops_out=loops_out)
 
     pred = predictions(args.checkpoint)
-    report = {"checkpoint": str(args.checkpoint), "data": str(args.data), **classification_metrics(y, pred, classes),
+    report = {"checkpoint": str(args.checkpoint), "data": str(args.data), "valve_states": loops_out is not None,
+              **classification_metrics(y, pred, classes),
               "macro_f1_ci95": list(macro_f1_interval(case_ids, y, pred, len(classes))),
               **detection_metrics(table, y, pred)}
     if args.baseline:
@@ -108,9 +114,11 @@ def cmd_eval_classifier(args: argparse.Namespace) -> int:
         print_json(report)
     else:
         lo, hi = report["macro_f1_ci95"]
-        print_table({**{k: report[k] for k in ("accuracy", "macro_f1")}, "macro_f1_ci95 (cases resampled)": f"{lo:.3f} to {hi:.3f}",
-                      **{k: report[k] for k in ("detection_delay_mean_samples", "detection_delay_max_samples",
-                                                "false_alarm_rate", "missed_detection_rate")}})
+        print_table({"valve states": "used" if report["valve_states"] else "not used",
+                     **{k: report[k] for k in ("accuracy", "macro_f1")},
+                     "macro_f1_ci95 (cases resampled)": f"{lo:.3f} to {hi:.3f}",
+                     **{k: report[k] for k in ("detection_delay_mean_samples", "detection_delay_max_samples",
+                                               "false_alarm_rate", "missed_detection_rate")}})
         if args.baseline:
             b = report["baseline"]
             lo, hi = b["macro_f1_difference_ci95"]
@@ -160,7 +168,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eval-classifier", help="evaluate a classifier on a fault set",
                        description="Accuracy, macro-F1 with its 95% interval over resampled cases, per-class "
                        "precision and recall, confusion matrix (also as a figure), detection delay, false-alarm and "
-                       "missed-detection rates; with --baseline, the difference to another classifier.")
+                       "missed-detection rates; with --baseline, the difference to another classifier (both "
+                       "deciding alike, with or without the valve states).")
     p.add_argument("--checkpoint", type=Path, required=True, help="classifier file")
     p.add_argument("--data", type=Path, required=True, help="fault-set directory")
     p.add_argument("--out", type=Path, help="output directory: metrics.json and confusion.svg/.png (the confusion "
@@ -168,6 +177,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--baseline", type=Path,
                    help="another classifier file: also report the macro-F1 difference and its 95%% interval "
                    "(paired, the same cases resampled for both)")
+    p.add_argument("--valve-states", choices=["auto", "on", "off"], default="auto",
+                   help="decide with the set's valve states (a loop disconnection where they report loops out, "
+                   "never elsewhere): on, off (from the residuals alone), or auto (on where the set records them)")
     output_options(p, progress=False)
     overwrite_option(p)
     p.set_defaults(func=cmd_eval_classifier)

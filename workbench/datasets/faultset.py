@@ -53,7 +53,7 @@ from workbench.sim.run_world import draw_for_run
 from workbench.sim.runner import run_batch
 from workbench.sim.scenarios import Scenario
 
-__all__ = ["CASE_MINUTES", "CASE_DAYS", "EARLIEST_ONSET_S", "FaultSet", "Case", "make_case", "run_cases", "run_case", "load_faultset",
+__all__ = ["CASE_MINUTES", "CASE_DAYS", "EARLIEST_ONSET_S", "LOOPS_OPEN", "FaultSet", "Case", "make_case", "run_cases", "run_case", "load_faultset",
            "make_faultset"]
 
 #: Length of a case [min].
@@ -64,6 +64,10 @@ CASE_DAYS = DayDistribution(date_from="2002-06-15", date_to="2002-08-15", start_
                             reference_level_c=(235.0, 275.0))
 #: Earliest fault onset after a case's start [s]: the plant is still in its start transient.
 EARLIEST_ONSET_S = 300.0
+#: Column of the control room's count of open loops [-] (the valve states), beside the
+#: readings: not a feature, but what the classifiers' decision takes as given
+#: (:meth:`workbench.diagnosis.classifiers.Classifier.predict`, ``loops_out``).
+LOOPS_OPEN = "loops_open"
 _CASE_TEMPLATE = Scenario(name="case", description="fault-set case", date="2002-06-15", start="11:00", end="12:30",
                           reference=(("11:00", 250.0),))
 
@@ -81,6 +85,9 @@ class FaultSet:
     features, classes : list of str
     content_hash : str or None
         The manifest's content hash (None without a manifest).
+    loops_out : (N,) bool or None
+        Where the valve states report fewer loops open than the field has (None: a set
+        made before they were recorded).
     """
 
     table: pd.DataFrame
@@ -89,6 +96,7 @@ class FaultSet:
     features: list[str]
     classes: list[str]
     content_hash: str | None = None
+    loops_out: np.ndarray | None = None
 
 
 def load_faultset(directory: str | Path) -> FaultSet:
@@ -116,7 +124,15 @@ def load_faultset(directory: str | Path) -> FaultSet:
         raise DataError(f"{path}: features hold non-finite values")
     y = table["label"].map({c: i for i, c in enumerate(CLASSES)}).to_numpy()
     digest = read_manifest(directory).get("content_hash") if (Path(directory) / "manifest.json").exists() else None
-    return FaultSet(table, x, y, list(FEATURES), list(CLASSES), digest)
+    loops_out = None
+    if LOOPS_OPEN in table:
+        loops_open = table[LOOPS_OPEN].to_numpy()
+        bad = ~np.isin(loops_open, np.arange(NOMINAL_FIELD.n_loops + 1))
+        if bad.any():
+            raise DataError(f"{path}: {LOOPS_OPEN} must count open loops, 0 to {NOMINAL_FIELD.n_loops}; "
+                            f"got {loops_open[bad][0].item()!r} in row {int(np.flatnonzero(bad)[0])}")
+        loops_out = loops_open < NOMINAL_FIELD.n_loops
+    return FaultSet(table, x, y, list(FEATURES), list(CLASSES), digest, loops_out)
 
 
 @dataclass(frozen=True)
@@ -176,6 +192,7 @@ def run_cases(cases: Sequence[Case]) -> list[pd.DataFrame]:
             if name not in frame:
                 frame[name] = s[name].to_numpy()
         rows = frame[list(RAW_COLUMNS)].reset_index(drop=True)
+        rows[LOOPS_OPEN] = s["loops_open"].to_numpy(dtype=np.int64)
         labels = s["faults"].astype(str).map(lambda v: v.split("|")[0].split(":")[0] if v else "none")
         rows.insert(0, "fault_sensor", s["faults"].astype(str).map(_fault_sensor).to_numpy())
         rows.insert(0, "label", labels.to_numpy())
@@ -224,7 +241,7 @@ def make_faultset(n: int, seed: int, out_dir: str | Path, workers: int = 1, batc
     with atomic_directory(out_dir, marker="make-faultset") as tmp:
         table.to_parquet(tmp / "faultset.parquet", index=False)
         manifest = write_manifest(tmp, "workbench-faultset", {
-            "seed": seed, "n": n, "classes": list(CLASSES), "columns": list(RAW_COLUMNS), "features": list(FEATURES),
+            "seed": seed, "n": n, "classes": list(CLASSES), "columns": [*RAW_COLUMNS, LOOPS_OPEN], "features": list(FEATURES),
             "window": WINDOW, "long_window": LONG_WINDOW, "plant": plant.to_dict(), "earliest_onset_s": earliest_onset_s,
             "cases": [{"case_id": c.case_id, "seed": c.seed, "scenario": c.scenario,
                        "plant": draw_for_run(plant, c.seed, NOMINAL_FIELD.n_loops).to_dict()} for c in cases],

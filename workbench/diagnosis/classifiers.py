@@ -47,6 +47,8 @@ from workbench.validation import require_int, require_positive
 from workbench.io.torchfile import load_payload, save_payload
 
 FORMAT = "workbench-classifier"
+#: The class the valve states report (:meth:`Classifier.predict`, ``loops_out``).
+DISCONNECTION = "loop_disconnection"
 
 
 class FuzzyClassifier(nn.Module):
@@ -198,24 +200,44 @@ class Classifier:
     info: dict
     class_weights: Tensor | None = None
 
-    def _decide(self, scores: Tensor) -> Tensor:
-        if self.class_weights is None:
-            return scores.argmax(-1)
-        w = self.class_weights.to(scores.dtype)
-        # a class absent from training (weight 0) is left as it is
-        return (scores - torch.where(w > 0, w.clamp(min=1e-30).log(), torch.zeros_like(w))).argmax(-1)
+    def _decide(self, scores: Tensor, loops_out: Tensor | None = None) -> Tensor:
+        if self.class_weights is not None:
+            w = self.class_weights.to(scores.dtype)
+            # a class absent from training (weight 0) is left as it is
+            scores = scores - torch.where(w > 0, w.clamp(min=1e-30).log(), torch.zeros_like(w))
+        if loops_out is not None and DISCONNECTION in self.classes:
+            # the valve states say whether loops are out: a loop disconnection where they
+            # are, never where they are not
+            k = self.classes.index(DISCONNECTION)
+            scores = scores.clone()
+            scores[..., k] = torch.where(loops_out, torch.inf, -torch.inf)
+        return scores.argmax(-1)
 
     @torch.no_grad()
-    def predict(self, x: np.ndarray, case_ids: np.ndarray | None = None) -> np.ndarray:
+    def predict(self, x: np.ndarray, case_ids: np.ndarray | None = None,
+                loops_out: np.ndarray | None = None) -> np.ndarray:
         """Class indices for feature rows (N, D).
 
         ``case_ids`` (N,) names each row's case; the recurrent classifier needs it and reads
         each case's rows in the order given (time order, as in a fault set's table). The
         others classify every row on its own and ignore it.
+
+        ``loops_out`` (N,) of bool, where given, is the control room's valve states: True
+        where fewer loops are open than the field has. A disconnection the valve states
+        report is no question for the residuals: those rows are a loop disconnection, and
+        the others are never one (their next most likely class is taken). None: the class
+        is decided from the features alone, as for a disconnection the valve states do not
+        report.
         """
         xt = (torch.as_tensor(np.asarray(x, dtype=np.float32)) - self.mean) / self.std
+        out_t = None
+        if loops_out is not None:
+            out_t = torch.as_tensor(np.asarray(loops_out, dtype=bool))
+            if out_t.shape != (len(xt),):
+                raise ValueError(f"loops_out must hold one bool per feature row ({len(xt)}), got shape "
+                                 f"{tuple(out_t.shape)}")
         if not _is_recurrent(self.model):
-            return self._decide(self.model(xt)).numpy()
+            return self._decide(self.model(xt), out_t).numpy()
         if case_ids is None:
             raise ValueError("the recurrent classifier needs case_ids: the case of each feature row")
         groups = case_rows(case_ids, len(xt))
@@ -223,7 +245,12 @@ class Classifier:
         for i in range(0, len(groups), 64):
             chunk = groups[i : i + 64]
             seq, _ = pad_sequences([xt[g] for g in chunk])
-            pred = self._decide(self.model(seq))
+            valves = None
+            if out_t is not None:
+                valves = torch.zeros(seq.shape[:2], dtype=torch.bool)
+                for j, g in enumerate(chunk):
+                    valves[j, : len(g)] = out_t[g]
+            pred = self._decide(self.model(seq), valves)
             for j, g in enumerate(chunk):
                 out[g] = pred[j, : len(g)].numpy()
         return out
@@ -293,6 +320,6 @@ def load_classifier(path: str | Path) -> Classifier:
                       payload["mean"], payload["std"], dict(payload.get("info", {})), weights)
 
 
-__all__ = ["FORMAT", "KINDS", "LR_SCHEDULES", "FuzzyClassifier", "NeuralClassifier", "RecurrentClassifier", "Ensemble",
+__all__ = ["FORMAT", "DISCONNECTION", "KINDS", "LR_SCHEDULES", "FuzzyClassifier", "NeuralClassifier", "RecurrentClassifier", "Ensemble",
            "ClassifierConfig", "Classifier", "build_model", "case_rows", "pad_sequences", "save_classifier",
            "load_classifier"]

@@ -159,12 +159,13 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
 
     def classifier(b: dict) -> str:
         c = b["diagnosis"]["classifiers"]["recurrent"]
-        lo, hi = c.get("macro_f1_ci95", (None, None))
-        text = f"macro-F1 {_f(c['macro_f1'])} (95 % interval {_f(lo)}–{_f(hi)}) on {b['diagnosis']['classifiers']['heldout_samples']:,} samples"
-        if "macro_f1_latency_excused" in c:
-            text += (f"; with the first minute after each onset excused when it says no fault "
-                     f"{_f(c['macro_f1_latency_excused']['4'])} (2.5 min: {_f(c['macro_f1_latency_excused']['10'])})")
-        return text
+        lo, hi = c["macro_f1_ci95"]
+        ro = c["residuals_only"]
+        return (f"with the valve states: macro-F1 {_f(c['macro_f1'])} (95 % interval {_f(lo)}–{_f(hi)}) on "
+                f"{b['diagnosis']['classifiers']['heldout_samples']:,} samples, false alarms "
+                f"{_f(100 * c['false_alarm_rate'], 2)} %; with the first minute after each onset excused when it "
+                f"says no fault {_f(c['macro_f1_latency_excused']['4'])} (2.5 min: "
+                f"{_f(c['macro_f1_latency_excused']['10'])}); from the residuals alone {_f(ro['macro_f1'])}")
 
     def sensor(b: dict) -> str:
         p = b["diagnosis"]["paper_5_3_nmpc_oc"]
@@ -206,11 +207,12 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
                          f"{_f(100 * c['false_alarm_rate'], 2)} %, {c['cases_alarmed_before_onset']} of "
                          f"{c['faulty_cases']} faulty cases alarmed before onset")
         rec = r["recurrent"]
+        ro = rec["residuals_only"]
         gap = (f"; recurrent with the first minute after each onset excused when it says no fault: "
-               f"{_f(rec['macro_f1_latency_excused']['4'])} (2.5 min: {_f(rec['macro_f1_latency_excused']['10'])}), "
-               f"with its loop-disconnection / optical-loss confusions counted right: "
-               f"{_f(rec['macro_f1_same_heat_pair_counted_right'])}") if "macro_f1_latency_excused" in rec else ""
-        return f"{r['cases']} held-out cases; " + "; ".join(cells) + gap
+               f"{_f(rec['macro_f1_latency_excused']['4'])} (2.5 min: {_f(rec['macro_f1_latency_excused']['10'])}); "
+               f"recurrent from the residuals alone (a disconnection the valve states do not report): "
+               f"{_f(ro['macro_f1'])}, false alarms {_f(100 * ro['false_alarm_rate'], 2)} %")
+        return f"{r['cases']} held-out cases, deciding with the valve states; " + "; ".join(cells) + gap
 
     def ukf(b: dict) -> str:
         u = b["ukf"]

@@ -81,7 +81,9 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
                 f"{_f(d['controller_step_ms_median'])} (dual UKF {_f(d['dual_ukf_ms_median'])}, linearisation "
                 f"{_f(d['linearisation_ms_median'])}, prediction matrices {_f(d['prediction_matrices_ms_median'])}, "
                 f"MPC solve {_f(d['mpc_solve_ms_median'])}), plant and the rest {_f(d['plant_and_rest_ms_median'])}; "
-                f"re-solve {_f(t['resolve_over_clarabel_median'])} × Clarabel's own solve time")
+                f"{100 * t['closed_form_share']:.1f} % of the samples solved in closed form (no output bound binding); "
+                f"on the same problems all solved by Clarabel, the re-solve "
+                f"{_f(t['same_problems']['compiled']['resolve_over_clarabel_median'])} × Clarabel's own solve time")
 
     def gap(b: dict) -> str:
         cells = []

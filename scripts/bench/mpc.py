@@ -2,8 +2,11 @@
 
 1. re-solve wall time against Clarabel's own solve time, per MPC solve, over the problems
    of a closed-loop nmpc-oc run of paper-5.2 (seed 0, the default ``tuned`` MPC preset;
-   target: total ≤ 2 × Clarabel's), both ways: the controller's compiled re-solve (CVXPY's
-   parameter map + Clarabel) and CVXPY's ``problem.solve``, on the same recorded problems;
+   target: total ≤ 2 × Clarabel's), over the samples Clarabel solves and, on the same
+   recorded problems all solved by Clarabel, both ways: the compiled re-solve (CVXPY's
+   parameter map + Clarabel) and CVXPY's ``problem.solve``; beside them the share of
+   samples where no constraint binds, solved in closed form without Clarabel
+   (``MPCConfig.unconstrained_first``), and the median solve time with it;
 2. wall time of one full closed-loop sample (plant PDE, sensors, dual UKF, linearisation,
    MPC), median over the same run (target ≤ 5 ms), with the paper's settings
    (``--mpc paper``) beside it;
@@ -34,10 +37,16 @@ from _common import emit  # noqa: E402
 
 
 def resolve_timing(config: MPCConfig, problems: list[tuple]) -> dict:
-    """Median re-solve and Clarabel times [ms] of the same problems, compiled and problem.solve."""
+    """Median re-solve and Clarabel times [ms] of the same problems, every one solved by
+    Clarabel, compiled and by problem.solve; and, as the controller solves them (the
+    unconstrained minimiser first), the median time and the share solved without Clarabel."""
     out = {}
+    first = MPC(config)
+    results = [first.solve_affine(*args) for args in problems]
+    out["unconstrained_first"] = {"solve_ms_median": float(np.median([r.solve_time_s * 1e3 for r in results])),
+                                  "closed_form_share": float(np.mean([r.closed_form for r in results]))}
     for mode in ("compiled", "cvxpy"):
-        mpc = MPC(replace(config, resolve=mode))
+        mpc = MPC(replace(config, resolve=mode, unconstrained_first=False))
         total, solver, moves = [], [], []
         for args in problems:
             r = mpc.solve_affine(*args)
@@ -111,11 +120,16 @@ def timed_run(settings: dict | None, recorded: list[tuple] | None = None) -> dic
     breakdown = {f"{part}_ms_median": float(np.median([p.get(part, 0.0) for p in parts])) for part in PARTS}
     breakdown["controller_step_ms_median"] = float(np.median(step_ms))
     breakdown["plant_and_rest_ms_median"] = float(np.median(sample_ms - step_ms))
+    solved = s[s["ctrl_mpc_closed_form"] < 0.5]  # the samples Clarabel solved (None: it solved none)
+    clarabel = {"resolve_ms_median": float(np.median(solved["ctrl_solve_ms"])),
+                "clarabel_solve_ms_median": float(np.median(solved["ctrl_solver_ms"])),
+                "resolve_over_clarabel_median": float(np.median(solved["ctrl_solve_ms"] / solved["ctrl_solver_ms"]))
+                } if len(solved) else dict.fromkeys(("resolve_ms_median", "clarabel_solve_ms_median",
+                                                     "resolve_over_clarabel_median"))
     return {"closed_loop_sample_ms_median": float(np.median(sample_ms)), "sample_breakdown": breakdown,
-            "resolve_ms_median": float(np.median(s["ctrl_solve_ms"])),
-            "clarabel_solve_ms_median": float(np.median(s["ctrl_solver_ms"])),
-            "resolve_over_clarabel_median": float(np.median(s["ctrl_solve_ms"] / s["ctrl_solver_ms"])),
-            "flagged_solves": int((s["ctrl_mpc_ok"] < 0.5).sum()), "config": controller.config.mpc.__dict__}
+            "solve_ms_median": float(np.median(s["ctrl_solve_ms"])),
+            "closed_form_share": float(s["ctrl_mpc_closed_form"].mean()), "clarabel_solves": int(len(solved)),
+            **clarabel, "flagged_solves": int((s["ctrl_mpc_ok"] < 0.5).sum()), "config": controller.config.mpc.__dict__}
 
 
 def main() -> None:

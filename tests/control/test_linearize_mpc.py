@@ -1,6 +1,7 @@
 """Linearisation (eq. 1), the constrained MPC (eqs. 2–5) and the offset compensator (eq. 6)."""
 
 import math
+from dataclasses import replace
 
 import cvxpy as cp
 import numpy as np
@@ -108,11 +109,12 @@ def test_batched_linearisation_and_predictions_equal_one_by_one(config):
         np.testing.assert_allclose(G[i], G1, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("first", [True, False], ids=["closed-form", "clarabel"])
 @pytest.mark.parametrize("m", [1, 3, 10])
-def test_unconstrained_mpc_equals_least_squares(m):
+def test_unconstrained_mpc_equals_least_squares(m, first):
     p = 10
     cfg = MPCConfig(horizon_p=p, control_m=m, q=1.0, r=0.5, s=20.0, u_min_l_s=-1e3, u_max_l_s=1e3, du_max_l_s=1e3,
-                    y_min_c=-1e6, y_max_c=1e6)
+                    y_min_c=-1e6, y_max_c=1e6, unconstrained_first=first)
     mpc = MPC(cfg)
     assert mpc.problem.is_dpp() and mpc.U.shape == (m,)
     lin = random_linear(1)
@@ -127,7 +129,40 @@ def test_unconstrained_mpc_equals_least_squares(m):
     H = cfg.q * G.T @ G + cfg.r * E.T @ E + cfg.s * D.T @ D
     g = cfg.q * G.T @ (ref - F) + cfg.s * D.T @ d0
     U = np.linalg.solve(H, g)
-    assert res.ok and np.allclose(res.moves, U, atol=1e-5)
+    assert res.ok and np.allclose(res.moves, U, atol=1e-5) and res.closed_form == first
+
+
+@pytest.mark.parametrize("preset", ["tuned", "paper"])
+@pytest.mark.parametrize("m", [1, 3])
+def test_closed_form_is_the_solvers_optimum_and_taken_only_where_it_is_one(preset, m):
+    """The closed form (one move: the minimiser clipped to the flow and move bounds; more:
+    the free minimiser if it meets them), where the outputs then meet their bounds, is the
+    QP's optimum (Clarabel's to its tolerance); elsewhere the solver runs, and its optimum
+    lies on a bound (a convex problem whose free minimiser is infeasible is solved on its
+    boundary) and, with one move, on an output bound or beyond it by its slack."""
+    cfg = replace(mpc_preset(preset), control_m=m, r=0.1, y_max_c=252.0)
+    first, solver = MPC(cfg), MPC(replace(cfg, unconstrained_first=False))
+    rng = np.random.default_rng(7)
+    p = cfg.horizon_p
+    taken = 0
+    for _ in range(200):
+        G = -np.abs(rng.normal(20.0, 5.0, (p, m))) * np.linspace(0.1, 1.0, p)[:, None] / m
+        F, ref = rng.normal(250.0, 2.0, p), np.full(p, 250.0 + rng.normal(0.0, 2.0))
+        u_prev = rng.uniform(0.3, 1.1)
+        a, b = first.solve_affine(F, G, ref, u_prev), solver.solve_affine(F, G, ref, u_prev)
+        assert a.ok and b.ok and not b.closed_form
+        du = np.diff(np.r_[u_prev, b.moves])
+        margin = min(b.moves.min() - cfg.u_min_l_s, cfg.u_max_l_s - b.moves.max(), cfg.du_max_l_s - np.abs(du).max(),
+                     cfg.y_max_c - b.y_pred.max(), b.y_pred.min() - cfg.y_min_c)
+        if a.closed_form:
+            taken += 1
+            np.testing.assert_allclose(a.moves, b.moves, rtol=0, atol=1e-6)
+            assert a.solver_time_s == 0.0 and margin > -1e-7
+        else:
+            assert np.array_equal(a.moves, b.moves) and margin < 1e-6
+            if m == 1:
+                assert b.y_pred.max() > cfg.y_max_c - 1e-6 or b.y_pred.min() < cfg.y_min_c + 1e-6
+    assert 0 < taken < 200  # both branches were exercised
 
 
 def test_cooling_flow_clip_equals_the_mpc_on_the_clipped_gains():

@@ -37,9 +37,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from workbench.control.linearize import LinearModel
+from workbench.control.mpc_config import DEFAULT_MPC_PRESET, MPC_PRESETS, RESOLVE_MODES, MPCConfig, mpc_preset
 from workbench.control.resolve import CompiledClarabel
-from workbench.errors import ConfigError
-from workbench.validation import require_finite, require_positive
 
 __all__ = [
     "OK_STATUSES", "RESOLVE_MODES", "MPCConfig", "MPC_PRESETS", "DEFAULT_MPC_PRESET", "mpc_preset", "MPCResult",
@@ -48,116 +47,6 @@ __all__ = [
 
 #: CVXPY's statuses with a usable solution (``cp.OPTIMAL``, ``cp.OPTIMAL_INACCURATE``).
 OK_STATUSES = ("optimal", "optimal_inaccurate")
-#: How each sample's problem is re-solved: CVXPY's compiled map + Clarabel, or problem.solve.
-RESOLVE_MODES = ("compiled", "cvxpy")
-
-
-@dataclass(frozen=True)
-class MPCConfig:
-    """Horizons, weights and bounds (defaults: the paper's field tests, Ts = 15 s, P = 10, M = 1).
-
-    Attributes
-    ----------
-    horizon_p : int
-        Prediction horizon P [samples].
-    control_m : int
-        Control horizon M [samples], 1 ≤ M ≤ P.
-    q : float
-        Output error weight Q [1/°C²].
-    r : float
-        Input weight R [1/(l/s)²] on the flow itself (the paper's ‖u‖²_R).
-    s : float
-        Move weight S [1/(l/s)²].
-    u_min_l_s, u_max_l_s : float
-        Flow per loop bounds [l/s] (0.2–1.2 at ACUREX).
-    du_max_l_s : float
-        Largest move per sample [l/s].
-    y_min_c, y_max_c : float
-        Soft outlet temperature bounds [°C]; y_max below the oil's 305 °C limit.
-    slack_linear, slack_quadratic : float
-        Penalties ρ₁ [1/°C] and ρ₂ [1/°C²] of the output-bound slack.
-    resolve : str
-        ``"compiled"`` (CVXPY's compiled parameter map, then Clarabel directly; default) or
-        ``"cvxpy"`` (``problem.solve`` every sample); the same solution either way.
-    reference_preview : bool
-        Track the known future set points r(k+1), …, r(k+P) over the horizon, so the
-        controller moves before a scheduled step (off by default: the paper's controller
-        held r(k) over the horizon). Used by the neural MPC controllers.
-    cooling_flow : bool
-        Clip the predicted response of the outlet to each move at zero from above
-        (G ≤ 0, the prediction at the current input unchanged): more flow does not heat the
-        outlet. That is the energy balance's steady-state sign; in a transient, more flow can
-        bring a hotter slug of oil out sooner, which the clip ignores. It guards against a
-        learned model whose sign is unreliable far from its training data (a field cooled by
-        a cloud), on which the MPC pumps harder the colder the outlet is. Off by default (the
-        paper's MPC uses the model as it is).
-    """
-
-    horizon_p: int = 10
-    control_m: int = 1
-    q: float = 1.0
-    r: float = 0.0
-    s: float = 20.0
-    u_min_l_s: float = 0.2
-    u_max_l_s: float = 1.2
-    du_max_l_s: float = 0.15
-    y_min_c: float = 0.0
-    y_max_c: float = 298.0
-    slack_linear: float = 1e4
-    slack_quadratic: float = 1e3
-    resolve: str = "compiled"
-    reference_preview: bool = False
-    cooling_flow: bool = False
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.horizon_p, int) and self.horizon_p >= 1):
-            raise ConfigError(f"MPCConfig.horizon_p must be a positive integer, got {self.horizon_p!r}")
-        if not (isinstance(self.control_m, int) and 1 <= self.control_m <= self.horizon_p):
-            raise ConfigError(f"MPCConfig.control_m must be in 1..horizon_p={self.horizon_p}, got {self.control_m!r}")
-        require_positive(self, "q", "r", "s", "slack_linear", "slack_quadratic", "du_max_l_s", allow_zero=True)
-        require_finite(self, "u_min_l_s", "u_max_l_s")
-        if not self.u_min_l_s < self.u_max_l_s:
-            raise ConfigError(f"MPCConfig.u_min_l_s ({self.u_min_l_s}) must be below u_max_l_s ({self.u_max_l_s})")
-        for name in ("reference_preview", "cooling_flow"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"MPCConfig.{name} must be true or false, got {getattr(self, name)!r}")
-        if self.resolve not in RESOLVE_MODES:
-            raise ConfigError(f"MPCConfig.resolve must be one of {list(RESOLVE_MODES)}, got {self.resolve!r}")
-        if not self.y_min_c < self.y_max_c:
-            raise ConfigError(f"MPCConfig.y_min_c ({self.y_min_c}) must be below y_max_c ({self.y_max_c})")
-
-
-#: MPC settings by name. ``paper``: the field tests' (P = 10, M = 1, r(k) held over the
-#: horizon, the model's flow response as it is). ``tuned``: the neural controllers' default —
-#: a horizon of 15 samples (3.75 min), the known set-point schedule over it (which the
-#: exact-model bound has too), the cooling-flow clip and a largest move of 0.30 l/s per loop,
-#: the most the pump slews in one sample (0.2 l/s² × 15 s over 10 loops); docs/control.md has
-#: the measurements behind each.
-MPC_PRESETS: dict[str, MPCConfig] = {
-    "paper": MPCConfig(),
-    "tuned": MPCConfig(horizon_p=15, control_m=1, reference_preview=True, cooling_flow=True, du_max_l_s=0.30),
-}
-#: The preset the neural MPC controllers start from.
-DEFAULT_MPC_PRESET = "tuned"
-
-
-def mpc_preset(name: str) -> MPCConfig:
-    """The MPC settings of a preset (:data:`MPC_PRESETS`).
-
-    Examples
-    --------
-    >>> mpc_preset("paper").horizon_p, mpc_preset("tuned").reference_preview
-    (10, True)
-    >>> mpc_preset("fast")
-    Traceback (most recent call last):
-    ...
-    workbench.errors.ConfigError: unknown MPC preset 'fast'; available: ['paper', 'tuned']
-    """
-    if name not in MPC_PRESETS:
-        raise ConfigError(f"unknown MPC preset {name!r}; available: {sorted(MPC_PRESETS)}")
-    return MPC_PRESETS[name]
-
-
 @dataclass
 class MPCResult:
     """One MPC decision.
@@ -172,6 +61,8 @@ class MPCResult:
     solve_time_s : float, wall time of the whole re-solve (parameter map + Clarabel + unpacking).
     solver_time_s : float, Clarabel's own solve time.
     slack_max : float, largest output-bound violation predicted [°C] (the optimal slack).
+    closed_form : bool, solved in closed form, without the solver
+        (:attr:`MPCConfig.unconstrained_first`).
     """
 
     u: float
@@ -183,6 +74,7 @@ class MPCResult:
     solver_time_s: float
     slack_max: float = 0.0
     info: dict = field(default_factory=dict)
+    closed_form: bool = False
 
 
 def move_expansion(p: int, m: int) -> np.ndarray:
@@ -291,15 +183,37 @@ class MPC:
     """The DPP-compliant CVXPY problem of the module docstring, re-solved with Clarabel.
 
     MPCs of equal settings share one built problem (:func:`_built_problem`); each keeps its
-    own count of failed solves.
+    own count of failed solves. With ``unconstrained_first`` the problem is built with the
+    first sample that needs the solver (CVXPY's import and canonicalisation, about a second
+    once per process), so a run whose output bounds never bind builds none.
     """
 
     def __init__(self, config: MPCConfig | None = None) -> None:
         self.config = c = config or MPCConfig()
-        built = _built_problem(c)
-        self.E, self.problem, self.compiled = built.E, built.problem, built.compiled
-        self.U, self.slack, self.F, self.G, self.r, self.u_prev = built.variables
+        self.E = move_expansion(c.horizon_p, c.control_m)
+        self._built = None if c.unconstrained_first else _built_problem(c)
         self.failures = 0
+        m = c.control_m
+        #: Δu = D U − u(k−1) e₀: D is the first difference of the moves
+        self._D = np.eye(m) - np.eye(m, k=-1)
+        self._H_fixed = c.s * self._D.T @ self._D + c.r * self.E.T @ self.E
+
+    @property
+    def built(self) -> _BuiltProblem:
+        """The CVXPY problem, its variables and parameters and its compiled re-solver."""
+        if self._built is None:
+            self._built = _built_problem(self.config)
+        return self._built
+
+    @property
+    def problem(self) -> Any:
+        """The CVXPY problem (``cvxpy.Problem``)."""
+        return self.built.problem
+
+    @property
+    def U(self) -> Any:
+        """The CVXPY variable of the free moves (M,)."""
+        return self.built.variables[0]
 
     def solve(self, lin: LinearModel, x0: np.ndarray, reference_c: np.ndarray | float, u_prev_l_s: float) -> MPCResult:
         """Optimal input for state ``x0``, reference (scalar or (P,)) and the previous input."""
@@ -321,20 +235,27 @@ class MPC:
         if not (np.all(np.isfinite(F)) and np.all(np.isfinite(G)) and np.all(np.isfinite(ref))):
             return self._hold(u_prev, F, G, "non-finite problem data")
         t0 = time.perf_counter()
-        if self.compiled is not None:
-            sol = self.compiled.solve(F, G, ref, u_prev)
+        if c.unconstrained_first:
+            free = self._closed_form(F, G, ref, u_prev)
+            if free is not None:
+                free.solve_time_s = time.perf_counter() - t0
+                return free
+        built = self.built
+        if built.compiled is not None:
+            sol = built.compiled.solve(F, G, ref, u_prev)
             status, u_value, solver_time = sol.status, sol.values["U"], sol.solver_time_s
         else:
             import cvxpy as cp  # loaded already: the problem was built with it
 
-            self.F.value, self.G.value, self.r.value, self.u_prev.value = F, G, np.array(ref), u_prev
+            U, _, F_par, G_par, r_par, u_prev_par = built.variables
+            F_par.value, G_par.value, r_par.value, u_prev_par.value = F, G, np.array(ref), u_prev
             try:
-                self.problem.solve(solver=cp.CLARABEL)
-                status = self.problem.status
+                built.problem.solve(solver=cp.CLARABEL)
+                status = built.problem.status
             except cp.error.SolverError as exc:
                 status = f"solver error: {exc}"
-            u_value = self.U.value
-            stats = self.problem.solver_stats if status in OK_STATUSES else None
+            u_value = U.value
+            stats = built.problem.solver_stats if status in OK_STATUSES else None
             solver_time = float(stats.solve_time or 0.0) if stats is not None else 0.0
         wall = time.perf_counter() - t0
         if status not in OK_STATUSES or u_value is None:
@@ -349,6 +270,42 @@ class MPC:
             u=float(moves[0]), moves=moves, y_pred=y_pred, status=str(status), ok=True,
             solve_time_s=wall, solver_time_s=solver_time, slack_max=float(slack.max()),
         )
+
+    def _closed_form(self, F: np.ndarray, G: np.ndarray, ref: np.ndarray, u_prev: float) -> MPCResult | None:
+        """The optimum without the solver where no output bound binds, else None.
+
+        With the slack at zero the cost is Q‖F + G U − r‖² + S‖D U − u(k−1) e₀‖² + R‖E U‖²,
+        of gradient 2 (H U + g), H = Q GᵀG + S DᵀD + R EᵀE, g = Q Gᵀ(F − r) − S u(k−1) e₀.
+        One move (M = 1): a convex quadratic in one variable, whose minimum on the interval
+        the flow and move bounds leave is −g/H clipped to it. More moves: the minimiser of
+        H U = −g, if it meets the flow and move bounds. Either is the problem's optimum if the
+        predicted outputs then meet their bounds (no slack is needed, and no other choice of U
+        costs less).
+        """
+        c = self.config
+        H = c.q * G.T @ G + self._H_fixed
+        g = c.q * G.T @ (F - ref)
+        g[0] -= c.s * u_prev
+        if c.control_m == 1:
+            if not H[0, 0] > 0:
+                return None
+            lo, hi = max(c.u_min_l_s, u_prev - c.du_max_l_s), min(c.u_max_l_s, u_prev + c.du_max_l_s)
+            moves = np.clip(-g / H[0, 0], lo, hi)
+        else:
+            try:
+                moves = np.linalg.solve(H, -g)
+            except np.linalg.LinAlgError:
+                return None
+            du = self._D @ moves
+            du[0] -= u_prev
+            if not (np.all(np.isfinite(moves)) and moves.min() >= c.u_min_l_s and moves.max() <= c.u_max_l_s
+                    and np.abs(du).max() <= c.du_max_l_s):
+                return None
+        y_pred = F + G @ moves
+        if not (y_pred.min() >= c.y_min_c and y_pred.max() <= c.y_max_c):
+            return None
+        return MPCResult(u=float(moves[0]), moves=moves, y_pred=y_pred, status="optimal", ok=True,
+                         solve_time_s=0.0, solver_time_s=0.0, closed_form=True)
 
     def _hold(self, u_prev: float, F: np.ndarray, G: np.ndarray, status: str) -> MPCResult:
         self.failures += 1

@@ -205,8 +205,8 @@ class NeuralMPC:
     def step_batch(cls, controllers: Sequence["NeuralMPC"], observations: Sequence[Observation],
                    references: Sequence[Reference]) -> list[ControlAction]:
         """:meth:`step` of several controllers (one per field of a batched plant): per group
-        of controllers on one checkpoint with one filter configuration and one horizon, the
-        dual filters step together (:func:`~workbench.estimation.dual_ukf_batch.step_many`)
+        of controllers on one checkpoint (its model inputs too) with one filter configuration
+        and one horizon, the dual filters step together (:func:`~workbench.estimation.dual_ukf_batch.step_many`)
         and the models are linearised and predicted together (:func:`linearize_many`,
         :func:`prediction_matrices_many`); each controller then solves its own MPC. The
         actions are those each controller's own ``step`` returns, to rounding (about 1e-12
@@ -218,8 +218,8 @@ class NeuralMPC:
         groups: dict[tuple, list[int]] = {}
         for i, (ctrl, p) in enumerate(zip(controllers, pending)):
             if p is not None:
-                groups.setdefault((ctrl.filter.batch_key, ctrl.config.mpc.horizon_p, ctrl.config.mpc.control_m),
-                                  []).append(i)
+                groups.setdefault((ctrl.filter.batch_key, tuple(ctrl.inputs.specs), ctrl.inputs.flow,
+                                   ctrl.config.mpc.horizon_p, ctrl.config.mpc.control_m), []).append(i)
         for members in groups.values():
             if len(members) == 1:  # one filter: its own step (faster than a batch of one, same numbers)
                 (i,) = members
@@ -242,8 +242,10 @@ class NeuralMPC:
         :func:`prediction_matrices_many`)."""
         signals = [ctrl._signals(obs) for ctrl, obs in zip(controllers, observations)]
         flow = np.array([ctrl._u_prev for ctrl in controllers])
-        u0 = np.stack([ctrl.inputs.values(s, f) for ctrl, s, f in zip(controllers, signals, flow)])
-        grad = np.stack([ctrl.inputs.flow_gradient(s, f) for ctrl, s, f in zip(controllers, signals, flow)])
+        inputs = controllers[0].inputs  # one checkpoint: one set of model inputs
+        columns = {name: np.array([s[name] for s in signals]) for name in inputs.needed}
+        u0 = inputs.values_array(columns, flow)
+        grad = inputs.flow_gradient_array(columns, flow)
         gains = torch.stack([ctrl.filter.input_gains for ctrl in controllers]).numpy()
         x0 = torch.stack([ctrl.filter.xf.x for ctrl in controllers])
         lins = linearize_many([ctrl.model for ctrl in controllers], x0, u0 * gains, grad * gains, flow)
@@ -300,6 +302,7 @@ class NeuralMPC:
         self._inputs_prev = self.inputs.values(signals, result.u)
         info = {
             "mpc_ok": float(result.ok),
+            "mpc_closed_form": float(result.closed_form),
             "solve_ms": result.solve_time_s * 1e3,
             "solver_ms": result.solver_time_s * 1e3,
             "y_pred_next_c": float(result.y_pred[0]),

@@ -115,3 +115,9 @@ class InputMap:
         """∂inputs/∂flow by central differences (exact for inputs linear in the flow)."""
         g = (self.values(signals, flow + h) - self.values(signals, flow - h)) / (2 * h)
         return np.where(self.depends_on_flow, g, 0.0)
+
+    def flow_gradient_array(self, signals: Mapping[str, np.ndarray], flow: np.ndarray, h: float = 1e-6) -> np.ndarray:
+        """:meth:`flow_gradient` elementwise over arrays of samples: (..., Nu)."""
+        flow = np.asarray(flow, dtype=float)
+        g = (self.values_array(signals, flow + h) - self.values_array(signals, flow - h)) / (2 * h)
+        return np.where(self.depends_on_flow, g, 0.0)

@@ -1,4 +1,5 @@
-"""Constrained MPC of the paper (eqs. 2–5), posed once in CVXPY and re-solved by Clarabel.
+"""Constrained MPC of the paper (eqs. 2–5), posed once in CVXPY and solved by Clarabel
+wherever a closed form does not give its optimum.
 
 With the local affine model x⁺ = A x + B u + c, y = C x + e of the adapted NSSNN
 (:mod:`workbench.control.linearize`), the predicted outputs over the horizon are affine in
@@ -19,6 +20,13 @@ By default (``resolve="compiled"``) that map is CVXPY's own, extracted once
 the same solution as ``problem.solve(solver=cp.CLARABEL)`` (``resolve="cvxpy"``) at a
 fraction of its overhead. On a solver failure the previous input is held and the result
 flagged.
+
+Most samples need no solver (``unconstrained_first``, on by default): with the slack at
+zero the cost is a convex quadratic in U; with one move its minimum over the flow and move
+bounds is its minimiser clipped to them, with more the free minimiser if it meets them.
+Where the predicted outputs then stay within their bounds, that is the problem's optimum,
+and Clarabel is called only where an output bound binds, or, with more than one move, a
+flow or move bound (:meth:`MPC._closed_form`).
 
 Examples
 --------

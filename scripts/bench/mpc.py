@@ -57,8 +57,10 @@ def resolve_timing(config: MPCConfig, problems: list[tuple]) -> dict:
         out[mode] = {"resolve_ms_median": float(np.median(total)), "clarabel_ms_median": float(np.median(solver)),
                      "resolve_over_clarabel_median": float(np.median(total / solver)), "failures": mpc.failures}
         out[mode]["_moves"] = moves
-    out["max_abs_input_difference_l_s"] = float(np.max(np.abs(np.subtract(out["compiled"].pop("_moves"),
-                                                                           out["cvxpy"].pop("_moves")))))
+    compiled = out["compiled"].pop("_moves")
+    out["max_abs_input_difference_l_s"] = float(np.max(np.abs(np.subtract(compiled, out["cvxpy"].pop("_moves")))))
+    out["unconstrained_first"]["max_abs_input_difference_to_clarabel_l_s"] = float(
+        np.max(np.abs(np.subtract([r.u for r in results], compiled))))
     out["problems"] = len(problems)
     return out
 

@@ -135,11 +135,12 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
 
     def campaigns(b: dict) -> str:
         c = b["campaign"]
-        return (f"nmpc-oc {_f(c['nmpc_oc_campaign']['median_field_days_per_wall_min'])} batched "
+        return (f"16 jobs: nmpc-oc {_f(c['nmpc_oc_campaign']['median_field_days_per_wall_min'])} batched "
                 f"({_f(c['nmpc_oc_campaign']['speedup'])}× one by one), with diagnosis "
                 f"{_f(c['nmpc_oc_diagnosis_campaign']['median_field_days_per_wall_min'])}; pi-ff "
                 f"{_f(c['pi_ff_campaign']['batched']['median_field_days_per_wall_min'])} batched "
-                f"({_f(c['pi_ff_campaign']['speedup'])}× one by one)")
+                f"({_f(c['pi_ff_campaign']['speedup'])}× one by one); 64 jobs: nmpc-oc "
+                f"{_f(c['nmpc_oc_campaign_64']['median_field_days_per_wall_min'])} batched")
 
     def faultset(b: dict) -> str:
         c = b["campaign"]

@@ -12,7 +12,9 @@ imports included), in a subprocess, with 2 worker processes:
    most), ``workbench campaign SPEC --workers 2``, batched against one by one;
 3. a closed-loop ``nmpc-oc`` campaign of 16 random cloudy days (adaptive neural MPC), with
    and without diagnosis: each job has its own controller, and the jobs of a batch share one
-   batched plant (without diagnosis also one by one, for the ratio).
+   batched plant (without diagnosis also one by one, for the ratio); and one of 64 days, a
+   Monte Carlo campaign's size, over which the command's start and each worker's first
+   imports are spread (two batches of 16 per worker).
 
 Medians of ``REPEATS`` repeats each (the host's speed wanders by tens of per cent within
 minutes). The CPU time of the fault-set command and its workers is reported beside the
@@ -110,6 +112,7 @@ def main() -> None:
     out["nmpc_oc_campaign"] = {**b, "one_by_one": s,
                                "speedup": b["median_field_days_per_wall_min"] / s["median_field_days_per_wall_min"]}
     out["nmpc_oc_diagnosis_campaign"] = campaign(days_spec(16, "nmpc-oc", diagnosis=True), REPEATS, 4)
+    out["nmpc_oc_campaign_64"] = campaign(days_spec(64, "nmpc-oc"), REPEATS, 4)
     emit("campaign", out)
 
 

@@ -5,8 +5,9 @@
    target: total ≤ 2 × Clarabel's), over the samples Clarabel solves and, on the same
    recorded problems all solved by Clarabel, both ways: the compiled re-solve (CVXPY's
    parameter map + Clarabel) and CVXPY's ``problem.solve``; beside them the share of
-   samples where no constraint binds, solved in closed form without Clarabel
-   (``MPCConfig.unconstrained_first``), and the median solve time with it;
+   samples solved in closed form without Clarabel, where no output bound binds
+   (``MPCConfig.unconstrained_first``), the median solve time with it and its largest
+   input difference to Clarabel's;
 2. wall time of one full closed-loop sample (plant PDE, sensors, dual UKF, linearisation,
    MPC), median over the same run (target ≤ 5 ms), with the paper's settings
    (``--mpc paper``) beside it;
@@ -38,8 +39,9 @@ from _common import emit  # noqa: E402
 
 def resolve_timing(config: MPCConfig, problems: list[tuple]) -> dict:
     """Median re-solve and Clarabel times [ms] of the same problems, every one solved by
-    Clarabel, compiled and by problem.solve; and, as the controller solves them (the
-    unconstrained minimiser first), the median time and the share solved without Clarabel."""
+    Clarabel, compiled and by problem.solve; and, as the controller solves them (the closed
+    form first), the median time, the share solved without Clarabel and the largest input
+    difference to the compiled Clarabel solves [l/s]."""
     out = {}
     first = MPC(config)
     results = [first.solve_affine(*args) for args in problems]

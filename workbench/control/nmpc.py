@@ -206,8 +206,8 @@ class NeuralMPC:
                    references: Sequence[Reference]) -> list[ControlAction]:
         """:meth:`step` of several controllers (one per field of a batched plant): per group
         of controllers on one checkpoint (its model inputs too) with one filter configuration
-        and one horizon, the dual filters step together (:func:`~workbench.estimation.dual_ukf_batch.step_many`)
-        and the models are linearised and predicted together (:func:`linearize_many`,
+        and one horizon, the dual filters step together
+        (:func:`~workbench.estimation.dual_ukf_batch.step_many`) and the models are linearised and predicted together (:func:`linearize_many`,
         :func:`prediction_matrices_many`); each controller then solves its own MPC. The
         actions are those each controller's own ``step`` returns, to rounding (about 1e-12
         relative: the batched products sum in another order); a group of one steps alone."""

@@ -53,8 +53,8 @@ from workbench.sim.run_world import draw_for_run
 from workbench.sim.runner import run_batch
 from workbench.sim.scenarios import Scenario
 
-__all__ = ["CASE_MINUTES", "CASE_DAYS", "EARLIEST_ONSET_S", "LOOPS_OPEN", "FaultSet", "Case", "make_case", "run_cases", "run_case", "load_faultset",
-           "make_faultset"]
+__all__ = ["CASE_MINUTES", "CASE_DAYS", "EARLIEST_ONSET_S", "LOOPS_OPEN", "FaultSet", "Case", "make_case", "run_cases",
+           "run_case", "load_faultset", "make_faultset"]
 
 #: Length of a case [min].
 CASE_MINUTES = 90
@@ -241,7 +241,8 @@ def make_faultset(n: int, seed: int, out_dir: str | Path, workers: int = 1, batc
     with atomic_directory(out_dir, marker="make-faultset") as tmp:
         table.to_parquet(tmp / "faultset.parquet", index=False)
         manifest = write_manifest(tmp, "workbench-faultset", {
-            "seed": seed, "n": n, "classes": list(CLASSES), "columns": [*RAW_COLUMNS, LOOPS_OPEN], "features": list(FEATURES),
+            "seed": seed, "n": n, "classes": list(CLASSES), "columns": [*RAW_COLUMNS, LOOPS_OPEN],
+            "features": list(FEATURES),
             "window": WINDOW, "long_window": LONG_WINDOW, "plant": plant.to_dict(), "earliest_onset_s": earliest_onset_s,
             "cases": [{"case_id": c.case_id, "seed": c.seed, "scenario": c.scenario,
                        "plant": draw_for_run(plant, c.seed, NOMINAL_FIELD.n_loops).to_dict()} for c in cases],

@@ -320,6 +320,6 @@ def load_classifier(path: str | Path) -> Classifier:
                       payload["mean"], payload["std"], dict(payload.get("info", {})), weights)
 
 
-__all__ = ["FORMAT", "DISCONNECTION", "KINDS", "LR_SCHEDULES", "FuzzyClassifier", "NeuralClassifier", "RecurrentClassifier", "Ensemble",
-           "ClassifierConfig", "Classifier", "build_model", "case_rows", "pad_sequences", "save_classifier",
-           "load_classifier"]
+__all__ = ["FORMAT", "DISCONNECTION", "KINDS", "LR_SCHEDULES", "FuzzyClassifier", "NeuralClassifier",
+           "RecurrentClassifier", "Ensemble", "ClassifierConfig", "Classifier", "build_model", "case_rows",
+           "pad_sequences", "save_classifier", "load_classifier"]

@@ -113,8 +113,8 @@ def step_many(filters: list[DualUKF], y: Tensor, u: Tensor) -> list[DualEstimate
     y_pred = m.unscale_y(y_pred_s)
     innovation = m.y_std * innov
 
-    return [_hand_back(f, i, sigmas_f, x_prior, P_prior, x_post, P_post, S, K, innov, nis, gated, missing,
-                       y_pred, y_filt, innovation, bool(adapting[i])) for i, f in enumerate(filters)]
+    return _hand_back(filters, sigmas_f, x_prior, P_prior, x_post, P_post, S, K, innov, nis, gated, missing,
+                      y_pred, y_filt, innovation, adapting)
 
 
 def _adapt(filters: list[DualUKF], adapting: Tensor, y_s: Tensor, x_prev: Tensor, u_phys: Tensor, u_s: Tensor,
@@ -156,32 +156,45 @@ def _gain(Pxz: Tensor, S: Tensor, innov: Tensor) -> tuple[Tensor, Tensor]:
     return K, (innov * torch.linalg.solve(S, innov.unsqueeze(-1)).squeeze(-1)).sum(-1)
 
 
-def _hand_back(f: DualUKF, i: int, sigmas_f: Tensor, x_prior: Tensor, P_prior: Tensor, x_post: Tensor,
+def _hand_back(filters: list[DualUKF], sigmas_f: Tensor, x_prior: Tensor, P_prior: Tensor, x_post: Tensor,
                P_post: Tensor, S: Tensor, K: Tensor, innov: Tensor, nis: Tensor, gated: Tensor, missing: Tensor,
-               y_pred: Tensor, y_filt: Tensor, innovation: Tensor, adapting: bool) -> DualEstimate:
-    """Case i of the batch back into its filter's state filter, as its own ``step`` leaves it,
-    and its estimate."""
-    xf = f.xf
-    xf.sigmas_f = sigmas_f[i]
-    xf.x_prior, xf.P_prior = x_prior[i].clone(), P_prior[i].clone()
-    xf.last_skipped = bool(missing[i])
-    if xf.last_skipped:
-        xf.skipped_updates += 1
-    else:
-        xf.S, xf.K, xf.y = S[i], K[i], innov[i]
-        xf.nis = float(nis[i])
-        xf.last_gated = bool(gated[i])
-        xf.gated += int(xf.last_gated)
-    xf.x, xf.P = x_post[i], P_post[i]
-    xf.x_post, xf.P_post = xf.x.clone(), xf.P.clone()
-    f.steps += 1
-    filtered = not xf.last_skipped
-    return DualEstimate(
-        x=xf.x.clone(), y_pred=y_pred[i], y_filt=y_filt[i],
-        innovation=innovation[i] if filtered else torch.full_like(y_pred[i], float("nan")),
-        nis=xf.nis if filtered else float("nan"), gated=bool(filtered and xf.last_gated),
-        skipped=xf.last_skipped, adapting=adapting,
-    )
+               y_pred: Tensor, y_filt: Tensor, innovation: Tensor, adapting: Tensor) -> list[DualEstimate]:
+    """Each case of the batch back into its filter's state filter, as its own ``step``
+    leaves it, and the estimates.
+
+    Every batch tensor is split into its cases once (``unbind``: one call for all the
+    views) and copied once where the filter keeps a copy, instead of once per filter.
+    """
+    sigmas_i, x_prior_i, P_prior_i = sigmas_f.unbind(0), x_prior.clone().unbind(0), P_prior.clone().unbind(0)
+    x_i, P_i = x_post.unbind(0), P_post.unbind(0)
+    x_post_i, P_post_i, x_est_i = x_post.clone().unbind(0), P_post.clone().unbind(0), x_post.clone().unbind(0)
+    S_i, K_i, innov_i = S.unbind(0), K.unbind(0), innov.unbind(0)
+    y_pred_i, y_filt_i, innovation_i = y_pred.unbind(0), y_filt.unbind(0), innovation.unbind(0)
+    nan = torch.full_like(y_pred[0], float("nan"))
+    estimates = []
+    for i, (f, skipped, nis_i, gated_i, adapting_i) in enumerate(zip(filters, missing.tolist(), nis.tolist(),
+                                                                    gated.tolist(), adapting.tolist())):
+        xf = f.xf
+        xf.sigmas_f = sigmas_i[i]
+        xf.x_prior, xf.P_prior = x_prior_i[i], P_prior_i[i]
+        xf.last_skipped = skipped
+        if skipped:
+            xf.skipped_updates += 1
+        else:
+            xf.S, xf.K, xf.y = S_i[i], K_i[i], innov_i[i]
+            xf.nis = nis_i
+            xf.last_gated = gated_i
+            xf.gated += int(gated_i)
+        xf.x, xf.P = x_i[i], P_i[i]
+        xf.x_post, xf.P_post = x_post_i[i], P_post_i[i]
+        f.steps += 1
+        estimates.append(DualEstimate(
+            x=x_est_i[i], y_pred=y_pred_i[i], y_filt=y_filt_i[i],
+            innovation=innovation_i[i] if not skipped else nan.clone(),
+            nis=xf.nis if not skipped else float("nan"), gated=bool(not skipped and xf.last_gated),
+            skipped=skipped, adapting=adapting_i,
+        ))
+    return estimates
 
 
 def _update_weights_many(filters: list[DualUKF], y_s: Tensor, x_prev: Tensor, u_s: Tensor,
@@ -200,12 +213,13 @@ def _update_weights_many(filters: list[DualUKF], y_s: Tensor, x_prev: Tensor, u_
     wx_post = _parameter_update(filters, P, wx, sig, sigmas_h, y_s)
     theta = wx_post if first._adapts_all else _full_many(theta_prev, first._idx, wx_post.unsqueeze(-2)).squeeze(-2)
     projected = project_flat(theta, mc, c.bound, c.margin)
-    changed = (projected != theta).any(dim=-1)
-    for i, f in enumerate(filters):
-        f.projections += int(changed[i])
-        f._theta = projected[i].clone()
-        f.wf.x = f._theta[f._idx].clone()
-        f.model.theta.data.copy_(f._theta)
+    changed = (projected != theta).any(dim=-1).tolist()
+    thetas, adapted = projected.clone().unbind(0), projected[:, first._idx].unbind(0)
+    for f, changed_i, theta_i, adapted_i in zip(filters, changed, thetas, adapted):
+        f.projections += int(changed_i)
+        f._theta = theta_i
+        f.wf.x = adapted_i
+        f.model.theta.data.copy_(theta_i)
     return projected
 
 
@@ -223,8 +237,8 @@ def _update_optics_many(filters: list[DualUKF], y_s: Tensor, x_prev: Tensor, u_p
     theta = theta_prev.unsqueeze(-2)
     sigmas_h = output_flat(step_flat(x_prev.unsqueeze(-2), u_s, theta, mc), theta, mc)
     eta = _parameter_update(filters, P, wx, sig, sigmas_h, y_s).clamp(*OPTICS_FACTOR_BOUNDS)
-    for i, f in enumerate(filters):
-        f.wf.x = eta[i].clone()
+    for f, eta_i in zip(filters, eta.clone().unbind(0)):
+        f.wf.x = eta_i
 
 
 def _forgotten(filters: list[DualUKF]) -> Tensor:
@@ -253,16 +267,18 @@ def _parameter_update(filters: list[DualUKF], P: Tensor, wx: Tensor, sig: Tensor
     K, nis = _gain(Pxz, S, innov)
     wx_post = wx + (K @ innov.unsqueeze(-1)).squeeze(-1)
     P_post = symmetrize(P - K @ S @ K.transpose(-1, -2))
-    for i, f in enumerate(filters):
+    cases = zip(filters, sig.unbind(0), S.unbind(0), K.unbind(0), innov.unbind(0), nis.tolist(), P_post.unbind(0),
+                wx_post.clone().unbind(0), P_post.clone().unbind(0))
+    for f, sig_i, S_i, K_i, innov_i, nis_i, P_i, x_post_i, P_post_i in cases:
         wf = f.wf
-        wf.sigmas_f = sig[i]
-        wf.S, wf.K, wf.y = S[i], K[i], innov[i]
-        wf.nis = float(nis[i])
+        wf.sigmas_f = sig_i
+        wf.S, wf.K, wf.y = S_i, K_i, innov_i
+        wf.nis = nis_i
         wf.last_skipped = False
         wf.last_gated = wf.nis > wf.gate
         wf.gated += int(wf.last_gated)
-        wf.P = P_post[i]
-        wf.x_post, wf.P_post = wx_post[i].clone(), P_post[i].clone()
+        wf.P = P_i
+        wf.x_post, wf.P_post = x_post_i, P_post_i
     return wx_post
 
 

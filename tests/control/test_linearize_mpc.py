@@ -165,6 +165,33 @@ def test_closed_form_is_the_solvers_optimum_and_taken_only_where_it_is_one(prese
     assert 0 < taken < 200  # both branches were exercised
 
 
+def test_solve_affine_many_decides_as_each_mpc_alone():
+    """A batch of one-move MPCs of different weights, bounds and cooling settings decides
+    exactly as each MPC's own solve_affine: in closed form where that is taken alone, by
+    the solver where it is refused (an output bound binds) or the problem is not finite; a
+    batch of three-move MPCs solves each alone."""
+    rng = np.random.default_rng(11)
+    base = replace(mpc_preset("tuned"), y_max_c=252.0)
+    configs = [base, replace(base, q=3.0, s=5.0), replace(base, cooling_flow=False, du_max_l_s=0.05),
+               replace(base, r=0.2, u_max_l_s=0.9)] * 6
+    p = base.horizon_p
+    F = rng.normal(250.0, 2.0, (len(configs), p))
+    G = rng.normal(-15.0, 8.0, (len(configs), p, 1)) * np.linspace(0.1, 1.0, p)[None, :, None]
+    F[5, 3] = np.nan
+    refs = [250.0 + rng.normal(0.0, 2.0) if i % 2 else np.full(p, 249.0) for i in range(len(configs))]
+    u_prev = rng.uniform(0.25, 1.15, len(configs))
+    batch = MPC.solve_affine_many([MPC(c) for c in configs], F, G, refs, u_prev)
+    alone = [MPC(c).solve_affine(F[i], G[i], refs[i], u_prev[i]) for i, c in enumerate(configs)]
+    for a, b in zip(batch, alone):
+        assert (a.u, a.ok, a.closed_form, a.status) == (b.u, b.ok, b.closed_form, b.status)
+        assert np.array_equal(a.moves, b.moves) and np.array_equal(a.y_pred, b.y_pred, equal_nan=True)
+    assert {a.closed_form for a in batch} == {True, False} and not batch[5].ok  # every branch exercised
+    three = [MPC(replace(c, control_m=3)) for c in configs[:2]]
+    G3 = np.repeat(G[:2] / 3.0, 3, axis=2)
+    for i, a in enumerate(MPC.solve_affine_many(three, F[:2], G3, refs[:2], u_prev[:2])):
+        assert np.array_equal(a.moves, three[i].solve_affine(F[i], G3[i], refs[i], u_prev[i]).moves)
+
+
 def test_cooling_flow_clip_equals_the_mpc_on_the_clipped_gains():
     """With ``cooling_flow`` the MPC decides as the plain MPC would on G clipped at zero around
     the current input: the least squares of ŷ = F + G·u(k−1) + min(G, 0)·(U − u(k−1)); a model

@@ -9,16 +9,17 @@ exception is a bug and keeps its traceback (exit code 1); exit code 0 means succ
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import sys
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 from workbench import __version__
 from workbench.cli import campaign, diagnosis, model, plant, run
 from workbench.cli.common import use_help_formatter
 from workbench.errors import WorkbenchError
 
-__all__ = ["EXIT_USAGE", "build_parser", "main"]
+__all__ = ["EXIT_USAGE", "build_parser", "main", "console_main"]
 
 #: Exit code of a user's mistake (as argparse's).
 EXIT_USAGE = 2
@@ -56,3 +57,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 1
+
+
+def console_main() -> NoReturn:
+    """The ``workbench`` program: :func:`main` on ``sys.argv``, then exit with its code.
+
+    Before the interpreter exits, the objects still alive (the imported libraries' modules,
+    torch's tens of thousands among them) are frozen out of the garbage collector: the
+    interpreter's last collection then does not walk them, a few tenths of a second of every
+    command. Exit handlers still run and the standard streams are still flushed.
+    """
+    try:
+        sys.exit(main())
+    finally:  # also after argparse's own exit (--help, a usage error)
+        gc.freeze()

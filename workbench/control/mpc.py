@@ -40,7 +40,7 @@ from __future__ import annotations
 import functools
 import time
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
@@ -279,6 +279,47 @@ class MPC:
             solve_time_s=wall, solver_time_s=solver_time, slack_max=float(slack.max()),
         )
 
+    @staticmethod
+    def solve_affine_many(mpcs: Sequence["MPC"], F: np.ndarray, G: np.ndarray,
+                          references_c: Sequence[np.ndarray | float], u_prev_l_s: Sequence[float]) -> list[MPCResult]:
+        """:meth:`solve_affine` of B MPCs of one horizon P (F (B, P), G (B, P, M)).
+
+        Where every MPC has one move and ``unconstrained_first``, the closed form of
+        :meth:`_closed_form` is taken for all B at once (each with its own weights and
+        bounds); an MPC whose closed form is refused there, or whose problem is not finite,
+        runs its own :meth:`solve_affine`. The decisions are those of ``solve_affine`` one by
+        one: the sums over the horizon run in the same order. A closed-form result's solve
+        time is its share of the batch's.
+        """
+        configs = [mpc.config for mpc in mpcs]
+        if len(mpcs) < 2 or not all(c.unconstrained_first and c.control_m == 1 for c in configs):
+            return [mpc.solve_affine(f, g, r, u) for mpc, f, g, r, u in zip(mpcs, F, G, references_c, u_prev_l_s)]
+        t0 = time.perf_counter()
+        p = F.shape[1]
+
+        def column(name: str) -> np.ndarray:
+            return np.array([getattr(c, name) for c in configs], dtype=float)
+
+        u_min, u_max, du_max = column("u_min_l_s"), column("u_max_l_s"), column("du_max_l_s")
+        u_prev = np.minimum(np.maximum(np.asarray(u_prev_l_s, dtype=float), u_min), u_max)
+        ref = np.stack([np.broadcast_to(np.asarray(r, dtype=float), (p,)) for r in references_c])
+        g_col = G[:, :, 0]
+        # as in solve_affine: where cooling_flow, the sensitivities clipped, ŷ at u(k−1) kept
+        clipped = np.where(column("cooling_flow").astype(bool)[:, None], np.minimum(g_col, 0.0), g_col)
+        f_col = F + (g_col - clipped) * u_prev[:, None]
+        q, s = column("q"), column("s")
+        H = q * np.sum(clipped * clipped, axis=1) + np.array([mpc._H_fixed[0, 0] for mpc in mpcs])
+        g = q * np.sum(clipped * (f_col - ref), axis=1) - s * u_prev
+        with np.errstate(divide="ignore", invalid="ignore"):
+            moves = np.clip(-g / H, np.maximum(u_min, u_prev - du_max), np.minimum(u_max, u_prev + du_max))
+        y_pred = f_col + clipped * moves[:, None]
+        finite = np.isfinite(f_col).all(1) & np.isfinite(clipped).all(1) & np.isfinite(ref).all(1)
+        accepted = finite & (H > 0) & (y_pred.min(1) >= column("y_min_c")) & (y_pred.max(1) <= column("y_max_c"))
+        share = (time.perf_counter() - t0) / len(mpcs)
+        return [MPCResult(u=float(moves[i]), moves=moves[i:i + 1].copy(), y_pred=y_pred[i], status="optimal", ok=True,
+                          solve_time_s=share, solver_time_s=0.0, closed_form=True) if accepted[i]
+                else mpcs[i].solve_affine(F[i], G[i], references_c[i], u_prev_l_s[i]) for i in range(len(mpcs))]
+
     def _closed_form(self, F: np.ndarray, G: np.ndarray, ref: np.ndarray, u_prev: float) -> MPCResult | None:
         """The optimum without the solver where no output bound binds, else None.
 
@@ -291,15 +332,19 @@ class MPC:
         costs less).
         """
         c = self.config
-        H = c.q * G.T @ G + self._H_fixed
-        g = c.q * G.T @ (F - ref)
-        g[0] -= c.s * u_prev
         if c.control_m == 1:
-            if not H[0, 0] > 0:
+            # sums of products, not matrix products: solve_affine_many sums in the same order,
+            # so a case's decision does not depend on the batch it is solved in
+            col = G[:, 0]
+            h = c.q * np.sum(col * col) + self._H_fixed[0, 0]
+            if not h > 0:
                 return None
             lo, hi = max(c.u_min_l_s, u_prev - c.du_max_l_s), min(c.u_max_l_s, u_prev + c.du_max_l_s)
-            moves = np.clip(-g / H[0, 0], lo, hi)
+            moves = np.clip(np.array([-(c.q * np.sum(col * (F - ref)) - c.s * u_prev) / h]), lo, hi)
         else:
+            H = c.q * G.T @ G + self._H_fixed
+            g = c.q * G.T @ (F - ref)
+            g[0] -= c.s * u_prev
             try:
                 moves = np.linalg.solve(H, -g)
             except np.linalg.LinAlgError:

@@ -9,7 +9,7 @@ adaptation), ``nmpc`` (adaptation, paper 5.1; by default of the field's optical 
 the weights), ``nmpc-oc`` (adaptation of the weights + offset compensation, paper 5.2),
 ``nmpc-fixed-oc`` (offset compensation without adaptation). The controllers of a
 campaign's batched plant step together (:meth:`NeuralMPC.step_batch`: one batched filter
-sample and linearisation for all of them), each solving its own MPC.
+sample, linearisation and closed-form MPC solve for all of them).
 
 Examples
 --------
@@ -35,7 +35,7 @@ import torch
 
 from workbench.control.inlet_transient import InletTransient
 from workbench.control.linearize import LinearModel, linearize, linearize_many
-from workbench.control.mpc import MPC, MPCConfig, prediction_matrices, prediction_matrices_many
+from workbench.control.mpc import MPC, MPCConfig, MPCResult, prediction_matrices, prediction_matrices_many
 from workbench.control.offset import OffsetCompensator, OffsetConfig
 from workbench.errors import ConfigError, DataError
 from workbench.estimation.dual_ukf import DualEstimate, DualUKF, DualUKFConfig
@@ -66,6 +66,18 @@ class _LinearPrediction(NamedTuple):
     lin: LinearModel
     F: np.ndarray
     G: np.ndarray
+
+
+class _Problem(NamedTuple):
+    """One sample's MPC problem: the measured signals, the predictions ŷ = F + G·U, the
+    target over the horizon, the shifted set point [°C] and the outlet reading [°C]."""
+
+    signals: dict[str, float]
+    F: np.ndarray
+    G: np.ndarray
+    target: float | np.ndarray
+    shifted_c: float
+    y_c: float
 
 
 @dataclass(frozen=True)
@@ -207,10 +219,13 @@ class NeuralMPC:
         """:meth:`step` of several controllers (one per field of a batched plant): per group
         of controllers on one checkpoint (its model inputs too) with one filter configuration
         and one horizon, the dual filters step together
-        (:func:`~workbench.estimation.dual_ukf_batch.step_many`) and the models are linearised and predicted together (:func:`linearize_many`,
-        :func:`prediction_matrices_many`); each controller then solves its own MPC. The
-        actions are those each controller's own ``step`` returns, to rounding (about 1e-12
-        relative: the batched products sum in another order); a group of one steps alone."""
+        (:func:`~workbench.estimation.dual_ukf_batch.step_many`) and the models are
+        linearised and predicted together (:func:`linearize_many`,
+        :func:`prediction_matrices_many`); the MPCs of one horizon then solve together
+        (:meth:`MPC.solve_affine_many`: in closed form at once, each its own solve where a
+        bound binds). The actions are those each controller's own ``step`` returns, to
+        rounding (about 1e-12 relative: the batched products sum in another order); a group
+        of one steps alone."""
         r_now = [reference_now(ref) for ref in references]  # refused before any filter moves
         pending = [ctrl._begin(obs) for ctrl, obs in zip(controllers, observations)]
         estimates: list[DualEstimate | None] = [None] * len(controllers)
@@ -232,8 +247,21 @@ class NeuralMPC:
                 estimates[i] = est
             for i, lp in zip(members, cls._linear_predictions(group, [observations[i] for i in members])):
                 linear[i] = lp
-        return [ctrl._decide(obs, ref, r, est, lp)
-                for ctrl, obs, ref, r, est, lp in zip(controllers, observations, references, r_now, estimates, linear)]
+        problems = [ctrl._problem(obs, ref, r, lp)
+                    for ctrl, obs, ref, r, lp in zip(controllers, observations, references, r_now, linear)]
+        results: list[MPCResult | None] = [None] * len(controllers)
+        shapes: dict[tuple, list[int]] = {}
+        for i, problem in enumerate(problems):
+            shapes.setdefault(problem.G.shape, []).append(i)
+        for members in shapes.values():  # the MPCs of one horizon and move count solve together
+            solved = MPC.solve_affine_many([controllers[i].mpc for i in members],
+                                           np.stack([problems[i].F for i in members]),
+                                           np.stack([problems[i].G for i in members]),
+                                           [problems[i].target for i in members],
+                                           [controllers[i]._u_prev for i in members])
+            for i, result in zip(members, solved):
+                results[i] = result
+        return [ctrl._act(problem, result, est) for ctrl, problem, result, est in zip(controllers, problems, results, estimates)]
 
     @staticmethod
     def _linear_predictions(controllers: list["NeuralMPC"], observations: list[Observation]) -> list[_LinearPrediction]:
@@ -281,6 +309,13 @@ class NeuralMPC:
                 linear: _LinearPrediction | None = None) -> ControlAction:
         """The rest of :meth:`step` after the filter: linearise (unless ``linear`` holds this
         sample's, formed in a batch), check, shift, optimise; ``r_now`` is r(k) of ``reference_c``."""
+        problem = self._problem(observation, reference_c, r_now, linear)
+        return self._act(problem, self.mpc.solve_affine(problem.F, problem.G, problem.target, self._u_prev), est)
+
+    def _problem(self, observation: Observation, reference_c: Reference, r_now: float,
+                 linear: _LinearPrediction | None) -> _Problem:
+        """The sample's MPC problem: the predictions (after a reset of a non-physical model),
+        the shifted set point and the target over the horizon."""
         y = observation.t_out_c
         c = self.config.mpc
         signals, u0, lin, F, G = linear if linear is not None else self._linear_prediction(observation)
@@ -297,9 +332,13 @@ class NeuralMPC:
         if self.preview_samples:
             # the compensator's shift ε applies to the whole previewed schedule: r(k+i) + ε
             target = shifted + (reference_ahead(reference_c, c.horizon_p) - r_now)
-        result = self.mpc.solve_affine(F, G, target, self._u_prev)
+        return _Problem(signals, F, G, target, float(shifted), y)
+
+    def _act(self, problem: _Problem, result: MPCResult, est: DualEstimate | None) -> ControlAction:
+        """The MPC's decision applied: the flow and the inputs the filter steps with next, and
+        the sample's record."""
         self._u_prev = result.u
-        self._inputs_prev = self.inputs.values(signals, result.u)
+        self._inputs_prev = self.inputs.values(problem.signals, result.u)
         info = {
             "mpc_ok": float(result.ok),
             "mpc_closed_form": float(result.closed_form),
@@ -307,11 +346,11 @@ class NeuralMPC:
             "solver_ms": result.solver_time_s * 1e3,
             "y_pred_next_c": float(result.y_pred[0]),
             "slack_c": result.slack_max,
-            "reference_mpc_c": float(shifted),
+            "reference_mpc_c": problem.shifted_c,
             "offset_c": self.offset.offset_c if self.offset is not None else 0.0,
             "adapting": float(est.adapting) if est is not None else 0.0,
             "nis": float(est.nis) if est is not None else float("nan"),
-            "y_filt_c": float(est.y_filt[0]) if est is not None else float(y),
+            "y_filt_c": float(est.y_filt[0]) if est is not None else float(problem.y_c),
             "model_resets": float(self.model_resets),
             "optics_factor": self.filter.optics_factor,
         }

@@ -128,10 +128,11 @@ def prediction_matrices_many(lins: list[LinearModel], x0: np.ndarray, p: int, m:
     C = np.stack([lin.C for lin in lins])
     w = np.stack([np.asarray(x0, dtype=float).reshape(len(lins), -1), np.stack([lin.c for lin in lins]),
                   np.stack([np.asarray(lin.B).reshape(-1) for lin in lins])], axis=-1)  # (B, n, 3)
-    y = np.empty((len(lins), p + 1, 3))
-    for k in range(p + 1):
-        y[:, k] = np.einsum("bn,bnj->bj", C, w)
-        w = A @ w
+    powers = np.empty((len(lins), p + 1, *w.shape[1:]))  # A^k w, k = 0..P
+    powers[:, 0] = w
+    for k in range(p):
+        powers[:, k + 1] = A @ powers[:, k]
+    y = np.einsum("bn,bknj->bkj", C, powers)
     e = np.array([lin.e for lin in lins])[:, None]
     F = y[:, 1:, 0] + np.cumsum(y[:, :-1, 1], axis=1) + e
     lag = np.arange(p)[:, None] - np.arange(p)[None, :]

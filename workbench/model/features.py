@@ -119,5 +119,5 @@ class InputMap:
     def flow_gradient_array(self, signals: Mapping[str, np.ndarray], flow: np.ndarray, h: float = 1e-6) -> np.ndarray:
         """:meth:`flow_gradient` elementwise over arrays of samples: (..., Nu)."""
         flow = np.asarray(flow, dtype=float)
-        g = (self.values_array(signals, flow + h) - self.values_array(signals, flow - h)) / (2 * h)
-        return np.where(self.depends_on_flow, g, 0.0)
+        up, down = self.values_array(signals, np.stack([flow + h, flow - h]))  # both sides in one evaluation
+        return np.where(self.depends_on_flow, (up - down) / (2 * h), 0.0)

@@ -356,6 +356,28 @@ def test_a_reader_that_closes_stdout_early_gets_no_traceback(tmp_path):
     assert "Traceback" not in err and "BrokenPipeError" not in err
 
 
+def test_the_program_exits_with_the_commands_code_and_its_whole_output(tmp_path):
+    """``python -m workbench`` (the console script's entry point too) exits with the
+    command's code (0, 2 for a usage error, 0 for --help) and leaves none of its output
+    behind, the interpreter's last collection skipped or not."""
+    import subprocess
+    import sys
+    import tomllib
+
+    def program(*args):
+        return subprocess.run([sys.executable, "-m", "workbench", *args], capture_output=True, text=True, cwd=tmp_path,
+                              timeout=120)
+
+    listed = program("scenarios", "--json")
+    assert listed.returncode == 0 and "paper-5.3" in [s["name"] for s in json.loads(listed.stdout)]
+    wrong = program("plant", "show", "no-such-plant")
+    assert wrong.returncode == 2 and "unknown plant 'no-such-plant'" in wrong.stderr and not wrong.stdout
+    helped = program("--help")
+    assert helped.returncode == 0 and "COMMAND" in helped.stdout
+    scripts = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]["scripts"]
+    assert scripts == {"workbench": "workbench.cli:console_main"}
+
+
 def test_config_records_the_controller_that_ran_and_its_settings(capsys, tmp_path):
     """paper-5.3's default controller is pi-ff; the record names nmpc-oc, its settings
     (the --pww given) and, with diagnosis, the supervisor around it."""

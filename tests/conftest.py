@@ -3,11 +3,22 @@ use it skip when it is absent)."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+import torch
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """A process of a suite spread over several (pytest-xdist) uses one torch thread: the
+    processes already fill the cores, and two processes of two threads each on two cores
+    run several times slower than one thread each (as the campaign's workers,
+    :func:`workbench.parallel.one_torch_thread`)."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        torch.set_num_threads(1)
 
 
 @pytest.fixture

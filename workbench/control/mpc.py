@@ -140,6 +140,22 @@ def prediction_matrices_many(lins: list[LinearModel], x0: np.ndarray, p: int, m:
     return F, toeplitz @ move_expansion(p, m)
 
 
+def _one_move_minimisers(G: np.ndarray, F: np.ndarray, ref: np.ndarray, u_prev: np.ndarray | float,
+                         q: np.ndarray | float, s: np.ndarray | float, h_fixed: np.ndarray | float,
+                         lo: np.ndarray | float, hi: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """The one-move closed form of :meth:`MPC._closed_form`, for one problem (G, F, ref (P,))
+    or B of them ((B, P), the scalars (B,)): the moves −g/H clipped to [lo, hi] and H.
+
+    H and g are sums of elementwise products over the horizon (the last axis), which numpy
+    sums in the same order for one problem as for each row of a batch: a case's decision is
+    the same to the bit whichever batch it is solved in (an adaptive loop would carry a
+    rounding difference forward and grow it)."""
+    h = q * np.sum(G * G, axis=-1) + h_fixed
+    g = q * np.sum(G * (F - ref), axis=-1) - s * u_prev
+    with np.errstate(divide="ignore", invalid="ignore"):  # H ≤ 0 (or not finite) is refused by the caller
+        return np.clip(-g / h, lo, hi), h
+
+
 class _BuiltProblem(NamedTuple):
     """The CVXPY problem of one :class:`MPCConfig`, its variables and parameters (U, slack,
     F, G, reference, u_prev) and its compiled re-solver."""
@@ -308,11 +324,9 @@ class MPC:
         # as in solve_affine: where cooling_flow, the sensitivities clipped, ŷ at u(k−1) kept
         clipped = np.where(column("cooling_flow").astype(bool)[:, None], np.minimum(g_col, 0.0), g_col)
         f_col = F + (g_col - clipped) * u_prev[:, None]
-        q, s = column("q"), column("s")
-        H = q * np.sum(clipped * clipped, axis=1) + np.array([mpc._H_fixed[0, 0] for mpc in mpcs])
-        g = q * np.sum(clipped * (f_col - ref), axis=1) - s * u_prev
-        with np.errstate(divide="ignore", invalid="ignore"):
-            moves = np.clip(-g / H, np.maximum(u_min, u_prev - du_max), np.minimum(u_max, u_prev + du_max))
+        moves, H = _one_move_minimisers(clipped, f_col, ref, u_prev, column("q"), column("s"),
+                                        np.array([mpc._H_fixed[0, 0] for mpc in mpcs]),
+                                        np.maximum(u_min, u_prev - du_max), np.minimum(u_max, u_prev + du_max))
         y_pred = f_col + clipped * moves[:, None]
         finite = np.isfinite(f_col).all(1) & np.isfinite(clipped).all(1) & np.isfinite(ref).all(1)
         accepted = finite & (H > 0) & (y_pred.min(1) >= column("y_min_c")) & (y_pred.max(1) <= column("y_max_c"))
@@ -334,14 +348,11 @@ class MPC:
         """
         c = self.config
         if c.control_m == 1:
-            # sums of products, not matrix products: solve_affine_many sums in the same order,
-            # so a case's decision does not depend on the batch it is solved in
-            col = G[:, 0]
-            h = c.q * np.sum(col * col) + self._H_fixed[0, 0]
+            lo, hi = max(c.u_min_l_s, u_prev - c.du_max_l_s), min(c.u_max_l_s, u_prev + c.du_max_l_s)
+            move, h = _one_move_minimisers(G[:, 0], F, ref, u_prev, c.q, c.s, self._H_fixed[0, 0], lo, hi)
             if not h > 0:
                 return None
-            lo, hi = max(c.u_min_l_s, u_prev - c.du_max_l_s), min(c.u_max_l_s, u_prev + c.du_max_l_s)
-            moves = np.clip(np.array([-(c.q * np.sum(col * (F - ref)) - c.s * u_prev) / h]), lo, hi)
+            moves = np.array([move])
         else:
             H = c.q * G.T @ G + self._H_fixed
             g = c.q * G.T @ (F - ref)

@@ -194,11 +194,19 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
 
     def realistic(b: dict) -> str:
         r = b["realistic_diagnosis"]
-        ff, mae = r["realistic_fault_free"], r["paper_5_3_sensor_fault_true_mae_c"]
-        draws = ", ".join(_f(v) for k, v in mae.items() if k.startswith("realistic"))
+        ff, p = r["realistic_fault_free"], r["paper_5_3"]
+        draws = [v for k, v in p.items() if k.startswith("realistic")]
+
+        def each(key: str) -> str:
+            return ", ".join(_f(v[key]) for v in draws)
+
         return (f"fault-free days alarmed {_f(100 * ff['alarmed_share_mean'], 2)} % on average, at most "
-                f"{_f(100 * ff['alarmed_share_max'], 2)} % (9 runs); paper-5.3 sensor-fault MAE {_f(mae['nominal'])} °C "
-                f"nominal, {draws} °C on three realistic draws")
+                f"{_f(100 * ff['alarmed_share_max'], 2)} % (9 runs); paper-5.3 on the nominal plant and on "
+                f"{len(draws)} realistic draws: sensor-fault MAE {_f(p['nominal']['sensor_fault_true_mae_c'])} °C; "
+                f"{each('sensor_fault_true_mae_c')} °C; announced reconnection's dip "
+                f"{_f(p['nominal']['reconnection_dip_c'])} °C; {each('reconnection_dip_c')} °C (overshoot "
+                f"{_f(p['nominal']['reconnection_overshoot_c'])}; {each('reconnection_overshoot_c')} °C, error over "
+                f"the 15 min after it {_f(p['nominal']['reconnection_iae_c_h'])}; {each('reconnection_iae_c_h')} °C·h)")
 
     def realistic_classifier(b: dict) -> str:
         r = b["realistic_classifiers"]
@@ -246,7 +254,8 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         ("paper-5.3, nmpc-oc with diagnosis: loops 4 and 6 reconnected (`diagnosis`)", reconnection,
          "dip ≤ 16 °C (half of 32.5)"),
         ("supervisor on the real fault-free ACUREX days (`realistic_diagnosis`)", real_days, "≤ 0.5 %; IAE ÷ ≤ 1.05"),
-        ("supervisor on `realistic` plants (`realistic_diagnosis`)", realistic, "≤ 0.5 %; MAE ≤ 0.5 / 1.0 °C"),
+        ("supervisor on `realistic` plants (`realistic_diagnosis`)", realistic,
+         "≤ 0.5 %; MAE ≤ 0.5 / 1.0 °C; dip ≤ 16 °C"),
         ("shipped isolation classifiers on realistic plants (`realistic_classifiers`)",
          realistic_classifier, "macro-F1 ≥ 0.93, false alarms ≤ 0.5 %"),
         ("dual UKF (`ukf`)", ukf, "—"),

@@ -7,9 +7,10 @@
    beside the checkout); without them the figures are null.
 2. Fault-free days on ``realistic`` plants (three scenarios × three seeds, pi-ff): share of
    samples alarmed, and the classes alarmed.
-3. paper-5.3 under nmpc-oc with diagnosis on, on the nominal plant and on three realistic
+3. paper-5.3 under nmpc-oc with diagnosis on, on the nominal plant and on four realistic
    draws: the true outlet's mean absolute error during the sensor faults (targets ≤ 0.5 °C
-   nominal, ≤ 1.0 °C realistic).
+   nominal, ≤ 1.0 °C realistic) and the announced reconnection's dip below the set point
+   (target ≤ 16 °C, half of the unprepared 32.5 °C), overshoot and 15-min error.
 Prints one JSON object.
 """
 
@@ -75,15 +76,21 @@ def realistic_fault_free() -> dict:
     return {"runs": runs, "alarmed_share_mean": sum(shares) / len(shares), "alarmed_share_max": max(shares)}
 
 
+#: paper-5.3's metrics recorded per run: the sensor faults' error and the reconnection's.
+PAPER_5_3_METRICS = ("sensor_fault_true_mae_c", "reconnection_dip_c", "reconnection_mix_dip_c",
+                     "reconnection_overshoot_c", "reconnection_iae_c_h", "iae_c_h")
+
+
 def paper_5_3() -> dict:
-    out = {"nominal": run_experiment(SCENARIOS["paper-5.3"], "nmpc-oc", seed=0, diagnosis=True)
-           .metrics["sensor_fault_true_mae_c"]}
-    for seed in range(3):
-        r = run_experiment(SCENARIOS["paper-5.3"], "nmpc-oc", seed=seed, diagnosis=True, plant=PLANT_PRESETS["realistic"])
-        out[f"realistic/seed{seed}"] = r.metrics["sensor_fault_true_mae_c"]
-    return out
+    """paper-5.3 (nmpc-oc, diagnosis on) on the nominal plant (seed 0) and on four realistic
+    draws (seeds 0–3): each run's :data:`PAPER_5_3_METRICS`."""
+    runs = {"nominal": run_experiment(SCENARIOS["paper-5.3"], "nmpc-oc", seed=0, diagnosis=True)}
+    for seed in range(4):
+        runs[f"realistic/seed{seed}"] = run_experiment(SCENARIOS["paper-5.3"], "nmpc-oc", seed=seed, diagnosis=True,
+                                                       plant=PLANT_PRESETS["realistic"])
+    return {name: {k: r.metrics[k] for k in PAPER_5_3_METRICS} for name, r in runs.items()}
 
 
 if __name__ == "__main__":
     emit("realistic_diagnosis", {"real_days": real_days(), "realistic_fault_free": realistic_fault_free(),
-                                 "paper_5_3_sensor_fault_true_mae_c": paper_5_3()})
+                                 "paper_5_3": paper_5_3()})

@@ -131,3 +131,32 @@ def test_only_a_controller_with_its_own_outlet_model_is_prepared_for():
     for name, raised in (("pi-ff", False), ("nmpc-oc", True)):
         s = run_experiment(around, name, seed=0, diagnosis=True).signals
         assert bool((s["ctrl_diag_preheat_c"] > 0).any()) == raised, name
+
+
+class _Forecast:
+    """A returning loops' forecast given as numbers."""
+
+    def __init__(self, values):
+        self.values = np.asarray(values, dtype=float)
+
+    def forecast_c(self, n_samples):
+        return np.resize(self.values, n_samples)  # repeated where shorter
+
+
+def test_once_the_loops_are_back_the_raise_holds_the_mix_at_the_set_point_a_minute_late():
+    """With the returning loops' outlet T_r known, the open loops' set point is the one that
+    puts the mix at r, (r − 0.2 T_r)/0.8, each entry with T_r of one minute (4 samples)
+    earlier; when T_r is no longer known (the flush over) the raise ends for good."""
+    pre = _preheat(follow_delay_s=60.0)
+    pre.reference(_obs(T_REC - 3000, 8), 255.0)
+    pre.reference(_obs(T_REC - 200, 8, (T_REC, 10)), np.full(8, 255.0))
+    ret = np.linspace(150.0, 240.0, 8)
+    r = np.full(8, 255.0)
+    r[-1] = 300.0  # above the target: left alone
+    out = pre.reference(_obs(T_REC + 15, 10), r, returning=_Forecast(ret))
+    used = np.concatenate([np.full(4, ret[0]), ret])[:8]
+    expected = np.maximum(r, np.minimum(288.0, (255.0 - 0.2 * used) / 0.8))
+    np.testing.assert_allclose(out, expected, rtol=1e-12)
+    assert out[-1] == 300.0 and pre.raise_c == pytest.approx((255.0 - 0.2 * 150.0) / 0.8 - 255.0)
+    assert pre.reference(_obs(T_REC + 30, 10), 255.0, returning=_Forecast([np.nan])) == 255.0 and pre.raise_c == 0.0
+    assert pre.reference(_obs(T_REC + 45, 10), 255.0, returning=_Forecast([150.0])) == 255.0

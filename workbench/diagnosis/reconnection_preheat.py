@@ -41,6 +41,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from workbench.diagnosis.returning_loops import ReturningLoops
 from workbench.loop import Observation, Reference
 from workbench.physics.field import L_S_PER_M3_S, NOMINAL_FIELD, FieldParameters
 from workbench.physics.stagnant_pipe import stagnant_pipe_c
@@ -53,6 +54,7 @@ class _Plan(NamedTuple):
     share: float  # m/N of the loops returning [-]
     stagnant_c: float  # T_s, their oil's estimated temperature then [°C]
     flush_s: float  # one loop volume at the flow per loop [s]
+    followed: bool = False  # the returning loops' outlet is known: the mix is followed
 
 
 class ReconnectionPreheat:
@@ -74,11 +76,15 @@ class ReconnectionPreheat:
         preparation off).
     field : FieldParameters
         The nominal field whose passive pipes the stagnant oil stands in.
+    follow_delay_s : float
+        How late the raise follows the returning loops' forecast outlet once they are back
+        [s], rounded to whole samples (see :meth:`reference`).
     """
 
     def __init__(self, n_loops: int, sample_time_s: float, dip_c: float, max_c: float, lead_s: float, hold_s: float,
-                 field: FieldParameters = NOMINAL_FIELD) -> None:
+                 field: FieldParameters = NOMINAL_FIELD, follow_delay_s: float = 0.0) -> None:
         self.n_loops, self.sample_time_s = n_loops, sample_time_s
+        self.follow_delay = int(round(follow_delay_s / sample_time_s))  # [samples]
         self.dip_c, self.max_c, self.lead_s, self.hold_s = dip_c, max_c, lead_s, hold_s
         self.field = field
         self.loops_open = n_loops
@@ -118,11 +124,21 @@ class ReconnectionPreheat:
         self._plan = _Plan(nxt[0], m / self.n_loops, self._stagnant_c(m, nxt[0], obs.t_amb_c),
                            min(flush_s, self.hold_s) if math.isfinite(flush_s) else self.hold_s)
 
-    def reference(self, obs: Observation, reference_c: Reference, t_out_c: float | None = None) -> Reference:
+    def reference(self, obs: Observation, reference_c: Reference, t_out_c: float | None = None,
+                  returning: ReturningLoops | None = None) -> Reference:
         """The set point (scalar or preview array, as given) to hand the controller at ``obs``.
 
         ``t_out_c`` is the outlet the supervisor trusts [°C] (default the reading): what a loop
         going out this sample starts from (the set point now where it is not finite).
+        ``returning`` forecasts the returning loops' outlet T_r at the entries' times [°C], once
+        they are back (:meth:`ReturningLoops.forecast_c
+        <workbench.diagnosis.returning_loops.ReturningLoops.forecast_c>`; NaN where not
+        known): while it is known the open loops' set point is the one that puts the mix at
+        the set point, (r − (m/N)·T_r)/(1 − m/N), capped, instead of the held raise. Each
+        entry takes T_r of ``follow_delay_s`` earlier (the first entry's where that is
+        before now): a one-move MPC meets a falling set point over its whole horizon with
+        one early move, which pulls the open loops down ahead of the returning loops'
+        warming; following one minute late balances it (docs/diagnosis.md has the sweep).
         """
         scalar = np.ndim(reference_c) == 0
         r = np.atleast_1d(np.asarray(reference_c, dtype=float))
@@ -134,10 +150,20 @@ class ReconnectionPreheat:
             self.raise_c = 0.0
             return reference_c
         times = obs.time_s + self.sample_time_s * np.arange(r.size)
-        target = np.minimum(self.max_c, (r - self.dip_c - plan.share * plan.stagnant_c) / (1.0 - plan.share))
-        since = times - plan.time_s - plan.flush_s
-        after = np.clip(since / self.hold_s, 0.0, 1.0) if self.hold_s > 0 else (since > 0) * 1.0
-        weight = np.where(times >= plan.time_s - self.lead_s, 1.0 - after, 0.0)
-        raised = r + weight * np.maximum(target - r, 0.0)
+        back = returning is not None and obs.time_s >= plan.time_s
+        ret = returning.forecast_c(r.size) if back else np.full(r.size, np.nan)
+        ret = np.concatenate([np.full(self.follow_delay, ret[0]), ret])[: r.size]
+        if obs.time_s >= plan.time_s and np.isfinite(ret[0]):
+            self._plan = plan = plan._replace(followed=True)
+        if plan.followed:  # back in service: the mix held at the set point while they warm
+            target = np.minimum(self.max_c, (r - plan.share * ret) / (1.0 - plan.share))
+            raised = r + np.where(np.isfinite(target), np.maximum(target - r, 0.0), 0.0)
+            self._plan = plan if np.isfinite(ret[0]) else None
+        else:
+            target = np.minimum(self.max_c, (r - self.dip_c - plan.share * plan.stagnant_c) / (1.0 - plan.share))
+            since = times - plan.time_s - plan.flush_s
+            after = np.clip(since / self.hold_s, 0.0, 1.0) if self.hold_s > 0 else (since > 0) * 1.0
+            weight = np.where(times >= plan.time_s - self.lead_s, 1.0 - after, 0.0)
+            raised = r + weight * np.maximum(target - r, 0.0)
         self.raise_c = float(raised[0] - r[0])
         return float(raised[0]) if scalar else raised

@@ -43,9 +43,9 @@ account is in docs/diagnosis.md):
    irradiance times the focused share; the controller is told the full sun, so that its flow
    stays where the focused field needs it;
 8. **open loops** (:class:`~workbench.diagnosis.open_loops.OpenLoops`) — n of N open: n·u
-   in total; while a reconnection flushes, control on the estimate, learn and alarm nothing;
-   around an announced reconnection the set point of a controller with its own model of the
-   outlet is raised for the open loops to make up for the stagnant oil
+   in total; while a reconnection flushes, control on the open loops' outlet solved from the
+   mix (:class:`~workbench.diagnosis.returning_loops.ReturningLoops`), learn and alarm nothing;
+   around an announced one, a controller with its own outlet model gets a raised set point
    (:class:`~workbench.diagnosis.reconnection_preheat.ReconnectionPreheat`).
 
 The isolated class, the alarm, the biases and the residuals go to the controller's info
@@ -79,6 +79,7 @@ from workbench.diagnosis.inlet_check import InletCheck
 from workbench.diagnosis.interlock import OverheatInterlock
 from workbench.diagnosis.open_loops import OpenLoops
 from workbench.diagnosis.reconnection_preheat import ReconnectionPreheat
+from workbench.diagnosis.returning_loops import ReturningLoops
 from workbench.diagnosis.residuals import ResidualGenerator
 from workbench.diagnosis.self_calibration import FlowCalibration, RepeatRate
 from workbench.diagnosis.supervisor_config import SupervisorConfig
@@ -105,7 +106,7 @@ class Supervisor:
         The residuals' models (nominal parameters).
     config : SupervisorConfig, optional
     field : FieldParameters
-        The nominal field (its pipes, for the stagnant oil of a reconnection).
+        The nominal field (its loops and pipes, for those of a reconnection).
     """
 
     def __init__(self, controller: Controller, generator: ResidualGenerator,
@@ -132,7 +133,8 @@ class Supervisor:
         self.loops = OpenLoops(N_LOOPS, c.flush_samples, c.outlet_jump_min_c)
         lead_s = c.preheat_lead_s if getattr(controller, "predicts_without_outlet", False) else 0.0  # see the config
         self.preheat = ReconnectionPreheat(N_LOOPS, generator.config.sample_time_s, c.preheat_dip_c, c.preheat_max_c,
-                                           lead_s, c.preheat_hold_s, field)
+                                           lead_s, c.preheat_hold_s, field, c.preheat_follow_delay_s)
+        self.returning = ReturningLoops(field, generator.config.sample_time_s)
 
     @classmethod
     def from_checkpoint(cls, controller: Controller, path: str | Path,
@@ -197,8 +199,7 @@ class Supervisor:
         # it carries a standing bias of its own, which a step's evidence is not measured from
         innovation_step = res["innovation"] - self._innovation_prev
         if (outlet_lost is None and Event.INLET_STEP not in d.events and abs(innovation_step) > c.outlet_jump_sigma
-                and out_of_trend
-                and abs(change) > c.outlet_jump_min_c and abs(jump) > c.outlet_jump_min_c
+                and out_of_trend and abs(change) > c.outlet_jump_min_c and abs(jump) > c.outlet_jump_min_c
                 and res["energy_balance_c"] * jump > 0 and res["innovation"] * jump > 0):
             self._bias_before = d.bias_t_out_c
             self._pending = c.confirm_samples
@@ -220,9 +221,7 @@ class Supervisor:
             self._misfit_c2 += (res["energy_balance_c"] ** 2 - self._misfit_c2) / c.misfit_memory_samples
         if d.bias_t_out_c and self._pending == 0 and not d.events and outlet_lost is None:
             v = self._verify
-            v[0] += res["energy_balance_raw_c"] ** 2
-            v[1] += res["energy_balance_c"] ** 2
-            v[2] += 1
+            v[:] = v[0] + res["energy_balance_raw_c"] ** 2, v[1] + res["energy_balance_c"] ** 2, v[2] + 1
             if v[2] >= c.verify_samples:
                 if v[0] < c.verify_ratio * v[1] and v[1] / v[2] > c.misfit_factor * self._misfit_c2:
                     d.bias_t_out_c = 0.0
@@ -279,9 +278,7 @@ class Supervisor:
             return
         if self._flow_class is None:
             fit = self._flow_fit
-            fit[0] += res["energy_balance_c"] ** 2
-            fit[1] += res["energy_balance_cmd_c"] ** 2
-            fit[2] += 1
+            fit[:] = fit[0] + res["energy_balance_c"] ** 2, fit[1] + res["energy_balance_cmd_c"] ** 2, fit[2] + 1
             if fit[2] >= self.config.flow_isolation_samples:
                 self._flow_class = "actuator" if fit[0] <= fit[1] else "sensor:flow_l_s"
 
@@ -327,7 +324,7 @@ class Supervisor:
         pre = [sup._before_residuals(obs) for sup, obs in zip(supervisors, observations)]
         residuals = ResidualGenerator.step_batch([sup.generator for sup in supervisors], [p[-1] for p in pre])
         before = [sup._after_residuals(o, r, *p[:-1]) for sup, o, r, p in zip(supervisors, observations, residuals, pre)]
-        refs = [sup.preheat.reference(o, r, b[1][0].t_out_c)  # 8. an announced reconnection prepared
+        refs = [sup.preheat.reference(o, r, b[1][0].t_out_c, sup.returning)  # 8. a reconnection prepared
                 for sup, o, r, b in zip(supervisors, observations, references, before)]
         actions = step_all([sup.controller for sup in supervisors], [b[0] for b in before], refs)
         return [sup._after_controller(action, *b[1]) for sup, action, b in zip(supervisors, actions, before)]
@@ -344,6 +341,7 @@ class Supervisor:
         # the collectors defocused by the interlock (7.) collect that much less of the sun
         corrected = replace(observation, t_in_c=t_in, t_out_c=observation.t_out_c - d.bias_t_out_c,
                             irradiance_w_m2=observation.irradiance_w_m2 * self.focus)
+        self.returning.observe(corrected, flushing)
         raw = observation.t_out_c
         outlet_lost = self._outlet_lost(raw)
         cmd_prev = self._cmd_total_prev if math.isfinite(self._cmd_total_prev) else observation.flow_l_s
@@ -374,11 +372,13 @@ class Supervisor:
         self._freeze(d.alarm or flushing)  # 6. no learning of faults (nor of a flush)
         if d.fault_class == "sensor:flow_l_s":
             corrected = replace(corrected, flow_l_s=self.generator.delivered_l_s)
+        if from_mix := flushing and outlet_lost is None and self.returning.returning > 0:  # 8. open loops, from the mix
+            corrected = replace(corrected, t_out_c=self.returning.open_loops_outlet_c(raw - d.bias_t_out_c))
         # the controller is told the full sun (see 7.)
         to_controller = replace(corrected, irradiance_w_m2=observation.irradiance_w_m2)
         if 0.0 < open_share < 1.0:  # 8. the flow per open loop, as if all loops were open
             to_controller = replace(to_controller, flow_l_s=to_controller.flow_l_s / open_share)
-        own_estimate = estimate_outlet and getattr(self.controller, "predicts_without_outlet", False)
+        own_estimate = estimate_outlet and not from_mix and getattr(self.controller, "predicts_without_outlet", False)
         if own_estimate:
             # a controller with its own model of the outlet (the neural MPC) runs on without the
             # lost reading: it controls on its own estimate rather than on the residual model's

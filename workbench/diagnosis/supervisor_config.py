@@ -92,18 +92,22 @@ class SupervisorConfig:
         After loops are reconnected (the valve states' count of open loops rises), their
         stagnant oil, cooled in the dark, and their cold receivers flush through the outlet
         for a few minutes. Until the reading is back within ``outlet_jump_min_c`` of the
-        model's estimate, for at most this many samples, the controller controls on that
-        estimate instead of the reading (as for a lost reading), adaptation is frozen and the
-        slow-fault CUSUMs pause (0 disables). The default, 10 min, is about four loop volumes
+        model's estimate, for at most this many samples, the controller controls on the open
+        loops' outlet, solved from the reading with the returning loops' nominal models
+        (:mod:`~workbench.diagnosis.returning_loops`; on the model's estimate, as for a lost
+        reading, where those are not known), adaptation is frozen and the slow-fault CUSUMs
+        pause (0 disables). The default, 10 min, is about four loop volumes
         (4 × 87 l) at 0.6 l/s per loop: the stagnant oil and the receivers it must warm.
-    preheat_dip_c, preheat_max_c, preheat_lead_s, preheat_hold_s : float
+    preheat_dip_c, preheat_max_c, preheat_lead_s, preheat_hold_s, preheat_follow_delay_s : float
         An announced reconnection prepared
         (:class:`~workbench.diagnosis.reconnection_preheat.ReconnectionPreheat`): the dip
         below the set point allowed in the mix as the valves open [°C]; the highest raised
         set point [°C] (under ``refocus_below_c``, so that the interlock stays out of it); how
         long before the reconnection the set point is raised [s] (``preheat_lead_s`` = 0
-        disables it); and over how long the raise falls back to nothing once one loop volume
-        has passed after the reconnection [s]. The lead and the fall come from a sweep on
+        disables it); over how long the raise falls back to nothing once one loop volume
+        has passed after the reconnection, where the returning loops are not modelled [s];
+        and how late the raise follows the returning loops' forecast outlet once they are
+        back [s]. The lead, the fall and the delay come from sweeps on
         paper-5.3 with nmpc-oc (docs/diagnosis.md): 4 min is about what the field's lumped
         time constant (about 3 min) needs to bring the open loops up; a longer lead holds
         them hot for longer than needed, a shorter one heats them too little, and a longer
@@ -154,6 +158,7 @@ class SupervisorConfig:
     preheat_max_c: float = 288.0
     preheat_lead_s: float = 240.0
     preheat_hold_s: float = 300.0
+    preheat_follow_delay_s: float = 60.0
     energy: CusumConfig = CusumConfig(sigma=3.0, drift=1.5, threshold=50.0)
     innovation: CusumConfig = CusumConfig(sigma=2.0, drift=1.5, threshold=200.0)
     flow: CusumConfig = CusumConfig(sigma=0.05, drift=2.0, threshold=15.0)

@@ -188,6 +188,27 @@ def test_the_interlock_defocuses_above_its_limit_and_refocuses_below_the_lower_o
     assert sup.focus == 1.0
 
 
+@pytest.mark.parametrize("level_c", [235.0, 265.0])
+def test_a_stuck_readings_return_to_the_live_value_is_no_sensor_step(level_c):
+    """While the outlet reading is stuck, the model's estimate stands in for it and drifts
+    to the model's own steady outlet (12–17 °C away here: the readings are not this model's
+    plant). When the reading moves again, the step from that estimate back to it is the
+    estimate leaving, not a sensor step: nothing but the stuck sensor is isolated."""
+    from workbench.loop import Observation
+
+    rng = np.random.default_rng(0)
+    live = level_c + rng.normal(0.0, 0.1, 90)
+    readings = np.concatenate([live[:40], np.full(20, live[39]), live[60:]])  # stuck for 5 min
+    sup = supervised(_Hold())
+    classes = []
+    for k, t_out in enumerate(readings):
+        sup.step(Observation(43200.0 + 15.0 * k, float(t_out), 170.0, 850.0, 25.0, 6.0), 250.0)
+        classes.append(sup.diagnosis.fault_class)
+        if k == 59:
+            assert classes[-1] == "sensor_stuck:t_out_c" and abs(sup.generator.y_pred_c - level_c) > 10.0
+    assert set(classes) == {"none", "sensor_stuck:t_out_c"} and classes[-1] == "none"
+
+
 @pytest.mark.parametrize("trend_c, isolated", [(5.0, False), (0.0, True)])
 def test_a_fast_real_rise_is_not_taken_for_a_sensor_step(trend_c, isolated):
     """A rise that accelerates (1, 2, ... 7 °C per sample, as under an oscillating closed

@@ -123,8 +123,8 @@ def test_the_runner_tells_the_agents_of_the_plan_and_refuses_more_loops_than_the
 
 
 def test_only_a_controller_with_its_own_outlet_model_is_prepared_for():
-    """pi-ff controls on the residual model's estimate during the flush, which the heating
-    leads astray: the supervisor does not raise its set point; the neural MPC's it does."""
+    """pi-ff's integral lags a falling raise (it overshoots after the flush): the supervisor
+    does not raise its set point; the neural MPC's it does."""
     from workbench.experiments.closed_loop import run_experiment
 
     around = dataclasses.replace(SCENARIOS["paper-5.3"], start="13:40", end="13:56")

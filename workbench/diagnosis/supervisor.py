@@ -120,7 +120,7 @@ class Supervisor:
         self.inlet = InletCheck(self.config)
         self.flow_calibration = FlowCalibration(self.config.flow.sigma, sample_time_s=generator.config.sample_time_s)
         self.repeats = RepeatRate(self.config.stuck_samples)
-        self.out_of_range = False
+        self.out_of_range = self._outlet_was_lost = False
         self._t_out_prev = self._t_out_raw_prev = self._irr_prev = self._cmd_total_prev = float("nan")
         self._innovation_prev = self._change_prev = self._bias_before = 0.0
         self._misfit_c2 = self.config.energy.sigma ** 2  # mean square of the healthy energy balance
@@ -165,9 +165,8 @@ class Supervisor:
             self.repeats.observe_run(self._same_count)
         self._same_count = self._same_count + 1 if repeated else 0
         self._t_out_raw_prev = raw_c
-        if not math.isfinite(raw_c):
-            return "sensor_missing:t_out_c"
-        return "sensor_stuck:t_out_c" if self._same_count >= self.repeats.required_run() else None
+        stuck = "sensor_stuck:t_out_c" if self._same_count >= self.repeats.required_run() else None
+        return stuck if math.isfinite(raw_c) else "sensor_missing:t_out_c"
 
     # 3. outlet sensor steps -------------------------------------------------------------------
     def _confirm_pending_step(self, observation: Observation, corrected: Observation,
@@ -193,8 +192,9 @@ class Supervisor:
         change = corrected.t_out_c - self._t_out_prev
         jump = change - (gen.y_pred_c - gen.y_prev_c)
         out_of_trend = not math.isfinite(change) or abs(change - self._change_prev) > c.outlet_trend_c
-        flush = self.loops.flushing or self.loops.just_ended
-        outlet_lost = outlet_lost or ("flush" if flush else None)  # a flush, nor its end, is no sensor step
+        # a flush, its end, nor a lost reading's return (the estimate that stood in for it left) is a sensor step
+        back, self._outlet_was_lost = self._outlet_was_lost, outlet_lost is not None
+        outlet_lost = outlet_lost or ("flush" if self.loops.flushing or self.loops.just_ended or back else None)
         # the innovation must step by outlet_jump_sigma: on a plant that differs from the model
         # it carries a standing bias of its own, which a step's evidence is not measured from
         innovation_step = res["innovation"] - self._innovation_prev

@@ -108,14 +108,14 @@ class SupervisorConfig:
         has passed after the reconnection, where the returning loops are not modelled [s];
         and how late the raise follows the returning loops' forecast outlet once they are
         back [s]. The lead, the fall and the delay come from sweeps on
-        paper-5.3 with nmpc-oc (docs/diagnosis.md): 4 min is about what the field's lumped
-        time constant (about 3 min) needs to bring the open loops up; a longer lead holds
-        them hot for longer than needed, a shorter one heats them too little, and a longer
-        fall overshoots. Only a controller with its own model of the outlet
-        (``predicts_without_outlet``: the neural MPCs) is prepared for: during the flush it
-        controls on that model, while any other controls on the residual model's estimate,
-        which the heating leads astray (pi-ff on paper-5.3: the dip halved, but an overshoot
-        of 26 °C after it, against −1.5 °C unprepared, and the day's IAE 6.3 against 5.5 °C·h).
+        paper-5.3 with nmpc-oc (docs/diagnosis.md): 4 min is the shortest lead that halves
+        the dip, a longer one holds the open loops hot for longer (a hotter outlet and a
+        larger day's error for a shallower dip); following the forecast at once lets the
+        one-move MPC pull the open loops down early, following it later overshoots more.
+        Only a controller with its own model of the outlet (``predicts_without_outlet``: the
+        neural MPCs) is prepared for: pi-ff on paper-5.3 halves the dip too, but its
+        integral lags the falling raise (an overshoot of 18.6 °C after it, against 0.1 °C
+        unprepared, and the day's IAE 5.86 against 4.84 °C·h).
     energy, innovation, flow : CusumConfig
         CUSUMs of the energy-balance [°C], normalised innovation [-] and flow [l/s] residuals.
         The neural model's innovation is biased under passing clouds, so its CUSUM's high

@@ -130,9 +130,13 @@ def test_every_paper_fault_raises_an_alarm_in_its_window():
             assert (s["ctrl_diag_bias_t_in_c"][window] == 0).all()
         else:
             assert s["ctrl_diag_alarm"][window].any(), fault.label
-    # and a quiet start: no alarm in the fault-free half hour before the first fault
+    # and a quiet start: no alarm in the fault-free half hour before the first fault; nor
+    # after the loops are back (the valve states report it, the CUSUMs restart), up to the
+    # inlet perturbation: the disconnection's alarm does not outlast it
     quiet = s["time_s"] < scenario.faults[0].start_s
     assert not s["ctrl_diag_alarm"][quiet].any()
+    back = (s["time_s"] >= scenario.faults[1].end_s) & (s["time_s"] < scenario.faults[2].start_s)
+    assert back.sum() > 100 and not s["ctrl_diag_alarm"][back].any()
     # the valve states reach the supervisor: the open loops keep their flow over the
     # disconnection, and after the reconnection's flush the outlet overshoots by little
     # (without them: 246.7 °C at the disconnection, 272.3 °C after the reconnection; with
@@ -207,6 +211,24 @@ def test_a_stuck_readings_return_to_the_live_value_is_no_sensor_step(level_c):
         if k == 59:
             assert classes[-1] == "sensor_stuck:t_out_c" and abs(sup.generator.y_pred_c - level_c) > 10.0
     assert set(classes) == {"none", "sensor_stuck:t_out_c"} and classes[-1] == "none"
+
+
+def test_a_sensor_fault_that_clears_as_a_stuck_reading_returns_is_seen_to_clear():
+    """On a `realistic` plant (paper-5.3, seed 2, the compensator's inlet hold at 10 min and
+    2 °C) the outlet reading, quantised to 0.1 °C and +10 °C off in the sensor fault, repeats
+    long enough to pass for stuck in the sample before the fault clears at 15:26. The
+    reading's return is judged against the last reading, not the estimate that stood in for
+    it, so the −10 °C step is seen and the fault's bias is taken off."""
+    from workbench.sim.plant_spec import PLANT_PRESETS
+
+    settings = {"offset.inlet_window_samples": 40, "offset.inlet_hold_range_c": 2.0}
+    s = run_experiment(SCENARIOS["paper-5.3"], "nmpc-oc", seed=2, diagnosis=True, settings=settings,
+                       plant=PLANT_PRESETS["realistic"]).signals
+    fault = SCENARIOS["paper-5.3"].faults[3]
+    before = s[s["time_s"] == fault.end_s - 15.0]
+    after = (s["time_s"] >= fault.end_s) & (s["time_s"] < fault.end_s + 600.0)
+    assert CLASSES[int(before["ctrl_diag_class"].iloc[0])] == "sensor_stuck:t_out_c"
+    assert (s["ctrl_diag_bias_t_out_c"][after] == 0.0).all()
 
 
 @pytest.mark.parametrize("trend_c, isolated", [(5.0, False), (0.0, True)])

@@ -3,50 +3,50 @@
 Each sample, before the controller sees the readings (each rule is one method; the full
 account is in docs/diagnosis.md):
 
-1. **inlet sensor** (:class:`~workbench.diagnosis.inlet_check.InletCheck`) — a jump of the
-   inlet reading beyond ``inlet_jump_c`` in one sample is corrected at once: its size goes
-   into the inlet bias, and the controller and the residual models get reading − bias. It is
-   withdrawn as a real change of the inlet (a tank switch) if the reading moves on in the
-   same direction, or if, past the loops' transport delay, the outlet answers the raw
-   reading better than the corrected one; otherwise it is confirmed, and only then alarmed;
+1. **inlet sensor** (:class:`~workbench.diagnosis.inlet_check.InletCheck`) — a jump of the inlet
+   reading beyond ``inlet_jump_c`` in one sample is corrected at once: its size goes into the
+   inlet bias, and the controller and the residual models get reading − bias. It is withdrawn as
+   a real change of the inlet (a tank switch) if the reading moves on in the same direction, or
+   if, past the loops' transport delay, the outlet answers the raw reading better than the
+   corrected one; otherwise it is confirmed, and only then alarmed;
 2. **residuals** — :class:`~workbench.diagnosis.residuals.ResidualGenerator` on the corrected
    readings. An outlet reading that is missing, or unchanged to the bit for longer than a
-   healthy one ever is (at least ``stuck_samples`` samples; the run is learnt from the
-   plant's own readings, :class:`~workbench.diagnosis.self_calibration.RepeatRate`), is not
-   used: the controller controls on the model's estimate (a controller with its own model,
+   healthy one ever is (at least ``stuck_samples`` samples; the run is learnt from the plant's
+   own readings, :class:`~workbench.diagnosis.self_calibration.RepeatRate`), is not used: the
+   controller controls on the model's estimate (a controller with its own model,
    ``predicts_without_outlet``, gets no reading);
-3. **outlet sensor** — a one-sample change beyond ``outlet_jump_min_c`` that exceeds the
-   model's predicted change and the reading's own trend by as much, with an innovation that
-   steps by more than ``outlet_jump_sigma`` and an energy-balance residual of the same sign, is a sensor
+3. **outlet sensor** — a one-sample change beyond ``outlet_jump_min_c`` that exceeds the model's
+   predicted change and the reading's own trend by as much, with an innovation that steps by
+   more than ``outlet_jump_sigma`` and an energy-balance residual of the same sign, is a sensor
    step; its excess goes into the outlet bias. It stays tentative for ``confirm_samples``
    samples and is withdrawn if the corrected reading then departs from the model;
 4. a bias back within ``bias_clear_c`` of zero clears its sensor; a subtracted outlet bias is
-   withdrawn if, over ``verify_samples`` samples, the energy balance fed with the raw
-   reading fits much better (below ``verify_ratio`` times) than the corrected one's, and the
-   corrected one fits much worse (``misfit_factor`` times) than the balance fits this plant
-   when it is healthy (its mean square, learnt on fault-free samples);
-5. **actuator / parameter faults** — CUSUMs on the flow, energy-balance and innovation
-   residuals alarm on slow faults. The flow residual is taken against the flow meter's
-   calibration as learnt on fault-free samples
+   withdrawn if, over ``verify_samples`` samples, the energy balance fed with the raw reading
+   fits much better (below ``verify_ratio`` times) than the corrected one's, and the corrected
+   one fits much worse (``misfit_factor`` times) than the balance fits this plant when it is
+   healthy (its mean square, learnt on fault-free samples);
+5. **actuator / parameter faults** — CUSUMs on the flow, energy-balance and innovation residuals
+   alarm on slow faults. The flow residual is taken against the flow meter's calibration as
+   learnt on fault-free samples
    (:class:`~workbench.diagnosis.self_calibration.FlowCalibration`); the innovation's CUSUM
-   pauses while the readings are outside the neural model's range (flagged out of range,
-   not a fault). A flow alarm is isolated over ``flow_isolation_samples``
-   by which of two energy balances fits, one on the measured flow and one on the flow the
-   pump model says the command delivered: the pump (**actuator**) or the flow meter
-   (**flow sensor**). A pump fault is accommodated by correcting the command by a running
-   estimate of the pump's error (dropped when it runs to its limit: a stuck pump); a
-   flow-meter fault by handing the controller the pump model's flow;
-6. on any alarm the controller's adaptation is **frozen** (a fault must not be learned into
-   the model) and resumes when every alarm has cleared;
-7. **overheating** — above ``defocus_above_c`` a further ``defocus_step`` of the collectors
-   is defocused each sample, refocused below ``refocus_below_c``. The residual models get the
+   pauses while the readings are outside the neural model's range (flagged out of range, not a
+   fault). A flow alarm is isolated over ``flow_isolation_samples`` by which of two energy
+   balances fits, one on the measured flow and one on the flow the pump model says the command
+   delivered: the pump (**actuator**) or the flow meter (**flow sensor**). A pump fault is
+   accommodated by correcting the command by a running estimate of the pump's error (dropped
+   when it runs to its limit: a stuck pump); a flow-meter fault by handing the controller the
+   pump model's flow;
+6. on any alarm the controller's adaptation is **frozen** (a fault must not be learned into the
+   model) and resumes when every alarm has cleared;
+7. **overheating** — above ``defocus_above_c`` a further ``defocus_step`` of the collectors is
+   defocused each sample, refocused below ``refocus_below_c``. The residual models get the
    irradiance times the focused share; the controller is told the full sun, so that its flow
    stays where the focused field needs it;
-8. **open loops** (:class:`~workbench.diagnosis.open_loops.OpenLoops`) — n of N open: n·u
-   in total; while a reconnection flushes, control on the open loops' outlet solved from the
-   mix (:class:`~workbench.diagnosis.returning_loops.ReturningLoops`), learn and alarm nothing;
-   around an announced one, a controller with its own outlet model gets a raised set point
-   (:class:`~workbench.diagnosis.reconnection_preheat.ReconnectionPreheat`).
+8. **open loops** (:class:`~workbench.diagnosis.open_loops.OpenLoops`) — n of N open: n·u in
+   total; a reconnection restarts the energy and innovation CUSUMs; while it flushes, nothing
+   is learnt or alarmed and the controller gets the open loops' outlet solved from the mix
+   (:mod:`~workbench.diagnosis.returning_loops`); around an announced one, a controller with its
+   own outlet model gets a raised set point (:mod:`~workbench.diagnosis.reconnection_preheat`).
 
 The isolated class, the alarm, the biases and the residuals go to the controller's info
 (and so to the run's MCAP log under /control); what happened in a sample is a list of
@@ -89,10 +89,7 @@ from workbench.physics.field import N_LOOPS, NOMINAL_FIELD, FieldParameters
 
 __all__ = ["CLASSES", "Event", "Diagnosis", "SupervisorConfig", "Supervisor"]
 
-class _SlowAlarms(NamedTuple):
-    energy: bool
-    innovation: bool
-    flow: bool
+_SlowAlarms = NamedTuple("_SlowAlarms", [("energy", bool), ("innovation", bool), ("flow", bool)])
 
 
 class Supervisor:
@@ -120,7 +117,7 @@ class Supervisor:
         self.inlet = InletCheck(self.config)
         self.flow_calibration = FlowCalibration(self.config.flow.sigma, sample_time_s=generator.config.sample_time_s)
         self.repeats = RepeatRate(self.config.stuck_samples)
-        self.out_of_range = self._outlet_was_lost = False
+        self.out_of_range = False
         self._t_out_prev = self._t_out_raw_prev = self._irr_prev = self._cmd_total_prev = float("nan")
         self._innovation_prev = self._change_prev = self._bias_before = 0.0
         self._misfit_c2 = self.config.energy.sigma ** 2  # mean square of the healthy energy balance
@@ -192,9 +189,8 @@ class Supervisor:
         change = corrected.t_out_c - self._t_out_prev
         jump = change - (gen.y_pred_c - gen.y_prev_c)
         out_of_trend = not math.isfinite(change) or abs(change - self._change_prev) > c.outlet_trend_c
-        # a flush, its end, nor a lost reading's return (the estimate that stood in for it left) is a sensor step
-        back, self._outlet_was_lost = self._outlet_was_lost, outlet_lost is not None
-        outlet_lost = outlet_lost or ("flush" if self.loops.flushing or self.loops.just_ended or back else None)
+        flush = self.loops.flushing or self.loops.just_ended
+        outlet_lost = outlet_lost or ("flush" if flush else None)  # a flush, nor its end, is no sensor step
         # the innovation must step by outlet_jump_sigma: on a plant that differs from the model
         # it carries a standing bias of its own, which a step's evidence is not measured from
         innovation_step = res["innovation"] - self._innovation_prev
@@ -232,9 +228,12 @@ class Supervisor:
             self._verify = [0.0, 0.0, 0]
         return corrected
 
-    def _track_outlet(self, corrected: Observation, res: dict[str, float]) -> None:
-        """Remember the corrected reading, its change and the innovation: what the next sample
-        is judged against."""
+    def _track_outlet(self, corrected: Observation, res: dict[str, float], outlet_lost: str | None) -> None:
+        """Remember the corrected reading, its change and the innovation: what the next sample is
+        judged against. While the reading is lost, those of the last reading stay: its return is
+        judged against that reading, not against the estimate that stood in for it."""
+        if outlet_lost is not None:
+            return
         self._innovation_prev = res["innovation"]
         if math.isfinite(corrected.t_out_c):
             self._change_prev = corrected.t_out_c - self._t_out_prev if math.isfinite(self._t_out_prev) else 0.0
@@ -335,6 +334,9 @@ class Supervisor:
         d.events = []
         loops_event = self.loops.observe(observation.loops_open)
         d.events.extend([loops_event] if loops_event else [])
+        if loops_event is Event.LOOPS_RECONNECTED:  # the loops back: the evidence of their absence restarts
+            for name in ("energy", "innovation"):
+                self.cusum[name].reset()
         open_share, flushing = self.loops.share, self.loops.flushing
         self._cloud_hold = max(self._cloud_hold, self.loops.flush_left)  # no slow alarm on a flush
         t_in = self.inlet.corrected_c(observation.t_in_c, d)
@@ -364,7 +366,7 @@ class Supervisor:
         corrected = self._confirm_pending_step(observation, corrected, res)
         corrected, change = self._outlet_step(observation, corrected, res, outlet_lost)
         corrected = self._verify_outlet_bias(observation, corrected, res, outlet_lost)
-        self._track_outlet(corrected, res)
+        self._track_outlet(corrected, res, outlet_lost)
         alarms = self._slow_alarms(corrected, res, change)
         self._isolate_flow(alarms.flow, res)
         d.fault_class = self._classify(outlet_lost, alarms)
@@ -374,14 +376,11 @@ class Supervisor:
             corrected = replace(corrected, flow_l_s=self.generator.delivered_l_s)
         if from_mix := flushing and outlet_lost is None and self.returning.returning > 0:  # 8. open loops, from the mix
             corrected = replace(corrected, t_out_c=self.returning.open_loops_outlet_c(raw - d.bias_t_out_c))
-        # the controller is told the full sun (see 7.)
-        to_controller = replace(corrected, irradiance_w_m2=observation.irradiance_w_m2)
+        to_controller = replace(corrected, irradiance_w_m2=observation.irradiance_w_m2)  # the full sun (see 7.)
         if 0.0 < open_share < 1.0:  # 8. the flow per open loop, as if all loops were open
             to_controller = replace(to_controller, flow_l_s=to_controller.flow_l_s / open_share)
         own_estimate = estimate_outlet and not from_mix and getattr(self.controller, "predicts_without_outlet", False)
-        if own_estimate:
-            # a controller with its own model of the outlet (the neural MPC) runs on without the
-            # lost reading: it controls on its own estimate rather than on the residual model's
+        if own_estimate:  # a controller with its own outlet model (the neural MPC) controls on its estimate
             to_controller = replace(to_controller, t_out_c=float("nan"))
         return to_controller, (corrected, res, raw, open_share, own_estimate)
 

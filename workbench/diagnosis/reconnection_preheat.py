@@ -11,9 +11,12 @@ before the opening does. For the mix to stay within D of the set point r,
 
 A reconnection the operators announce (:attr:`workbench.loop.Observation.loops_open_next`)
 is prepared so: from ``lead_s`` before it, the set point handed to the controller is raised
-to that T_open, never lowered, and capped at ``max_c``. The raise is held until one loop
-volume has passed at the flow per loop (the stagnant oil and the cold receivers flushing;
-at most ``hold_s``), then falls back to nothing over ``hold_s``. Every entry of a
+to that T_open, never lowered, and capped at ``max_c``. Once the loops are back and their
+outlet is modelled (:mod:`workbench.diagnosis.returning_loops`), the raise is the set point
+that holds the mix at r while they warm (:meth:`ReconnectionPreheat.reference`); where it is
+not, the raise is held until one loop volume has passed at the flow per loop (the stagnant
+oil and the cold receivers flushing; at most ``hold_s``), then falls back to nothing over
+``hold_s``. Every entry of a
 previewing controller's reference is raised by the same rule at its own time, so the
 controller sees the fall coming. T_s is estimated from the nominal field: each loop's
 outlet when it went out (the outlet reading when the valve states' count of open loops

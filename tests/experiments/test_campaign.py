@@ -176,6 +176,24 @@ def test_batched_adaptive_controllers_step_together_and_equal_one_by_one(monkeyp
     assert batch[6].signals["ctrl_optics_factor"].iloc[-1] < batch[7].signals["ctrl_optics_factor"].iloc[-1]
 
 
+def test_batched_supervisors_prepare_and_follow_a_reconnection_as_each_does_alone():
+    """paper-5.3 across its disconnection and announced reconnection, two diagnosing nmpc-oc
+    runs on one batched plant (the nominal field and a `realistic` draw): each supervisor
+    models its own returning loops, raises its own set point and solves its own open loops'
+    outlet from the mix, as it does alone."""
+    around = dataclasses.replace(SCENARIOS["paper-5.3"], start="12:55", end="14:10")
+    plants, seeds = [PLANT_PRESETS["nominal"], PLANT_PRESETS["realistic"]], [0, 3]
+    variant = {"name": "nmpc-oc", "diagnosis": True}
+    batch = run_batch([around, around], [C.build_controller(variant, around, seed) for seed in seeds], seeds,
+                      plant=plants)
+    for seed, plant, b in zip(seeds, plants, batch):
+        assert (b.signals["ctrl_diag_preheat_c"] > 0).any() and (b.signals["ctrl_diag_flushing"] > 0).any()
+        alone = run_scenario(around, C.build_controller(variant, around, seed), seed, plant=plant)
+        cols = wall_time_columns(alone.signals)
+        pd.testing.assert_frame_equal(b.signals.drop(columns=cols), alone.signals.drop(columns=cols),
+                                      check_exact=False, rtol=1e-9, atol=1e-9)
+
+
 def test_chunks_group_jobs_of_equal_sample_time_and_length(tmp_path):
     spec = S.spec_from_dict(_spec(tmp_path))
     jobs = C.expand(spec)

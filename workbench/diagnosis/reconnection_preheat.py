@@ -156,7 +156,7 @@ class ReconnectionPreheat:
         back = returning is not None and obs.time_s >= plan.time_s
         ret = returning.forecast_c(r.size) if back else np.full(r.size, np.nan)
         ret = np.concatenate([np.full(self.follow_delay, ret[0]), ret])[: r.size]
-        if obs.time_s >= plan.time_s and np.isfinite(ret[0]):
+        if np.isfinite(ret[0]):  # known only once the loops are back
             self._plan = plan = plan._replace(followed=True)
         if plan.followed:  # back in service: the mix held at the set point while they warm
             target = np.minimum(self.max_c, (r - plan.share * ret) / (1.0 - plan.share))

@@ -58,6 +58,14 @@ __all__ = ["ReturningLoops"]
 _MIX_ITERATIONS = 3
 
 
+def _drive(obs: Observation, flow_total_l_s: float, loops_open: int) -> tuple[float, float]:
+    """The flow per open loop [l/s] and the sun [W/m²] a model steps on: a missing reading
+    is no flow, or no sun."""
+    flow_l_s = max(flow_total_l_s, 0.0) / max(loops_open, 1) if math.isfinite(flow_total_l_s) else 0.0
+    irr = max(obs.irradiance_w_m2, 0.0) if math.isfinite(obs.irradiance_w_m2) else 0.0
+    return flow_l_s, irr
+
+
 class ReturningLoops:
     """The models of the module docstring.
 
@@ -90,10 +98,8 @@ class ReturningLoops:
     def _advance(self, prev: Observation, flow_total_l_s: float) -> None:
         """Every model from the sample before to this one: the returning ones with the flow
         per open loop and the sun and inlet of the sample before, the others closed."""
-        n = self.modelled
-        is_open = (np.arange(n) < self.returning)[:, None]
-        flow_l_s = max(flow_total_l_s, 0.0) / max(self.loops_open, 1) if math.isfinite(flow_total_l_s) else 0.0
-        irr = prev.irradiance_w_m2 if math.isfinite(prev.irradiance_w_m2) else 0.0
+        is_open = (np.arange(self.modelled) < self.returning)[:, None]
+        flow_l_s, irr = _drive(prev, flow_total_l_s, self.loops_open)
         step = distributed.advance(self.params, self.t_fluid_c, self.t_metal_c, np.where(is_open[:, 0], flow_l_s, 0.0),
                                    irr, prev.t_in_c, prev.t_amb_c, loop_open=is_open, dt_s=self.sample_time_s)
         self.t_fluid_c, self.t_metal_c = step.t_fluid_c, step.t_metal_c
@@ -117,11 +123,10 @@ class ReturningLoops:
             self._advance(prev, obs.flow_l_s)
         if n < self.loops_open and math.isfinite(prev.flow_l_s) and prev.flow_l_s > 0:
             # in service up to k: the steady profile of k−1's readings, stepped on to k
-            q_loop = prev.flow_l_s / self.loops_open
-            q_now = obs.flow_l_s / self.loops_open if math.isfinite(obs.flow_l_s) else q_loop
-            irr = max(prev.irradiance_w_m2, 0.0) if math.isfinite(prev.irradiance_w_m2) else 0.0
+            q_loop, irr = _drive(prev, prev.flow_l_s, self.loops_open)
+            q_now = _drive(obs, obs.flow_l_s, self.loops_open)[0] if math.isfinite(obs.flow_l_s) else q_loop
             tf, tm = distributed.steady_state(self.params, irr, prev.t_in_c, prev.t_amb_c, q_loop)
-            step = distributed.advance(self.params, tf, tm, max(q_now, 0.0), irr, prev.t_in_c, prev.t_amb_c,
+            step = distributed.advance(self.params, tf, tm, q_now, irr, prev.t_in_c, prev.t_amb_c,
                                        dt_s=self.sample_time_s)
             tf, tm = step.t_fluid_c, step.t_metal_c
             gone = self.loops_open - n
@@ -151,8 +156,7 @@ class ReturningLoops:
             return np.full(n_samples, np.nan)
         m = self.returning
         tf, tm = self.t_fluid_c[:m], self.t_metal_c[:m]
-        flow_l_s = max(obs.flow_l_s, 0.0) / max(self.loops_open, 1) if math.isfinite(obs.flow_l_s) else 0.0
-        irr = max(obs.irradiance_w_m2, 0.0) if math.isfinite(obs.irradiance_w_m2) else 0.0
+        flow_l_s, irr = _drive(obs, obs.flow_l_s, self.loops_open)
         out = np.empty(n_samples)
         for i in range(n_samples):
             out[i] = float(np.mean(tf[:, 0, -1]))

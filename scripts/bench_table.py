@@ -155,10 +155,19 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
         r = s[key]
         ratios = ", ".join(_f(a / f) for a, f in zip(r["heldout_adapted_horizon_rmse"], r["heldout_frozen_horizon_rmse"]))
         bias = ", ".join(_f(x) for x in r["heldout_causal_bias_ratio"])
-        return (f"{key}, {r['chosen_setting']} (chosen on the stopping day): adapted "
+        text = (f"{key}, {r['chosen_setting']} (chosen on the stopping day): adapted "
                 f"{', '.join(_f(x) for x in r['heldout_adapted_horizon_rmse'])} against frozen "
                 f"{', '.join(_f(x) for x in r['heldout_frozen_horizon_rmse'])} °C (seeds 0–2), {ratios} × frozen; "
                 f"a causal bias tracker on the frozen errors: {bias} ×")
+        lin = r.get("heldout_linear_correction_ratios")
+        if lin:
+            def seeds(name: str) -> str:
+                return ", ".join(_f(x) for x in lin[name])
+            text += (f"; a linear correction of them fitted on that day with hindsight, from the errors "
+                     f"known 150 s late: {seeds('hindsight_past_errors')} ×, with the inputs too: "
+                     f"{seeds('hindsight_all')} ×, the latter learnt causally (recursive least squares): "
+                     f"{seeds('causal_rls')} ×, fitted on the stopping day: {seeds('fitted_on_stopping_day')} ×")
+        return text
 
     def classifier(b: dict) -> str:
         c = b["diagnosis"]["classifiers"]["recurrent"]

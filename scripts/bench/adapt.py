@@ -19,7 +19,10 @@ result. ``target_met_all_seeds``: adapted horizon RMSE ≤ 1.0 °C and below the
 (the README's table asks for ≤ 0.85 × the frozen model's). For scale, the
 frozen model's held-out errors: their mean, and the RMSE left after subtracting a causal,
 exponentially weighted estimate of their bias (:func:`causal_bias_rmse`), the part of the
-error a slowly adapting offset could remove.
+error a slowly adapting offset could remove; and what linear corrections of those errors
+leave (:func:`linear_corrections`): fitted with hindsight on the held-out day from the errors
+already known (the most any output-error feedback could remove), the same with the inputs
+too, those fitted on the stopping day, and those learnt causally on the held-out day.
 Reference points: persistence ≈ 7.3 °C, a fitted lumped energy balance ≈ 2.2 °C.
 The (structure, seed) jobs run on a pool of two processes. Skipped (reported as such) when
 ../shared/data is absent. Prints one JSON object.
@@ -82,6 +85,10 @@ SETTINGS = {
 SUN = inputs_proportional_to(INPUTS, "dni_w_m2")
 #: Time constants [samples] of the causal bias trackers in :func:`causal_bias_rmse`.
 BIAS_TAUS = (20, 60, 240)
+#: Past errors among the regressors of :func:`correction_rows`.
+ERROR_LAGS = 5
+#: Forgetting factors of the recursive least squares in :func:`linear_corrections`.
+RLS_FORGETTING = (0.999, 1.0)
 SEEDS = (0, 1, 2)
 TRAIN = TrainConfig(iterations=1000, window=240, stride=60, eval_every=50, patience=6,
                     level_shifts_c=PSA_LEVEL_SHIFTS_C, level_inputs=PSA_PHYSICS_LEVEL_INPUTS,
@@ -111,6 +118,77 @@ def causal_bias_rmse(record, horizon: int, tau: int) -> float:
     return float(np.sqrt(np.mean(np.concatenate(residual) ** 2)))
 
 
+def correction_rows(record, segments, horizon: int, lags: int = ERROR_LAGS) -> tuple[np.ndarray, np.ndarray]:
+    """Regressors and targets of linear corrections of the frozen model's horizon errors.
+
+    One row per scored sample k (time order): 1; the errors of the predictions made at
+    k − h, …, k − h − lags + 1 (the latest whose targets are read by k); the prediction of
+    y(k + h); the reading y(k); the inputs u(k) and u(k + h − 1) at the ends of the
+    prediction. The target is the error of the prediction made at k.
+    """
+    rows, targets = [], []
+    for si, g in record.groupby("segment"):
+        seg = segments[si]
+        e = np.full(len(seg), np.nan)
+        pred = np.full(len(seg), np.nan)
+        e[g["k"].to_numpy()] = g["frozen_error_h"].to_numpy()
+        pred[g["k"].to_numpy()] = g["frozen_pred_h"].to_numpy()
+        k = np.arange(max(WARMUP_SAMPLES, horizon + lags), len(seg) - horizon)
+        past = np.stack([e[k - horizon - j] for j in range(lags)], axis=1)
+        x = np.column_stack([np.ones(len(k)), past, pred[k], seg.outputs[k, 0], seg.inputs[k], seg.inputs[k + horizon - 1]])
+        keep = np.isfinite(x).all(axis=1) & np.isfinite(e[k])
+        rows.append(x[keep])
+        targets.append(e[k][keep])
+    return np.concatenate(rows), np.concatenate(targets)
+
+
+def _rls_residuals(x: np.ndarray, e: np.ndarray, horizon: int, forgetting: float) -> np.ndarray:
+    """Errors less a recursive least-squares fit of them on ``x``, updated at row i with row
+    i − ``horizon``, the latest whose error is known then (a causal correction)."""
+    n = x.shape[1]
+    w, p = np.zeros(n), 1e2 * np.eye(n)
+    out = np.empty(len(e))
+    for i in range(len(e)):
+        out[i] = e[i] - x[i] @ w
+        if i >= horizon:
+            xj = x[i - horizon]
+            px = p @ xj
+            gain = px / (forgetting + xj @ px)
+            w = w + gain * (e[i - horizon] - xj @ w)
+            p = (p - np.outer(gain, px)) / forgetting
+    return out
+
+
+def linear_corrections(held_out, stopping, horizon: int) -> dict:
+    """RMSE ratios (÷ the frozen model's, on the same samples) of linear corrections of the
+    frozen model's held-out horizon errors, each a pair (``held_out``, ``stopping``) of
+    :func:`correction_rows` outputs.
+
+    ``hindsight_past_errors``: least squares on the held-out day itself (with hindsight) from
+    the constant and the errors already known: the most any output-error feedback, an
+    adaptive offset among them, could remove. ``hindsight_all``: the same with the
+    prediction, the reading and the inputs too. ``fitted_on_stopping_day``: all regressors,
+    fitted on the stopping day and applied to the held-out one. ``causal_rls``: all
+    regressors, learnt on the held-out day as it goes (recursive least squares, the best of
+    :data:`RLS_FORGETTING`), regressors scaled by the stopping day's spread.
+    """
+    x, e = held_out
+    xs, es = stopping
+    base = float(np.sqrt(np.mean(e**2)))
+
+    def ratio(residual: np.ndarray) -> float:
+        return float(np.sqrt(np.mean(residual**2))) / base
+
+    errors = slice(0, 1 + ERROR_LAGS)
+    scale = np.where(xs.std(axis=0) > 0, xs.std(axis=0), 1.0)
+    return {
+        "hindsight_past_errors": ratio(e - x[:, errors] @ np.linalg.lstsq(x[:, errors], e, rcond=None)[0]),
+        "hindsight_all": ratio(e - x @ np.linalg.lstsq(x, e, rcond=None)[0]),
+        "fitted_on_stopping_day": ratio(e - x @ np.linalg.lstsq(xs, es, rcond=None)[0]),
+        "causal_rls": min(ratio(_rls_residuals(x / scale, e, horizon, lam)) for lam in RLS_FORGETTING),
+    }
+
+
 def days():
     return [load_segments([PSA / f"2016_{d}.csv"], INPUTS, ["t_out_c"], where=WHERE)[0] for d in ("06_30", "07_04", "07_01")]
 
@@ -124,13 +202,15 @@ def job(structure: str, seed: int) -> dict:
     for name, cfg in SETTINGS.items():
         t0 = time.perf_counter()
         sun = SUN if cfg.adapted == "optics" else ()
-        val = replay(model, va, cfg, horizon=10, sun_inputs=sun).metrics
+        val = replay(model, va, cfg, horizon=10, sun_inputs=sun)
         test = replay(model, te, cfg, horizon=10, sun_inputs=sun)
-        out["settings"][name] = {"validation": val, "heldout": test.metrics, "wall_s": time.perf_counter() - t0}
+        out["settings"][name] = {"validation": val.metrics, "heldout": test.metrics, "wall_s": time.perf_counter() - t0}
         if name == "Pww 1e-7":  # the frozen run is the same for every setting
             sc = test.record[(test.record["k"] >= WARMUP_SAMPLES)]["frozen_error_h"].dropna()
             out["heldout_frozen_error"] = {"bias_c": float(sc.mean()), **{
-                f"rmse_less_causal_bias_tau{tau}": causal_bias_rmse(test.record, 10, tau) for tau in BIAS_TAUS}}
+                f"rmse_less_causal_bias_tau{tau}": causal_bias_rmse(test.record, 10, tau) for tau in BIAS_TAUS},
+                "linear_corrections": linear_corrections(correction_rows(test.record, te, 10),
+                                                         correction_rows(val.record, va, 10), 10)}
     return out
 
 
@@ -167,6 +247,10 @@ def main() -> None:
             "heldout_causal_bias_ratio": [
                 min(r["heldout_frozen_error"][f"rmse_less_causal_bias_tau{tau}"] for tau in BIAS_TAUS)
                 / r["settings"]["Pww 1e-7"]["heldout"]["frozen"]["horizon_rmse"] for r in per_seed.values()],
+            # linear corrections of the same errors, ÷ frozen (:func:`linear_corrections`)
+            "heldout_linear_correction_ratios": {
+                name: [r["heldout_frozen_error"]["linear_corrections"][name] for r in per_seed.values()]
+                for name in ("hindsight_past_errors", "hindsight_all", "fitted_on_stopping_day", "causal_rls")},
         }
     emit("adapt", result)
 

@@ -16,6 +16,10 @@ import numpy as np
 import torch
 
 ROOT = Path(__file__).resolve().parents[2]
+#: The logged real days: ``$WORKBENCH_REAL_DATA``, by default the ``shared/data`` folder
+#: beside the checkout. A benchmark that needs them reports itself skipped, or its real-day
+#: figures null, where they are absent.
+REAL_DATA = Path(os.environ.get("WORKBENCH_REAL_DATA", ROOT.parent / "shared" / "data"))
 
 
 def code_version() -> str:

@@ -25,7 +25,7 @@ already known (the most any output-error feedback could remove), the same with t
 too, those fitted on the stopping day, and those learnt causally on the held-out day.
 Reference points: persistence ≈ 7.3 °C, a fitted lumped energy balance ≈ 2.2 °C.
 The (structure, seed) jobs run on a pool of two processes. Skipped (reported as such) when
-../shared/data is absent. Prints one JSON object.
+the logged real days are absent (``_common.REAL_DATA``). Prints one JSON object.
 """
 
 from __future__ import annotations
@@ -53,9 +53,9 @@ from workbench.model.train import TrainConfig, train  # noqa: E402
 from workbench.model.trough_inputs import (  # noqa: E402
     PSA_LEVEL_SHIFTS_C, PSA_OPERATING, PSA_PHYSICS_INPUTS, PSA_PHYSICS_LEVEL_INPUTS,
 )
-from _common import emit  # noqa: E402
+from _common import REAL_DATA, emit  # noqa: E402
 
-PSA = ROOT.parent / "shared" / "data" / "psa_trough_loop_2016"
+PSA = REAL_DATA / "psa_trough_loop_2016"
 INPUTS = list(PSA_PHYSICS_INPUTS)
 WHERE = PSA_OPERATING
 STRUCTURES = {

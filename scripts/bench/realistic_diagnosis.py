@@ -16,7 +16,6 @@ Prints one JSON object.
 
 from __future__ import annotations
 
-import os
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -28,9 +27,8 @@ from workbench.diagnosis.events import CLASSES  # noqa: E402
 from workbench.experiments.closed_loop import run_experiment  # noqa: E402
 from workbench.sim.plant_spec import PLANT_PRESETS  # noqa: E402
 from workbench.sim.scenarios import SCENARIOS, Scenario  # noqa: E402
-from _common import emit  # noqa: E402
+from _common import REAL_DATA, emit  # noqa: E402
 
-REAL_DATA = Path(os.environ.get("WORKBENCH_REAL_DATA", ROOT.parent / "shared" / "data"))
 #: Each logged day's span inside its log (local clock).
 REAL_DAYS = {"day1": ("10:20", "15:50"), "day2": ("11:25", "15:40"), "day3": ("10:05", "14:25")}
 

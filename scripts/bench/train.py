@@ -3,7 +3,7 @@
 Wall time and final free-run RMSE of training
 - on the shipped simulated ACUREX dataset (days 0–4 train, day 5 validation and score),
   paper configuration (flow only) and with measured disturbances;
-- on the real PSA trough-loop days (../shared/data, skipped when absent): train on
+- on the real PSA trough-loop days (``_common.REAL_DATA``, skipped when absent): train on
   30 June and 4 July 2016, score the held-out 1 July at 15 s over operating segments
   (focus > 0.5 and mass_flow_kg_s > 0.5), with the three measured inputs (mass flow,
   DNI·cos(incidence)·focus, inlet temperature) and with the same signals carrying the
@@ -50,9 +50,9 @@ from workbench.model.train import TrainConfig, fit_scaling, train  # noqa: E402
 from workbench.model.trough_inputs import (  # noqa: E402
     PSA_INPUTS, PSA_LEVEL_SHIFTS_C, PSA_OPERATING, PSA_PHYSICS_INPUTS, PSA_PHYSICS_LEVEL_INPUTS, PSA_RISE_INPUTS,
 )
-from _common import emit  # noqa: E402
+from _common import REAL_DATA, emit  # noqa: E402
 
-PSA = ROOT.parent / "shared" / "data" / "psa_trough_loop_2016"
+PSA = REAL_DATA / "psa_trough_loop_2016"
 SEEDS = (0, 1, 2, 3, 4)
 VOLUME_CASE = "psa real, the same with the volume step (the state advances by the pumped volume)"
 RISE_CASE = "psa real, the volume-step recipe on the three inputs and their rise term only (no K(theta))"

@@ -21,8 +21,9 @@ frozen model's held-out errors: their mean, and the RMSE left after subtracting 
 exponentially weighted estimate of their bias (:func:`causal_bias_rmse`), the part of the
 error a slowly adapting offset could remove; and what linear corrections of those errors
 leave (:func:`linear_corrections`): fitted with hindsight on the held-out day from the errors
-already known (the most any output-error feedback could remove), the same with the inputs
-too, those fitted on the stopping day, and those learnt causally on the held-out day.
+already known (the most a linear filter of them, an adaptive offset among such filters, could
+remove), the same with the inputs too, those fitted on the stopping day, and those learnt
+causally on the held-out day.
 Reference points: persistence ≈ 7.3 °C, a fitted lumped energy balance ≈ 2.2 °C.
 The (structure, seed) jobs run on a pool of two processes. Skipped (reported as such) when
 the logged real days are absent (``_common.REAL_DATA``). Prints one JSON object.
@@ -165,8 +166,8 @@ def linear_corrections(held_out, stopping, horizon: int) -> dict:
     :func:`correction_rows` outputs.
 
     ``hindsight_past_errors``: least squares on the held-out day itself (with hindsight) from
-    the constant and the errors already known: the most any output-error feedback, an
-    adaptive offset among them, could remove. ``hindsight_all``: the same with the
+    the constant and the errors already known: the most a linear filter of those errors, an
+    adaptive offset among such filters, could remove. ``hindsight_all``: the same with the
     prediction, the reading and the inputs too. ``fitted_on_stopping_day``: all regressors,
     fitted on the stopping day and applied to the held-out one. ``causal_rls``: all
     regressors, learnt on the held-out day as it goes (recursive least squares, the best of

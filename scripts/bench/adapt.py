@@ -160,7 +160,8 @@ def _rls_residuals(x: np.ndarray, e: np.ndarray, horizon: int, forgetting: float
     return out
 
 
-def linear_corrections(held_out, stopping, horizon: int) -> dict:
+def linear_corrections(held_out: tuple[np.ndarray, np.ndarray], stopping: tuple[np.ndarray, np.ndarray],
+                       horizon: int) -> dict[str, float]:
     """RMSE ratios (÷ the frozen model's, on the same samples) of linear corrections of the
     frozen model's held-out horizon errors, each a pair (``held_out``, ``stopping``) of
     :func:`correction_rows` outputs.

@@ -51,6 +51,24 @@ def test_repeat_rate_closed_form_equals_sample_by_sample():
     assert rate.required_run() == 19
 
 
+def test_a_reading_is_stuck_after_its_required_run_and_learnt_only_from_runs_that_ended():
+    # a healthy reading quantised so that every value stands for 3 samples: runs of 2 repeats
+    healthy = RepeatRate(3)
+    readings = np.repeat(250.0 + 0.1 * np.arange(200), 3)
+    assert not any(healthy.stuck(v) for v in readings)
+    assert healthy.rate == pytest.approx(2 / 3, abs=0.05)  # two in three samples repeat
+    required = healthy.required_run()
+    assert [healthy.stuck(270.0) for _ in range(required + 1)][-2:] == [False, True]
+    # the stuck run has not ended: nothing of it is learnt, and a missing reading ends none
+    rate = healthy.rate
+    assert healthy.stuck(float("nan")) is False and healthy.rate == rate and healthy.run == 0
+    # while a fault is alarmed, an ended run is not learnt
+    frozen = RepeatRate(3)
+    for v in (1.0, 1.0, 1.0, 2.0):
+        frozen.stuck(v, learn=False)
+    assert frozen.rate == 0.5  # the prior
+
+
 def test_a_tank_switch_is_withdrawn_and_a_sensor_step_is_kept():
     config = SupervisorConfig()
     tank, d = InletCheck(config), Diagnosis()

@@ -128,6 +128,8 @@ class RepeatRate:
         self.log_p_false = math.log(p_false)
         self.alpha = 1.0 / memory_samples
         self.rate = prior
+        self.run = 0  # samples the latest reading has repeated its predecessor [-]
+        self._previous = float("nan")
 
     def observe(self, repeated: bool) -> None:
         """One healthy sample: did its reading repeat the previous one?"""
@@ -143,3 +145,22 @@ class RepeatRate:
         """Repeats in a row taken as a stuck sensor [samples]."""
         p = min(max(self.rate, 1e-9), 0.99)
         return max(self.minimum, math.ceil(self.log_p_false / math.log(p)))
+
+    def stuck(self, reading: float, learn: bool = True) -> bool:
+        """Take the next reading: has it stood unchanged to the bit for at least
+        :meth:`required_run` samples? A run of repeats is learnt from once it has ended (a
+        stuck one never is), where ``learn`` (not while a fault is alarmed); a missing
+        reading repeats nothing and ends no run it could be learnt from.
+
+        Examples
+        --------
+        >>> repeats = RepeatRate(minimum=4, prior=0.0)
+        >>> [repeats.stuck(v) for v in (250.0, 250.1, 250.1, 250.1, 250.1, 250.1)]
+        [False, False, False, False, False, True]
+        """
+        repeated = reading == self._previous
+        if not repeated and math.isfinite(reading) and learn:
+            self.observe_run(self.run)
+        self.run = self.run + 1 if repeated else 0
+        self._previous = reading
+        return self.run >= self.required_run()

@@ -118,10 +118,10 @@ class Supervisor:
         self.flow_calibration = FlowCalibration(self.config.flow.sigma, sample_time_s=generator.config.sample_time_s)
         self.repeats = RepeatRate(self.config.stuck_samples)
         self.out_of_range = False
-        self._t_out_prev = self._t_out_raw_prev = self._irr_prev = self._cmd_total_prev = float("nan")
+        self._t_out_prev = self._irr_prev = self._cmd_total_prev = float("nan")
         self._innovation_prev = self._change_prev = self._bias_before = 0.0
         self._misfit_c2 = self.config.energy.sigma ** 2  # mean square of the healthy energy balance
-        self._same_count = self._pending = self._cloud_hold = 0
+        self._pending = self._cloud_hold = 0
         self._verify = [0.0, 0.0, 0]  # Σ e² of the raw-reading and corrected-reading balances, samples
         self._flow_fit = [0.0, 0.0, 0]  # Σ e² of the measured-flow and the commanded-flow balances, samples
         self._flow_class: str | None = None
@@ -156,14 +156,10 @@ class Supervisor:
     def _outlet_lost(self, raw_c: float) -> str | None:
         """``sensor_missing:t_out_c``, ``sensor_stuck:t_out_c`` (unchanged to the bit for
         longer than a healthy reading is) or None."""
-        repeated = raw_c == self._t_out_raw_prev
-        if not repeated and math.isfinite(raw_c) and not self.diagnosis.alarm:
-            # a run of repeats is learnt from when it has ended: a stuck one never is
-            self.repeats.observe_run(self._same_count)
-        self._same_count = self._same_count + 1 if repeated else 0
-        self._t_out_raw_prev = raw_c
-        stuck = "sensor_stuck:t_out_c" if self._same_count >= self.repeats.required_run() else None
-        return stuck if math.isfinite(raw_c) else "sensor_missing:t_out_c"
+        stuck = self.repeats.stuck(raw_c, learn=not self.diagnosis.alarm)
+        if not math.isfinite(raw_c):
+            return "sensor_missing:t_out_c"
+        return "sensor_stuck:t_out_c" if stuck else None
 
     # 3. outlet sensor steps -------------------------------------------------------------------
     def _confirm_pending_step(self, observation: Observation, corrected: Observation,
@@ -217,7 +213,9 @@ class Supervisor:
             self._misfit_c2 += (res["energy_balance_c"] ** 2 - self._misfit_c2) / c.misfit_memory_samples
         if d.bias_t_out_c and self._pending == 0 and not d.events and outlet_lost is None:
             v = self._verify
-            v[:] = v[0] + res["energy_balance_raw_c"] ** 2, v[1] + res["energy_balance_c"] ** 2, v[2] + 1
+            v[0] += res["energy_balance_raw_c"] ** 2
+            v[1] += res["energy_balance_c"] ** 2
+            v[2] += 1
             if v[2] >= c.verify_samples:
                 if v[0] < c.verify_ratio * v[1] and v[1] / v[2] > c.misfit_factor * self._misfit_c2:
                     d.bias_t_out_c = 0.0
@@ -277,7 +275,9 @@ class Supervisor:
             return
         if self._flow_class is None:
             fit = self._flow_fit
-            fit[:] = fit[0] + res["energy_balance_c"] ** 2, fit[1] + res["energy_balance_cmd_c"] ** 2, fit[2] + 1
+            fit[0] += res["energy_balance_c"] ** 2
+            fit[1] += res["energy_balance_cmd_c"] ** 2
+            fit[2] += 1
             if fit[2] >= self.config.flow_isolation_samples:
                 self._flow_class = "actuator" if fit[0] <= fit[1] else "sensor:flow_l_s"
 

@@ -135,12 +135,24 @@ def _rows(bench: dict) -> list[tuple[str, Callable[[dict], str], str]]:
 
     def campaigns(b: dict) -> str:
         c = b["campaign"]
-        return (f"16 jobs: nmpc-oc {_f(c['nmpc_oc_campaign']['median_field_days_per_wall_min'])} batched "
-                f"({_f(c['nmpc_oc_campaign']['speedup'])}× one by one), with diagnosis "
-                f"{_f(c['nmpc_oc_diagnosis_campaign']['median_field_days_per_wall_min'])}; pi-ff "
+
+        def split(run: dict) -> list[str]:
+            """The command's wall time and its part outside the campaign's own run, when recorded."""
+            if "median_outside_run_wall_s" not in run:
+                return []
+            return [f"the command {_f(run['median_command_wall_s'])} s, {_f(run['median_outside_run_wall_s'])} s "
+                    "of it start, imports and exit"]
+
+        def notes(parts: list[str]) -> str:
+            return f" ({'; '.join(parts)})" if parts else ""
+
+        n16, n64 = c["nmpc_oc_campaign"], c["nmpc_oc_campaign_64"]
+        one_by_one = f"{_f(n16['speedup'])}× one by one"
+        return (f"16 jobs: nmpc-oc {_f(n16['median_field_days_per_wall_min'])} batched{notes([one_by_one, *split(n16)])}"
+                f", with diagnosis {_f(c['nmpc_oc_diagnosis_campaign']['median_field_days_per_wall_min'])}; pi-ff "
                 f"{_f(c['pi_ff_campaign']['batched']['median_field_days_per_wall_min'])} batched "
                 f"({_f(c['pi_ff_campaign']['speedup'])}× one by one); 64 jobs: nmpc-oc "
-                f"{_f(c['nmpc_oc_campaign_64']['median_field_days_per_wall_min'])} batched")
+                f"{_f(n64['median_field_days_per_wall_min'])} batched{notes(split(n64))}")
 
     def faultset(b: dict) -> str:
         c = b["campaign"]

@@ -80,3 +80,17 @@ def test_benchmark_code_version_is_dirty_for_code_not_for_bench_json(tmp_path):
     assert module.code_version() == head
     (bench / "_common.py").write_text((bench / "_common.py").read_text() + "\n")
     assert module.code_version() == head + "-dirty"
+
+
+def test_the_campaign_cell_shows_the_commands_start_where_the_benchmark_recorded_it():
+    module = _bench_table()
+    row = next(fn for name, fn, _ in module._rows({}) if name.startswith("campaign jobs"))
+    run = {"median_field_days_per_wall_min": 15.0, "speedup": 2.0}
+    bench = {"campaign": {"nmpc_oc_campaign": dict(run), "nmpc_oc_campaign_64": dict(run),
+                          "nmpc_oc_diagnosis_campaign": dict(run),
+                          "pi_ff_campaign": {"batched": dict(run), "speedup": 1.5}}}
+    assert "start, imports and exit" not in row(bench)
+    bench["campaign"]["nmpc_oc_campaign"].update(median_command_wall_s=10.4, median_outside_run_wall_s=2.5)
+    cell = row(bench)
+    assert "(2× one by one; the command 10.4 s, 2.5 s of it start, imports and exit)" in cell
+    assert cell.endswith("64 jobs: nmpc-oc 15 batched")

@@ -72,7 +72,11 @@ def faultset(n: int, batch_size: int | None) -> dict:
 
 
 def campaign(spec: dict, repeats: int, hours: float) -> dict:
-    rates, jobs = [], 0
+    """Field-days per wall minute of ``workbench campaign`` on ``spec``, and where its wall
+    time goes: the command start to finish, and the run it reports itself (``wall_s``: the
+    workers' start, the jobs and the results stored; the rest is the interpreter's start,
+    the imports and the exit)."""
+    rates, walls, runs, jobs = [], [], [], 0
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as tmp:
             path = Path(tmp) / "spec.toml"
@@ -83,8 +87,14 @@ def campaign(spec: dict, repeats: int, hours: float) -> dict:
             raise RuntimeError(f"campaign jobs failed: {out}")
         jobs = out["jobs"]
         rates.append(jobs * hours * 60 / MIN_PER_DAY / (wall / 60))
+        walls.append(wall)
+        runs.append(out["wall_s"])
     return {"jobs": jobs, "batch_size": spec["batch_size"], "job_hours": hours,
-            "median_field_days_per_wall_min": statistics.median(rates), "repeats": repeats}
+            "median_field_days_per_wall_min": statistics.median(rates),
+            "median_command_wall_s": statistics.median(walls),
+            "median_campaign_run_wall_s": statistics.median(runs),
+            "median_outside_run_wall_s": statistics.median(w - r for w, r in zip(walls, runs)),
+            "repeats": repeats}
 
 
 def days_spec(n: int, controller: str, batch_size: int = 16, diagnosis: bool = False) -> dict:

@@ -14,7 +14,10 @@ imports included), in a subprocess, with 2 worker processes:
    and without diagnosis: each job has its own controller, and the jobs of a batch share one
    batched plant (without diagnosis also one by one, for the ratio); and one of 64 days, a
    Monte Carlo campaign's size, over which the command's start and each worker's first
-   imports are spread (two batches of 16 per worker).
+   imports are spread.
+
+The specs name no batch size, as a user's need not: the spec's default (32) applies, cut so
+that each worker gets a batch (16 days: one batch of 8 per worker; 64 days: one of 32).
 
 Medians of ``REPEATS`` repeats each (the host's speed wanders by tens of per cent within
 minutes). The CPU time of the fault-set command and its workers is reported beside the
@@ -32,6 +35,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from workbench.experiments.campaign_spec import CampaignSpec
+
 from _common import emit
 
 WORKERS = 2
@@ -39,6 +44,8 @@ REPEATS = 3
 MIN_PER_DAY = 24 * 60
 CASE_MINUTES = 90
 WORKBENCH = [sys.executable, "-m", "workbench"]
+#: A campaign spec's batch size when it names none (the jobs of a batch share one batched plant).
+DEFAULT_BATCH_SIZE = CampaignSpec.__dataclass_fields__["batch_size"].default
 
 
 def timed(argv: list[str]) -> tuple[float, float, dict]:
@@ -97,12 +104,14 @@ def campaign(spec: dict, repeats: int, hours: float) -> dict:
             "repeats": repeats}
 
 
-def days_spec(n: int, controller: str, batch_size: int = 16, diagnosis: bool = False) -> dict:
-    """A campaign of ``n`` random cloudy days (4 h each), fault-free, one controller, as TOML."""
-    text = (f'name = "bench"\nseed = 3\nkeep_signals = false\nbatch_size = {batch_size}\n'
+def days_spec(n: int, controller: str, batch_size: int | None = None, diagnosis: bool = False) -> dict:
+    """A campaign of ``n`` random cloudy days (4 h each), fault-free, one controller, as TOML;
+    ``batch_size`` None leaves the spec's default, as a user's spec does."""
+    size = "" if batch_size is None else f"batch_size = {batch_size}\n"
+    text = (f'name = "bench"\nseed = 3\nkeep_signals = false\n{size}'
             f'[scenarios]\nrandom_days = {n}\ntemplate = "cloudy-day"\n[faults]\ncases = ["none"]\n'
             f'[[controllers]]\nname = "{controller}"\ndiagnosis = {str(diagnosis).lower()}\n')
-    return {"toml": text, "batch_size": batch_size}
+    return {"toml": text, "batch_size": DEFAULT_BATCH_SIZE if batch_size is None else batch_size}
 
 
 def main() -> None:

@@ -3,13 +3,18 @@ use it skip when it is absent)."""
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
 from pathlib import Path
+from types import ModuleType
+from typing import Callable
 
 import pytest
 import torch
 
 SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+BENCH_SCRIPTS = Path(__file__).resolve().parents[1] / "scripts" / "bench"
 
 
 def pytest_configure(config: pytest.Config) -> None:
@@ -26,6 +31,24 @@ def shared_data() -> Path:
     if not SHARED_DATA.exists():
         pytest.skip(f"real data folder {SHARED_DATA} is absent")
     return SHARED_DATA
+
+
+@pytest.fixture
+def bench_script() -> Callable[[str], ModuleType]:
+    """A loader of a benchmark script, ``scripts/bench/NAME.py``, as a module (its folder on
+    the import path while it loads, for its ``_common``)."""
+
+    def load(name: str) -> ModuleType:
+        sys.path.insert(0, str(BENCH_SCRIPTS))
+        try:
+            spec = importlib.util.spec_from_file_location(f"bench_{name}", BENCH_SCRIPTS / f"{name}.py")
+            module = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(module)
+        finally:
+            sys.path.remove(str(BENCH_SCRIPTS))
+        return module
+
+    return load
 
 
 @pytest.fixture

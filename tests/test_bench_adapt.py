@@ -3,28 +3,12 @@ known structure."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 
 from workbench.model.data import Segment
 
-ROOT = Path(__file__).resolve().parents[1]
 HORIZON = 10
-
-
-def _adapt_bench():
-    sys.path.insert(0, str(ROOT / "scripts" / "bench"))
-    try:
-        spec = importlib.util.spec_from_file_location("bench_adapt", ROOT / "scripts" / "bench" / "adapt.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(ROOT / "scripts" / "bench"))
-    return module
 
 
 def _day(errors: np.ndarray, inputs: np.ndarray) -> tuple[pd.DataFrame, list[Segment]]:
@@ -38,8 +22,8 @@ def _day(errors: np.ndarray, inputs: np.ndarray) -> tuple[pd.DataFrame, list[Seg
     return record, [seg]
 
 
-def test_errors_linear_in_the_inputs_are_removed_with_hindsight_and_learnt_causally():
-    module = _adapt_bench()
+def test_errors_linear_in_the_inputs_are_removed_with_hindsight_and_learnt_causally(bench_script):
+    module = bench_script("adapt")
     rng = np.random.default_rng(0)
     u = rng.normal(size=(1500, 2))
     e = 0.5 + 2.0 * u[:, 0] - 1.0 * u[:, 1]
@@ -54,10 +38,10 @@ def test_errors_linear_in_the_inputs_are_removed_with_hindsight_and_learnt_causa
     assert ratios["hindsight_past_errors"] > 0.95  # white in time: the past errors tell nothing
 
 
-def test_the_past_errors_remove_what_an_autoregression_at_the_horizon_predicts():
+def test_the_past_errors_remove_what_an_autoregression_at_the_horizon_predicts(bench_script):
     # e(k) = rho e(k - h) + sqrt(1 - rho^2) w(k), unit variance: the best linear prediction from
     # the errors known h samples late leaves sqrt(1 - rho^2) of the RMSE
-    module = _adapt_bench()
+    module = bench_script("adapt")
     rng = np.random.default_rng(1)
     rho, n = 0.8, 40_000
     w = rng.normal(size=n)

@@ -3,29 +3,13 @@ command parses them, with the spec's own default batch size unless it names one.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import tomllib
-from pathlib import Path
 
 from workbench.experiments.campaign_spec import CampaignSpec, expand, spec_from_dict
 
-ROOT = Path(__file__).resolve().parents[1]
 
-
-def _campaign_bench():
-    sys.path.insert(0, str(ROOT / "scripts" / "bench"))
-    try:
-        spec = importlib.util.spec_from_file_location("bench_campaign", ROOT / "scripts" / "bench" / "campaign.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    finally:
-        sys.path.remove(str(ROOT / "scripts" / "bench"))
-    return module
-
-
-def test_a_days_spec_names_no_batch_size_so_the_specs_default_applies():
-    bench = _campaign_bench()
+def test_a_days_spec_names_no_batch_size_so_the_specs_default_applies(bench_script):
+    bench = bench_script("campaign")
     made = bench.days_spec(64, "nmpc-oc")
     spec = spec_from_dict(tomllib.loads(made["toml"]))
     assert "batch_size" not in made["toml"]
@@ -35,8 +19,8 @@ def test_a_days_spec_names_no_batch_size_so_the_specs_default_applies():
     assert {j["controller"]["name"] for j in jobs} == {"nmpc-oc"}
 
 
-def test_a_days_spec_keeps_a_batch_size_it_is_given_and_the_diagnosis_switch():
-    bench = _campaign_bench()
+def test_a_days_spec_keeps_a_batch_size_it_is_given_and_the_diagnosis_switch(bench_script):
+    bench = bench_script("campaign")
     made = bench.days_spec(16, "pi-ff", batch_size=1, diagnosis=True)
     spec = spec_from_dict(tomllib.loads(made["toml"]))
     assert spec.batch_size == made["batch_size"] == 1
